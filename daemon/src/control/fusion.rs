@@ -1,0 +1,1 @@
+//! TODO placeholder while helpers work

@@ -1,0 +1,5 @@
+//! servod: the real-time visual-servoing daemon (library part).
+//!
+//! - `control`: the control laws (pure, allocation-free).
+
+pub mod control;

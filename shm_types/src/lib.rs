@@ -1,0 +1,82 @@
+//! Wire types of servod: the payloads exchanged over iceoryx2 shared memory.
+//!
+//! Every message is `#[repr(C)]`, `Copy`, fixed size, with an explicit
+//! `#[type_name]` and a `seq` / monotonic `stamp_ns`. Anything that is a
+//! choice among values travels as an integer code with a checked `TryFrom`
+//! (`codes`), never as a Rust enum read from shared memory. Field names carry
+//! their units. Nothing here has logic beyond validation.
+
+pub mod codes;
+pub mod command;
+pub mod control;
+pub mod joint_state;
+pub mod plant_control;
+pub mod sensor;
+pub mod services;
+pub mod telemetry;
+pub mod text;
+
+pub use codes::*;
+pub use command::JointVelocityCommand;
+pub use control::{ControlRequest, ControlResponse, ParamInfo, StatusSnapshot};
+pub use joint_state::JointState;
+pub use plant_control::{PlantFault, PlantRequest, PlantRequestCode, PlantResponse};
+pub use sensor::{CameraIntrinsics, ImagePoint, Occluder, SensorSample};
+pub use services::ServiceNames;
+pub use telemetry::Telemetry;
+pub use text::FixedText;
+
+/// Format version of every payload in this crate; bumped on any layout change.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Number of joints of every robot the payloads carry (unused joints are zero).
+pub const MAX_JOINTS: usize = 6;
+
+/// Largest number of target points the eye-in-hand camera reports.
+pub const MAX_POINTS: usize = 16;
+
+/// Largest number of end-effector markers the eye-to-hand camera reports.
+pub const MAX_MARKERS: usize = 32;
+
+/// Largest number of constraint weights reported in telemetry
+/// (joints + eye-in-hand u,v + eye-to-hand u,v).
+pub const MAX_WEIGHTS: usize = MAX_JOINTS + 2 * MAX_POINTS + 2 * MAX_MARKERS;
+
+/// Checks that every value of a slice is finite.
+pub fn all_finite(values: &[f64]) -> bool {
+    values.iter().all(|v| v.is_finite())
+}
+
+/// Why a sample read from shared memory was rejected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MalformedSample {
+    /// Written by a build with another payload layout.
+    FormatVersion(u32),
+    /// An integer code that names nothing.
+    Code(UnknownCode),
+    /// A count beyond its array.
+    Count(&'static str, u32),
+    /// A flag that is neither 0 nor 1.
+    Flag,
+    /// NaN or infinity in the named fields.
+    NonFinite(&'static str),
+    /// Joint limits not ordered (q_min < q_max).
+    Limits,
+}
+
+impl core::fmt::Display for MalformedSample {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::FormatVersion(v) => {
+                write!(f, "format version {v}, expected {FORMAT_VERSION}")
+            }
+            Self::Code(c) => write!(f, "{c}"),
+            Self::Count(what, n) => write!(f, "{what} = {n} is beyond capacity"),
+            Self::Flag => f.write_str("a visibility flag is neither 0 nor 1"),
+            Self::NonFinite(what) => write!(f, "non-finite value in {what}"),
+            Self::Limits => f.write_str("joint limits are not ordered"),
+        }
+    }
+}
+
+impl std::error::Error for MalformedSample {}

@@ -1,0 +1,72 @@
+//! Service names: every process builds them here, so no binary spells a topic.
+
+/// Default namespace of a rig.
+pub const DEFAULT_NAMESPACE: &str = "servod";
+
+/// The service names of one namespace.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceNames {
+    pub joint_state: String,
+    pub sensor: String,
+    pub joint_velocity: String,
+    pub telemetry: String,
+    pub control: String,
+    /// Request-response service of the plant (state changes, fault injection).
+    pub plant_control: String,
+    /// Event service the plant notifies after publishing samples.
+    pub sample_event: String,
+    /// Event service the daemon notifies after publishing a command.
+    pub command_event: String,
+}
+
+/// Why a namespace cannot name services.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct InvalidNamespace(pub String);
+
+impl core::fmt::Display for InvalidNamespace {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "invalid namespace {:?}: use 1 to 64 characters from [A-Za-z0-9_-]",
+            self.0
+        )
+    }
+}
+
+impl std::error::Error for InvalidNamespace {}
+
+impl ServiceNames {
+    pub fn new(namespace: &str) -> Result<Self, InvalidNamespace> {
+        let ok = !namespace.is_empty()
+            && namespace.len() <= 64
+            && namespace
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        if !ok {
+            return Err(InvalidNamespace(namespace.to_string()));
+        }
+        let n = |s: &str| format!("{namespace}/{s}");
+        Ok(Self {
+            joint_state: n("joint_state"),
+            sensor: n("sensor"),
+            joint_velocity: n("joint_velocity"),
+            telemetry: n("telemetry"),
+            control: n("control"),
+            plant_control: n("plant_control"),
+            sample_event: n("sample_event"),
+            command_event: n("command_event"),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn namespaces_with_separators_are_rejected() {
+        assert!(ServiceNames::new("rig-1").is_ok(), "plain names are fine");
+        assert!(ServiceNames::new("a/b").is_err(), "a slash would nest services");
+        assert!(ServiceNames::new("").is_err(), "empty namespace");
+    }
+}

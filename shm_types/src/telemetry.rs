@@ -1,0 +1,104 @@
+//! `Telemetry`: one record per daemon tick, for watchers.
+
+use crate::{FixedText, FORMAT_VERSION, MAX_JOINTS, MAX_POINTS, MAX_WEIGHTS};
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Published by the daemon on `<ns>/telemetry` after every tick.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("servod::Telemetry")]
+pub struct Telemetry {
+    pub format_version: u32,
+    /// Fault bits (`codes::fault`), 0 when healthy.
+    pub fault: u32,
+    pub seq: u64,
+    pub stamp_ns: u64,
+    pub tick: u64,
+    /// Active scheme name.
+    pub scheme: FixedText<16>,
+    /// Scheme blended out of (empty when not switching).
+    pub blend_from: FixedText<16>,
+    /// Blend factor of the new scheme, 0..1 (1 = switch done).
+    pub blend: f64,
+    /// ‖e‖ of the main task (normalized image units for IBVS).
+    pub error_norm: f64,
+    /// RMS feature error in pixels (NaN when not an image task).
+    pub error_px: f64,
+    /// Command sent this tick.
+    pub dq: [f64; MAX_JOINTS],
+    /// Joint positions used this tick.
+    pub q: [f64; MAX_JOINTS],
+    /// Distance of each joint to its nearest limit as a fraction of its range
+    /// (0 at a limit, 0.5 in the middle).
+    pub joint_limit_distance: [f64; MAX_JOINTS],
+    /// Gain λ in use (1/s).
+    pub lambda: f64,
+    /// Secondary cost value (projection schemes), NaN when none.
+    pub secondary_cost: f64,
+    /// Rank of the main task Jacobian.
+    pub task_rank: u32,
+    /// Rank of the null-space projector (free directions).
+    pub projector_rank: u32,
+    /// Number of active constraints (weight > 0).
+    pub active_constraints: u32,
+    /// Number of entries of `weights` in use.
+    pub n_weights: u32,
+    /// Constraint weights h_i (fusion / weighted schemes).
+    pub weights: [f64; MAX_WEIGHTS],
+    /// Local-minimum escape factor α (1 when unused).
+    pub alpha: f64,
+    /// Control law compute time this tick, ns.
+    pub compute_ns: u64,
+    /// Whole tick time (read, compute, publish), ns.
+    pub tick_ns: u64,
+    /// Wake-up time minus deadline this tick, ns.
+    pub wake_jitter_ns: i64,
+    /// Ticks whose work ended after the next deadline, since start.
+    pub missed_deadlines: u64,
+    /// Worst control law compute time since start, ns.
+    pub worst_compute_ns: u64,
+    /// Number of image points in `points_px` / `desired_px`.
+    pub n_points: u32,
+    pub _pad: u32,
+    /// Current image points, pixels (u, v).
+    pub points_px: [[f64; 2]; MAX_POINTS],
+    /// Desired image points, pixels (u, v).
+    pub desired_px: [[f64; 2]; MAX_POINTS],
+}
+
+impl Default for Telemetry {
+    fn default() -> Self {
+        Self {
+            format_version: FORMAT_VERSION,
+            fault: 0,
+            seq: 0,
+            stamp_ns: 0,
+            tick: 0,
+            scheme: FixedText::default(),
+            blend_from: FixedText::default(),
+            blend: 1.0,
+            error_norm: 0.0,
+            error_px: f64::NAN,
+            dq: [0.0; MAX_JOINTS],
+            q: [0.0; MAX_JOINTS],
+            joint_limit_distance: [0.0; MAX_JOINTS],
+            lambda: 0.0,
+            secondary_cost: f64::NAN,
+            task_rank: 0,
+            projector_rank: 0,
+            active_constraints: 0,
+            n_weights: 0,
+            weights: [0.0; MAX_WEIGHTS],
+            alpha: 1.0,
+            compute_ns: 0,
+            tick_ns: 0,
+            wake_jitter_ns: 0,
+            missed_deadlines: 0,
+            worst_compute_ns: 0,
+            n_points: 0,
+            _pad: 0,
+            points_px: [[0.0; 2]; MAX_POINTS],
+            desired_px: [[0.0; 2]; MAX_POINTS],
+        }
+    }
+}
