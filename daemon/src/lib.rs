@@ -1,5 +1,14 @@
 //! servod: the real-time visual-servoing daemon (library part).
 //!
 //! - `control`: the control laws (pure, allocation-free).
+//! - `task`: samples → the laws' inputs (features, Jacobians, constraints).
+//! - `controller`: one tick and the client requests, without I/O or clock.
+//! - `rt`: the periodic loop, clocks and real-time options.
+//! - `io`: iceoryx2 ports.
 
 pub mod control;
+pub mod controller;
+pub mod instance;
+pub mod io;
+pub mod rt;
+pub mod task;

@@ -1,4 +1,8 @@
 //! Pinhole camera without distortion: projection and pixel conversion.
+//!
+//! ViSP's vpCameraParameters (perspective projection without distortion) and
+//! vpMeterPixelConversion: x = X/Z, y = Y/Z, u = u0 + px x, v = v0 + py y.
+//! A point is visible iff Z > 0 and 0 ≤ u < width and 0 ≤ v < height.
 
 use nalgebra::{Isometry3, Point3};
 
@@ -31,26 +35,56 @@ pub struct Camera {
 impl Camera {
     /// The Viper s850's default eye-in-hand camera: 868, 869, 314.8, 254.1, 640×480.
     pub fn viper_default() -> Self {
-        todo!()
+        Self::new(868.0, 869.0, 314.8, 254.1, 640.0, 480.0)
     }
 
-    /// Projects a point given in the camera frame.
+    /// Camera from its intrinsics (pixels) and image size (pixels).
+    pub const fn new(px: f64, py: f64, u0: f64, v0: f64, width: f64, height: f64) -> Self {
+        Self {
+            px,
+            py,
+            u0,
+            v0,
+            width,
+            height,
+        }
+    }
+
+    /// Whether pixel (u, v) lies in the image: 0 ≤ u < width, 0 ≤ v < height
+    /// (false for NaN).
+    pub fn in_image(&self, u: f64, v: f64) -> bool {
+        (0.0..self.width).contains(&u) && (0.0..self.height).contains(&v)
+    }
+
+    /// Projects a point given in the camera frame. At Z = 0 the coordinates
+    /// are infinite or NaN and the point is not visible; never panics.
     pub fn project(&self, c_p: &Point3<f64>) -> ProjectedPoint {
-        todo!()
+        let z = c_p.z;
+        let x = c_p.x / z;
+        let y = c_p.y / z;
+        let (u, v) = self.to_pixel(x, y);
+        ProjectedPoint {
+            x,
+            y,
+            u,
+            v,
+            z,
+            visible: z > 0.0 && self.in_image(u, v),
+        }
     }
 
     /// Projects a point given in the object frame, seen from pose cMo.
     pub fn project_from(&self, c_m_o: &Isometry3<f64>, o_p: &Point3<f64>) -> ProjectedPoint {
-        todo!()
+        self.project(&(c_m_o * o_p))
     }
 
     /// Normalized → pixel coordinates.
     pub fn to_pixel(&self, x: f64, y: f64) -> (f64, f64) {
-        todo!()
+        (self.u0 + self.px * x, self.v0 + self.py * y)
     }
 
     /// Pixel → normalized coordinates.
     pub fn to_normalized(&self, u: f64, v: f64) -> (f64, f64) {
-        todo!()
+        ((u - self.u0) / self.px, (v - self.v0) / self.py)
     }
 }

@@ -1,9 +1,21 @@
 //! The 2-D Cartesian robot of Kermorgant & Chaumette 2014 (its simulation
 //! section): two prismatic joints moving a point in the plane (x, y).
+//!
+//! fMe = Trans(q1, q2, 0), rotation the identity; the task Jacobian of the
+//! position is I₂ (Kermorgant 2014, eq. 45). The paper's example runs from
+//! x0 = (0, 4) m to x1 = (−2, 0) or x2 = (2, 0) m past a wall, so the default
+//! limits, ±10 m on both joints, never bind there; default speed 1 m/s.
+//! Entries 2..6 of q are ignored; of the limits, zero.
 
 use crate::robot::{JointKind, Robot, MAX_DOF};
 use nalgebra::{Isometry3, Matrix6};
 
+/// Default joint range: [−10, 10] m on q1 and q2.
+pub const Q_RANGE_DEFAULT_M: f64 = 10.0;
+/// Default maximum speed of q1 and q2, m/s.
+pub const DQ_MAX_DEFAULT_M_S: f64 = 1.0;
+
+/// The 2-D Cartesian robot with configurable limits and maximum speeds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cartesian2d {
     pub q_min: [f64; MAX_DOF],
@@ -12,8 +24,15 @@ pub struct Cartesian2d {
 }
 
 impl Default for Cartesian2d {
+    /// ±`Q_RANGE_DEFAULT_M` and `DQ_MAX_DEFAULT_M_S` on q1, q2; zero beyond.
     fn default() -> Self {
-        todo!()
+        let r = Q_RANGE_DEFAULT_M;
+        let v = DQ_MAX_DEFAULT_M_S;
+        Self {
+            q_min: [-r, -r, 0.0, 0.0, 0.0, 0.0],
+            q_max: [r, r, 0.0, 0.0, 0.0, 0.0],
+            dq_max: [v, v, 0.0, 0.0, 0.0, 0.0],
+        }
     }
 }
 
@@ -37,12 +56,17 @@ impl Robot for Cartesian2d {
         self.dq_max
     }
     fn f_m_e(&self, q: &[f64; MAX_DOF]) -> Isometry3<f64> {
-        todo!()
+        Isometry3::translation(q[0], q[1], 0.0)
     }
-    fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64> {
-        todo!()
+    /// Rows vx, vy are the identity on q1, q2; everything else zero.
+    fn f_j_e(&self, _q: &[f64; MAX_DOF]) -> Matrix6<f64> {
+        let mut f_j_e = Matrix6::zeros();
+        f_j_e[(0, 0)] = 1.0;
+        f_j_e[(1, 1)] = 1.0;
+        f_j_e
     }
+    /// fRe = I, so eJe = fJe.
     fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64> {
-        todo!()
+        self.f_j_e(q)
     }
 }

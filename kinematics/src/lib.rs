@@ -6,9 +6,14 @@
 //! - `cartesian2d`: the 2-D Cartesian robot of Kermorgant 2014.
 //! - `camera`: pinhole camera, perspective projection, intrinsics.
 //! - `interaction`: interaction matrices (image point, PBVS t + θu).
-//! - `twist`: velocity twist transforms (cVe) and pose helpers (θu ↔ R).
+//! - `twist`: velocity twist transforms (cVe), pose helpers (θu ↔ R, Rxyz)
+//!   and the exponential map (integrating a twist).
 //!
-//! All units SI: m, rad, s. Every function here is allocation-free.
+//! `camera_jacobian` (cJe = cVe eJe), `f_m_c` and `by_name` sit on top of
+//! the trait in `robot`.
+//!
+//! All units SI: m, rad, s. Every function here is allocation-free, except
+//! `robot::by_name` (boxes the model; start-up only).
 
 pub mod camera;
 pub mod cartesian2d;
@@ -21,7 +26,7 @@ pub mod viper850;
 pub use camera::{Camera, ProjectedPoint};
 pub use cartesian2d::Cartesian2d;
 pub use gantry::Gantry6;
-pub use robot::{JointKind, Robot, MAX_DOF};
+pub use robot::{by_name, camera_jacobian, f_m_c, JointKind, Robot, MAX_DOF, ROBOT_NAMES};
 pub use viper850::Viper850;
 
 pub use nalgebra;

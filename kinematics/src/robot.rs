@@ -1,6 +1,10 @@
-//! The `Robot` trait: one interface for every robot model.
+//! The `Robot` trait: one interface for every robot model, plus the helpers
+//! every user needs on top of it: the camera Jacobian cJe = cVe eJe and the
+//! lookup of a model by its configuration name.
 
-use nalgebra::{Isometry3, Matrix6};
+use crate::twist::velocity_twist;
+use crate::{Cartesian2d, Gantry6, Viper850};
+use nalgebra::{Isometry3, Matrix3, Matrix6};
 
 /// Largest number of joints of any model (columns of the Jacobians).
 pub const MAX_DOF: usize = 6;
@@ -35,4 +39,52 @@ pub trait Robot: Send + Sync {
     fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64>;
     /// Jacobian in the end-effector frame: eJe = [fRe^T 0; 0 fRe^T] fJe.
     fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64>;
+}
+
+/// Names `by_name` accepts, in the order of the documentation.
+pub const ROBOT_NAMES: [&str; 3] = ["viper850", "gantry6", "cartesian2d"];
+
+/// The model a configuration names ("viper850", "gantry6", "cartesian2d"),
+/// with its default limits; `None` for any other name (list them from
+/// `ROBOT_NAMES` in the error). Allocates: call at start-up, not in the tick.
+pub fn by_name(name: &str) -> Option<Box<dyn Robot>> {
+    match name {
+        "viper850" => Some(Box::new(Viper850::default())),
+        "gantry6" => Some(Box::new(Gantry6::default())),
+        "cartesian2d" => Some(Box::new(Cartesian2d::default())),
+        _ => None,
+    }
+}
+
+/// Jacobian of the camera twist in the camera frame: cJe = cVe eJe, with
+/// cVe the velocity twist transform of cMe = eMc⁻¹, so that v_c = cJe q̇.
+/// Allocation-free.
+pub fn camera_jacobian<R: Robot + ?Sized>(
+    robot: &R,
+    q: &[f64; MAX_DOF],
+    e_m_c: &Isometry3<f64>,
+) -> Matrix6<f64> {
+    velocity_twist(&e_m_c.inverse()) * robot.e_j_e(q)
+}
+
+/// Pose of the camera in the base frame: fMc = fMe(q) · eMc.
+pub fn f_m_c<R: Robot + ?Sized>(
+    robot: &R,
+    q: &[f64; MAX_DOF],
+    e_m_c: &Isometry3<f64>,
+) -> Isometry3<f64> {
+    robot.f_m_e(q) * e_m_c
+}
+
+/// eJe = [fReᵀ 0; 0 fReᵀ] fJe, shared by the models.
+pub(crate) fn e_j_e_from_f_j_e(f_r_e: &Matrix3<f64>, f_j_e: &Matrix6<f64>) -> Matrix6<f64> {
+    let e_r_f = f_r_e.transpose();
+    let mut e_j_e = Matrix6::zeros();
+    e_j_e
+        .fixed_view_mut::<3, 6>(0, 0)
+        .copy_from(&(e_r_f * f_j_e.fixed_view::<3, 6>(0, 0)));
+    e_j_e
+        .fixed_view_mut::<3, 6>(3, 0)
+        .copy_from(&(e_r_f * f_j_e.fixed_view::<3, 6>(3, 0)));
+    e_j_e
 }

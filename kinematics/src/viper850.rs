@@ -10,9 +10,114 @@
 //! | 6 | 0 | 0 | 0 | q6 − π |
 //!
 //! then d6 = 0.1816 along z to the tool-changer flange (the end-effector frame e).
+//!
+//! Each row is the standard DH transform Rz(θ) Tz(d) Tx(a) Rx(α). At q = 0
+//! the flange sits at (0.35, 0, 0.9216) m with the base orientation. ViSP's
+//! 5–6 coupling factor acts on motor positions only and is not part of the
+//! joint-space model (vpViper::getCoupl56). The Jacobians are the geometric
+//! ones of the flange origin (vpViper::get_fJe / get_eJe).
 
-use crate::robot::{JointKind, Robot, MAX_DOF};
-use nalgebra::{Isometry3, Matrix6};
+use crate::robot::{e_j_e_from_f_j_e, JointKind, Robot, MAX_DOF};
+use crate::twist::rxyz;
+use nalgebra::{Isometry3, Matrix3, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3};
+use std::f64::consts::PI;
+
+/// a1, m.
+pub const A1: f64 = 0.075;
+/// d1, m.
+pub const D1: f64 = 0.335;
+/// a2, m.
+pub const A2: f64 = 0.365;
+/// a3, m.
+pub const A3: f64 = 0.090;
+/// d4, m.
+pub const D4: f64 = 0.405;
+/// d6 = 0.080 + 0.1016 m: wrist centre to the tool-changer flange.
+pub const D6: f64 = 0.1816;
+
+/// One DH row with exact sin α / cos α (α ∈ {0, ±π/2}) and the θ offset.
+struct DhRow {
+    a: f64,
+    d: f64,
+    sin_alpha: f64,
+    cos_alpha: f64,
+    theta_offset: f64,
+}
+
+const fn row(a: f64, d: f64, sin_alpha: f64, cos_alpha: f64, theta_offset: f64) -> DhRow {
+    DhRow {
+        a,
+        d,
+        sin_alpha,
+        cos_alpha,
+        theta_offset,
+    }
+}
+
+/// The table of the module doc, rows 1–6: (a, d, sin α, cos α, θ − q).
+#[rustfmt::skip]
+const DH: [DhRow; MAX_DOF] = [
+    row(A1,  D1,  -1.0, 0.0, 0.0), // α = −π/2
+    row(A2,  0.0,  0.0, 1.0, 0.0), // α = 0
+    row(A3,  0.0, -1.0, 0.0, -PI), // α = −π/2, θ = q3 − π
+    row(0.0, D4,   1.0, 0.0, 0.0), // α = π/2
+    row(0.0, 0.0, -1.0, 0.0, 0.0), // α = −π/2
+    row(0.0, 0.0,  0.0, 1.0, -PI), // α = 0, θ = q6 − π
+];
+
+/// Joint axes and origins along the chain, all in the base frame.
+struct Chain {
+    /// z_{i-1}: axis of joint i.
+    z: [Vector3<f64>; MAX_DOF],
+    /// p_{i-1}: origin of frame i − 1.
+    p: [Vector3<f64>; MAX_DOF],
+    /// fRe.
+    f_r_e: Matrix3<f64>,
+    /// Flange origin f_t_e.
+    f_t_e: Vector3<f64>,
+}
+
+fn chain(q: &[f64; MAX_DOF]) -> Chain {
+    let mut r = Matrix3::identity();
+    let mut t = Vector3::zeros();
+    let mut z = [Vector3::zeros(); MAX_DOF];
+    let mut p = [Vector3::zeros(); MAX_DOF];
+    for (i, (row, qi)) in DH.iter().zip(q.iter()).enumerate() {
+        z[i] = r.column(2).into_owned();
+        p[i] = t;
+        let (st, ct) = (qi + row.theta_offset).sin_cos();
+        let (sa, ca) = (row.sin_alpha, row.cos_alpha);
+        let r_i = Matrix3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca);
+        let t_i = Vector3::new(row.a * ct, row.a * st, row.d);
+        t += r * t_i;
+        r *= r_i;
+    }
+    let f_t_e = t + r.column(2) * D6;
+    Chain {
+        z,
+        p,
+        f_r_e: r,
+        f_t_e,
+    }
+}
+
+/// Default maximum joint speeds (rad/s): ViSP's vpRobotViper850 saturates
+/// every joint at vpRobot's default maximum rotation velocity, 0.7 rad/s
+/// (joint 6 has its own setting, equal by default).
+pub const DQ_MAX_VISP: [f64; MAX_DOF] = [0.7; MAX_DOF];
+
+/// Hardware maximum joint speeds (rad/s) as listed for the Adept Viper s850
+/// (328, 300, 375, 375, 375, 600 °/s). Quoted from the manufacturer's
+/// specification as recalled, not checked against it here: use for
+/// experiments, not as a safety bound.
+pub const DQ_MAX_DATASHEET: [f64; MAX_DOF] = [
+    328.0 * PI / 180.0,
+    300.0 * PI / 180.0,
+    375.0 * PI / 180.0,
+    375.0 * PI / 180.0,
+    375.0 * PI / 180.0,
+    600.0 * PI / 180.0,
+];
 
 /// The Viper s850 with configurable joint limits and maximum speeds.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,17 +129,42 @@ pub struct Viper850 {
 
 impl Default for Viper850 {
     /// ViSP's limits: J1 ±170°, J2 [−190°, 45°], J3 [−29°, 256°], J4 ±190°,
-    /// J5 ±120°, J6 ±360°.
+    /// J5 ±120°, J6 ±360° (vpViper850 software limits), and `DQ_MAX_VISP`.
     fn default() -> Self {
-        todo!()
+        let deg = PI / 180.0;
+        Self {
+            q_min: [
+                -170.0 * deg,
+                -190.0 * deg,
+                -29.0 * deg,
+                -190.0 * deg,
+                -120.0 * deg,
+                -360.0 * deg,
+            ],
+            q_max: [
+                170.0 * deg,
+                45.0 * deg,
+                256.0 * deg,
+                190.0 * deg,
+                120.0 * deg,
+                360.0 * deg,
+            ],
+            dq_max: DQ_MAX_VISP,
+        }
     }
 }
 
 impl Viper850 {
     /// End-effector → default camera transform eMc: t = (−0.0456, −0.0013,
-    /// 0.001) m, R = Rxyz(0.15°, 1.28°, −90.8°).
+    /// 0.001) m, R = Rxyz(0.15°, 1.28°, −90.8°) (vpViper850's PTGrey Flea2
+    /// camera, projection without distortion).
     pub fn e_m_c_default() -> Isometry3<f64> {
-        todo!()
+        let deg = PI / 180.0;
+        let e_r_c: Rotation3<f64> = rxyz(0.15 * deg, 1.28 * deg, -90.8 * deg);
+        Isometry3::from_parts(
+            Translation3::new(-0.0456, -0.0013, 0.001),
+            UnitQuaternion::from_rotation_matrix(&e_r_c),
+        )
     }
 }
 
@@ -58,12 +188,28 @@ impl Robot for Viper850 {
         self.dq_max
     }
     fn f_m_e(&self, q: &[f64; MAX_DOF]) -> Isometry3<f64> {
-        todo!()
+        let c = chain(q);
+        Isometry3::from_parts(
+            Translation3::from(c.f_t_e),
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(c.f_r_e)),
+        )
     }
+    /// Columns [z_{i-1} × (p_e − p_{i-1}); z_{i-1}] (all joints revolute).
     fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64> {
-        todo!()
+        f_j_e_of(&chain(q))
     }
     fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64> {
-        todo!()
+        let c = chain(q);
+        e_j_e_from_f_j_e(&c.f_r_e, &f_j_e_of(&c))
     }
+}
+
+fn f_j_e_of(c: &Chain) -> Matrix6<f64> {
+    let mut f_j_e = Matrix6::zeros();
+    for (i, (z, p)) in c.z.iter().zip(c.p.iter()).enumerate() {
+        let v = z.cross(&(c.f_t_e - p));
+        f_j_e.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
+        f_j_e.fixed_view_mut::<3, 1>(3, i).copy_from(z);
+    }
+    f_j_e
 }

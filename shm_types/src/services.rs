@@ -70,3 +70,19 @@ mod tests {
         assert!(ServiceNames::new("").is_err(), "empty namespace");
     }
 }
+
+/// Quality-of-service settings every process uses when it opens or creates
+/// a service, so that `open_or_create` succeeds whichever process comes first.
+pub mod qos {
+    /// Samples a late subscriber gets on connection (the latest state).
+    pub const HISTORY: usize = 1;
+    /// Queue depth per subscriber for the 1 kHz streams (the newest wins).
+    pub const STREAM_BUFFER: usize = 4;
+    /// Queue depth per telemetry subscriber (watchers may lag a little).
+    pub const TELEMETRY_BUFFER: usize = 16;
+    pub const MAX_PUBLISHERS: usize = 2;
+    pub const MAX_SUBSCRIBERS: usize = 16;
+    pub const MAX_NODES: usize = 32;
+    pub const MAX_CLIENTS: usize = 16;
+    pub const MAX_SERVERS: usize = 2;
+}

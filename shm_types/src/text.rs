@@ -59,3 +59,17 @@ mod tests {
         assert_eq!(bad.as_str(), None, "an out-of-range length must be rejected");
     }
 }
+
+/// Appends formatted text, truncating silently at capacity (never allocates).
+impl<const N: usize> core::fmt::Write for FixedText<N> {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        let len = (self.len as usize).min(N);
+        let mut end = s.len().min(N - len);
+        while !s.is_char_boundary(end) {
+            end -= 1;
+        }
+        self.bytes[len..len + end].copy_from_slice(&s.as_bytes()[..end]);
+        self.len = (len + end) as u32;
+        Ok(())
+    }
+}

@@ -1,1 +1,34 @@
+//! `sim_plant`: the plant of servod — an emulated Viper s850 servo interface
+//! (joint velocity control with saturation, hard limits and a watchdog) and
+//! its cameras (eye-in-hand view of a target, optional occluder, optional
+//! eye-to-hand camera watching end-effector markers).
+//!
+//! The library runs in-process without IPC (`Plant`), for the daemon's tests
+//! and experiments; the `viper-sim` binary puts it behind iceoryx2 (`io`,
+//! `run`).
+//!
+//! - `config`: `PlantConfig`, the TOML configuration and its defaults.
+//! - `servo`: velocity saturation and limit-respecting integration.
+//! - `scene`: target, occluder, eye-to-hand camera; projections.
+//! - `faults`: injected faults with their expiry.
+//! - `plant`: `Plant`, tying them together; requests.
+//! - `io`: the iceoryx2 ports and their QoS (`io::qos`).
+//! - `run`: real-time and lockstep loops.
+//! - `clock`, `latency`: monotonic time, absolute sleeps, latency histogram.
 
+pub mod clock;
+pub mod config;
+pub mod faults;
+pub mod io;
+pub mod latency;
+pub mod plant;
+pub mod run;
+pub mod scene;
+pub mod servo;
+
+pub use config::{ConfigError, PlantConfig, RobotModel, TargetLayout};
+pub use faults::FaultError;
+pub use latency::{LatencyHistogram, LatencySummary};
+pub use plant::{Outputs, Plant, PlantCounters, PlantError, RequestOutcome, Stamp};
+pub use scene::Scene;
+pub use servo::JointLimits;

@@ -1,1 +1,170 @@
-fn main() {}
+//! `viper-sim`: the plant process. Emulates the Viper s850 servo interface
+//! and its cameras behind iceoryx2 services of one namespace, in real time
+//! (1 kHz, absolute deadlines) or in lockstep with the daemon.
+//!
+//! Exit codes: 0 after a clean stop (Ctrl-C, SIGTERM, `--duration-s`),
+//! 1 on an IPC set-up error, 2 on a usage or configuration error.
+
+use anyhow::Context;
+use clap::Parser;
+use sim_plant::io::{quiet_iceoryx2_logs, PlantIo};
+use sim_plant::run::{run_lockstep, run_realtime, RunLimits, RunStats};
+use sim_plant::{Plant, PlantConfig};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// Emulated Viper s850 servo interface and cameras for servod.
+#[derive(Debug, Parser)]
+#[command(name = "viper-sim", version)]
+struct Args {
+    /// Service namespace: services are `<ns>/joint_state`, `<ns>/sensor`, …
+    #[arg(long, default_value = shm_types::services::DEFAULT_NAMESPACE)]
+    namespace: String,
+    /// Plant configuration (TOML of `PlantConfig`; unknown keys are errors).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Lockstep: publish sample k, wait for the command answering it, step one period.
+    #[arg(long)]
+    lockstep: bool,
+    /// Initial joint positions in rad (m for prismatic joints), one per joint,
+    /// space or comma separated, e.g. `--q0 0,-1.2,2.7,0,1,0`.
+    #[arg(long, num_args = 1.., value_delimiter = ',', allow_negative_numbers = true)]
+    q0: Option<Vec<f64>>,
+    /// Watchdog timeout, ms (default 10): no fresh command for longer → zero velocity.
+    #[arg(long, value_name = "MS")]
+    watchdog_ms: Option<f64>,
+    /// Exit after this wall-clock time, s.
+    #[arg(long, value_name = "S")]
+    duration_s: Option<f64>,
+    /// Lockstep: exit once this much simulated time has passed, s.
+    #[arg(long, value_name = "S")]
+    sim_duration_s: Option<f64>,
+    /// Log filter (`error`, `warn`, `info`, `debug`, or a tracing directive).
+    #[arg(long, default_value = "info")]
+    log_level: String,
+    /// Start with the servo stopped (send `Enable` on plant_control to move).
+    #[arg(long)]
+    start_stopped: bool,
+    /// Print the effective configuration as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+}
+
+/// The configuration file (or the default scene) with the flags applied.
+fn config(args: &Args) -> anyhow::Result<PlantConfig> {
+    let mut cfg = match &args.config {
+        Some(path) => PlantConfig::load(path).with_context(|| format!("--config {}", path.display()))?,
+        None => PlantConfig::default(),
+    };
+    if let Some(q0) = &args.q0 {
+        cfg.q0 = Some(q0.clone());
+    }
+    if let Some(ms) = args.watchdog_ms {
+        cfg.watchdog_s = ms * 1e-3;
+    }
+    cfg.start_stopped |= args.start_stopped;
+    cfg.validate().context("invalid configuration (check --q0 / --watchdog-ms)")?;
+    Ok(cfg)
+}
+
+fn init_logging(level: &str) -> anyhow::Result<()> {
+    let filter = tracing_subscriber::EnvFilter::try_new(level)
+        .with_context(|| format!("--log-level {level:?}: use error, warn, info or debug"))?;
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+    Ok(())
+}
+
+fn report(plant: &Plant, io: &PlantIo, stats: &RunStats) {
+    let c = plant.counters();
+    let l = stats.latency.summary();
+    eprintln!(
+        "viper-sim: {} ticks, {} missed deadlines, worst wake-up {:.0} µs late; commands: {} applied, \
+         {} rejected, {} ignored, {} stale; {} watchdog trips; {} requests; \
+         command latency (n = {}): p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
+        stats.ticks,
+        stats.missed_deadlines,
+        stats.worst_wake_late_ns as f64 / 1e3,
+        c.commands_applied,
+        c.commands_rejected,
+        c.commands_ignored,
+        stats.stale_commands,
+        c.watchdog_trips,
+        io.counters.requests,
+        l.count,
+        l.p50_us,
+        l.p99_us,
+        l.max_us,
+    );
+}
+
+fn run(args: &Args, mut plant: Plant) -> anyhow::Result<()> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)).context("cannot install the Ctrl-C handler")?;
+    quiet_iceoryx2_logs();
+    let mut io = PlantIo::open(&args.namespace)?;
+    let limits = RunLimits { duration_s: args.duration_s, sim_duration_s: args.sim_duration_s };
+    tracing::info!(
+        namespace = %args.namespace,
+        robot = plant.robot().name(),
+        lockstep = args.lockstep,
+        state = ?plant.state(),
+        "viper-sim started"
+    );
+    let stats = if args.lockstep {
+        run_lockstep(&mut plant, &mut io, &limits, &stop)
+    } else {
+        run_realtime(&mut plant, &mut io, &limits, &stop)
+    };
+    tracing::info!("viper-sim stopped");
+    report(&plant, &io, &stats);
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let plant = match config(&args).and_then(|cfg| Ok(Plant::new(cfg)?)) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("viper-sim: {e:#}");
+            return ExitCode::from(2);
+        }
+    };
+    if args.print_config {
+        print!("{}", plant.config().to_toml());
+        return ExitCode::SUCCESS;
+    }
+    if let Err(e) = init_logging(&args.log_level) {
+        eprintln!("viper-sim: {e:#}");
+        return ExitCode::from(2);
+    }
+    match run(&args, plant) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("viper-sim: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn the_command_line_definition_is_consistent() {
+        Args::command().debug_assert();
+    }
+
+    #[test]
+    fn q0_accepts_negative_comma_separated_radians() {
+        let a = Args::try_parse_from(["viper-sim", "--q0", "0,-1.2,2.7,0,1,0"]).expect("parses");
+        assert_eq!(a.q0, Some(vec![0.0, -1.2, 2.7, 0.0, 1.0, 0.0]), "six values in rad");
+        let b = Args::try_parse_from(["viper-sim", "--q0", "0", "-1.2", "--lockstep"]).expect("parses");
+        assert_eq!(b.q0, Some(vec![0.0, -1.2]), "space-separated values, negative included");
+        assert!(b.lockstep, "a flag after --q0 is still a flag");
+    }
+}

@@ -46,17 +46,55 @@ impl ParamSpec {
     }
 }
 
-/// Why a parameter could not be set; nothing changed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+/// Why a parameter could not be set; nothing changed. Carries no heap data
+/// so that the loop can report it without allocating.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ParamError {
-    #[error("unknown parameter {name:?}; known: {known}")]
-    Unknown { name: String, known: String },
-    #[error("{name} = {value} is not finite")]
-    NotFinite { name: String, value: f64 },
-    #[error("{name} = {value} is outside [{min}, {max}] {unit}")]
-    OutOfRange { name: String, value: f64, min: f64, max: f64, unit: String },
-    #[error("{name} has no choice {value:?}; choices: {choices}")]
-    UnknownChoice { name: String, value: String, choices: String },
+    /// No parameter of that name in this scheme.
+    Unknown,
+    NotFinite { value: f64 },
+    OutOfRange { value: f64, spec: &'static ParamSpec },
+    /// Not one of the choice names.
+    UnknownChoice { spec: &'static ParamSpec },
+}
+
+impl ParamError {
+    /// Writes the message for parameter `name` of a table (no allocation
+    /// when `out` is a fixed buffer).
+    pub fn describe(
+        &self,
+        name: &str,
+        table: &ParamTable,
+        out: &mut impl core::fmt::Write,
+    ) -> core::fmt::Result {
+        match self {
+            Self::Unknown => {
+                write!(out, "unknown parameter {name:?}; known:")?;
+                for s in table.specs() {
+                    write!(out, " {}", s.name)?;
+                }
+                Ok(())
+            }
+            Self::NotFinite { value } => write!(out, "{name} = {value} is not finite"),
+            Self::OutOfRange { value, spec } if !spec.choices.is_empty() => write!(
+                out,
+                "{name} = {value} is not a choice index 0..={}",
+                spec.choices.len() - 1
+            ),
+            Self::OutOfRange { value, spec } => write!(
+                out,
+                "{name} = {value} is outside [{}, {}] {}",
+                spec.min, spec.max, spec.unit
+            ),
+            Self::UnknownChoice { spec } => {
+                write!(out, "{name} has no such choice; choices:")?;
+                for c in spec.choices {
+                    write!(out, " {c}")?;
+                }
+                Ok(())
+            }
+        }
+    }
 }
 
 /// Most parameters a law may have.
@@ -107,20 +145,19 @@ impl ParamTable {
     /// Sets a number, checking name, finiteness and range. Choice parameters
     /// take the index of a choice.
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), ParamError> {
-        let i = self.index_of(name).ok_or_else(|| self.unknown(name))?;
-        let s = &self.specs[i];
+        let i = self.index_of(name).ok_or(ParamError::Unknown)?;
+        self.set_index(i, value)
+    }
+
+    /// Sets a number by index, with the same checks as `set`.
+    pub fn set_index(&mut self, i: usize, value: f64) -> Result<(), ParamError> {
+        let spec = self.specs.get(i).ok_or(ParamError::Unknown)?;
         if !value.is_finite() {
-            return Err(ParamError::NotFinite { name: name.into(), value });
+            return Err(ParamError::NotFinite { value });
         }
-        let integral = s.choices.is_empty() || value.fract() == 0.0;
-        if value < s.min || value > s.max || !integral {
-            return Err(ParamError::OutOfRange {
-                name: name.into(),
-                value,
-                min: s.min,
-                max: s.max,
-                unit: s.unit.into(),
-            });
+        let integral = spec.choices.is_empty() || value.fract() == 0.0;
+        if value < spec.min || value > spec.max || !integral {
+            return Err(ParamError::OutOfRange { value, spec });
         }
         self.values[i] = value;
         Ok(())
@@ -128,24 +165,15 @@ impl ParamTable {
 
     /// Sets a choice parameter by the name of its value.
     pub fn set_choice(&mut self, name: &str, choice: &str) -> Result<(), ParamError> {
-        let i = self.index_of(name).ok_or_else(|| self.unknown(name))?;
-        let s = &self.specs[i];
-        match s.choices.iter().position(|c| *c == choice) {
+        let i = self.index_of(name).ok_or(ParamError::Unknown)?;
+        let spec = &self.specs[i];
+        match spec.choices.iter().position(|c| *c == choice) {
             Some(k) => {
                 self.values[i] = k as f64;
                 Ok(())
             }
-            None => Err(ParamError::UnknownChoice {
-                name: name.into(),
-                value: choice.into(),
-                choices: s.choices.join(", "),
-            }),
+            None => Err(ParamError::UnknownChoice { spec }),
         }
-    }
-
-    fn unknown(&self, name: &str) -> ParamError {
-        let known: Vec<&str> = self.specs.iter().map(|s| s.name).collect();
-        ParamError::Unknown { name: name.into(), known: known.join(", ") }
     }
 }
 
@@ -161,7 +189,10 @@ mod tests {
     #[test]
     fn out_of_range_and_non_finite_values_change_nothing() {
         let mut t = ParamTable::new(SPECS);
-        assert!(t.set("lambda", 11.0).is_err(), "above max must be rejected");
+        let err = t.set("lambda", 11.0).expect_err("above max must be rejected");
+        let mut msg = String::new();
+        err.describe("classic.lambda", &t, &mut msg).expect("formats");
+        assert_eq!(msg, "classic.lambda = 11 is outside [0, 10] 1/s");
         assert!(t.set("lambda", f64::NAN).is_err(), "NaN must be rejected");
         assert!(t.set("gamma", 1.0).is_err(), "unknown name must be rejected");
         assert_eq!(t.value_of("lambda"), Some(0.5), "a rejected set changes nothing");

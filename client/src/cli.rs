@@ -1,0 +1,212 @@
+//! Command-line types of `servoctl` (clap derive). The `///` comments are the
+//! `--help` text; examples live in `after_help`. Nothing here talks to a daemon.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+const MAIN_EXAMPLES: &str = "\
+Examples:
+  servoctl status
+  servoctl --namespace rig2 status --json
+  servoctl switch gpm
+  servoctl gain 0.8
+  servoctl target --translation 0 0 0.5 --thetau-deg 0 0 10
+  servoctl params fusion
+  servoctl set fusion.h_min 0.05
+  servoctl watch --rate 2
+  servoctl demo --scheme weighted --json
+
+Exit codes:
+  0  success (demo: converged)
+  1  no daemon / plant, transport or I/O error
+  2  request refused (by servod, or invalid arguments)
+  3  demo ran but did not converge before --timeout-s
+  130 interrupted (Ctrl-C)";
+
+/// Control and inspect a running servod visual-servoing daemon.
+#[derive(Debug, Parser)]
+#[command(name = "servoctl", version, about, after_help = MAIN_EXAMPLES)]
+pub struct Cli {
+    /// Namespace of the rig: prefix of every service name (`<ns>/control`, ...).
+    #[arg(long, global = true, default_value = shm_types::services::DEFAULT_NAMESPACE)]
+    pub namespace: String,
+
+    /// Print machine-readable JSON on stdout instead of text.
+    #[arg(long, global = true)]
+    pub json: bool,
+
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Show the daemon state: scheme, faults, ticks, deadlines, gain, error.
+    #[command(after_help = "Examples:\n  servoctl status\n  servoctl status --json")]
+    Status,
+
+    /// Switch the control scheme (bumpless, at a tick boundary).
+    #[command(after_help = "Examples:\n  servoctl switch classic\n  servoctl switch fusion")]
+    Switch {
+        /// Scheme name: classic, gpm, directional, fusion, weighted, hold, ...
+        scheme: String,
+    },
+
+    /// Set the gain λ of the current scheme (1/s).
+    #[command(after_help = "Examples:\n  servoctl gain 0.5")]
+    Gain {
+        /// λ in 1/s.
+        #[arg(allow_negative_numbers = true)]
+        lambda: f64,
+    },
+
+    /// Set the desired pose of the target in the camera frame (c*Mo).
+    #[command(
+        after_help = "Examples:\n  servoctl target --translation 0 0 0.5\n  servoctl target --translation 0.05 0 0.6 --thetau-deg 0 0 30"
+    )]
+    Target {
+        /// Translation t_x t_y t_z in metres.
+        #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true, required = true)]
+        translation: Vec<f64>,
+        /// Rotation θu (axis × angle) in degrees; sent in radians.
+        #[arg(long, num_args = 3, value_names = ["RX", "RY", "RZ"], allow_negative_numbers = true, default_values_t = [0.0, 0.0, 0.0])]
+        thetau_deg: Vec<f64>,
+    },
+
+    /// List the parameters of a scheme: value, default, unit, range, help.
+    #[command(after_help = "Examples:\n  servoctl params\n  servoctl params gpm --json")]
+    Params {
+        /// Scheme name (default: the current scheme).
+        scheme: Option<String>,
+    },
+
+    /// Set one scheme parameter ("scheme.param"); a non-number sets a choice.
+    #[command(
+        after_help = "Examples:\n  servoctl set classic.lambda 0.7\n  servoctl set classic.interaction desired"
+    )]
+    Set {
+        /// Parameter as scheme.param, e.g. fusion.h_min.
+        param: String,
+        /// A number (in the parameter's unit) or the name of a choice.
+        #[arg(allow_hyphen_values = true)]
+        value: String,
+    },
+
+    /// Stream telemetry: one line per sample (decimated), or JSON lines.
+    #[command(
+        after_help = "Examples:\n  servoctl watch\n  servoctl watch --rate 50 --count 100\n  servoctl watch --json --count 1000 > run.jsonl"
+    )]
+    Watch(WatchArgs),
+
+    /// Print the latest joint state published by the plant.
+    #[command(after_help = "Examples:\n  servoctl joints\n  servoctl joints --json")]
+    Joints,
+
+    /// Print a shell completion script.
+    #[command(
+        after_help = "Examples:\n  servoctl completions bash > /etc/bash_completion.d/servoctl"
+    )]
+    Completions {
+        /// Target shell.
+        shell: clap_complete::Shell,
+    },
+
+    /// Start viper-sim and servod on a private namespace, servo to a target, report.
+    #[command(
+        after_help = "Examples:\n  servoctl demo\n  servoctl demo --scheme gpm --timeout-s 30\n  servoctl demo --target 0 0 0.6 0 0 20 --json\n\nExit codes: 0 converged, 3 not converged, 1 start-up or I/O error, 2 refused."
+    )]
+    Demo(DemoArgs),
+}
+
+/// Options of `watch`.
+#[derive(Debug, Args)]
+pub struct WatchArgs {
+    /// Print at most this many samples per second (text default 10; JSON default: every sample).
+    #[arg(long, value_name = "HZ")]
+    pub rate: Option<f64>,
+    /// Stop after printing this many lines.
+    #[arg(long, value_name = "N")]
+    pub count: Option<u64>,
+}
+
+/// Options of `demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Scheme to servo with.
+    #[arg(long, default_value = "classic")]
+    pub scheme: String,
+    /// servod configuration file (passed as `servod --config FILE`).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// viper-sim configuration file (passed as `viper-sim --config FILE`).
+    #[arg(long, value_name = "FILE")]
+    pub plant_config: Option<PathBuf>,
+    /// Desired pose c*Mo: t_x t_y t_z (m) θu_x θu_y θu_z (deg).
+    #[arg(long, num_args = 6, value_names = ["X", "Y", "Z", "RX", "RY", "RZ"], allow_negative_numbers = true)]
+    pub target: Option<Vec<f64>>,
+    /// Give up after this many seconds without convergence.
+    #[arg(long, default_value_t = 20.0, value_name = "S")]
+    pub timeout_s: f64,
+    /// Converged when the feature error stays below this (px) ...
+    #[arg(long, default_value_t = 0.5, value_name = "PX")]
+    pub threshold_px: f64,
+    /// ... for this long (ms).
+    #[arg(long, default_value_t = 200.0, value_name = "MS")]
+    pub settle_ms: f64,
+    /// servod binary (default: next to servoctl).
+    #[arg(long, value_name = "PATH")]
+    pub servod: Option<PathBuf>,
+    /// viper-sim binary (default: next to servoctl).
+    #[arg(long, value_name = "PATH")]
+    pub viper_sim: Option<PathBuf>,
+    /// Directory for the children's logs (default: a temporary directory).
+    #[arg(long, value_name = "DIR")]
+    pub log_dir: Option<PathBuf>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn cli_definition_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn negative_numbers_are_values_not_flags() {
+        let cli = Cli::try_parse_from(["servoctl", "target", "--translation", "0", "-0.1", "0.5"])
+            .expect("negative translation must parse");
+        match cli.command {
+            Command::Target {
+                translation,
+                thetau_deg,
+            } => {
+                assert_eq!(translation, vec![0.0, -0.1, 0.5], "translation as typed");
+                assert_eq!(thetau_deg, vec![0.0; 3], "θu defaults to zero");
+            }
+            other => panic!("expected target, got {other:?}"),
+        }
+        let cli = Cli::try_parse_from(["servoctl", "set", "gpm.rho", "-2"]).expect("set -2");
+        assert!(
+            matches!(cli.command, Command::Set { ref value, .. } if value == "-2"),
+            "a negative set value is a value"
+        );
+    }
+
+    #[test]
+    fn global_flags_are_accepted_after_the_subcommand() {
+        let cli = Cli::try_parse_from(["servoctl", "status", "--json", "--namespace", "rig7"])
+            .expect("global flags after the subcommand");
+        assert!(cli.json, "--json is global");
+        assert_eq!(cli.namespace, "rig7", "--namespace is global");
+    }
+
+    #[test]
+    fn demo_target_needs_six_values() {
+        let err = Cli::try_parse_from(["servoctl", "demo", "--target", "0", "0", "0.5"]);
+        assert!(err.is_err(), "three values are not a pose");
+    }
+}

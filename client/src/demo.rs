@@ -1,0 +1,736 @@
+//! `servoctl demo`: start `viper-sim` and `servod` (found next to `servoctl`)
+//! on a private namespace `demo-<pid>` in real-time mode, servo to a target
+//! pose with one scheme, stop when the feature error has settled, report.
+//!
+//! The children live in their own process group (so a terminal Ctrl-C reaches
+//! only `servoctl`, which then stops them in order) and get `SIGTERM` if
+//! `servoctl` dies. `Children` stops them on drop: `SIGTERM`, up to 2 s, then
+//! `SIGKILL` — on success, on error, on Ctrl-C and on panic alike.
+
+use crate::output::DemoSummary;
+use crate::rpc::{self, ControlClient, NotRunning, Refused, Session};
+use crate::telemetry::{self, Reader};
+use anyhow::{anyhow, Context, Result};
+use shm_types::{ControlRequest, FixedText, PlantRequestCode, PlantState, RequestCode, Telemetry};
+use std::fs::File;
+use std::io::{IsTerminal, Write};
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// How long the daemon and the plant get to come up.
+pub const STARTUP_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// How long a child gets between `SIGTERM` and `SIGKILL`.
+pub const STOP_GRACE: Duration = Duration::from_secs(2);
+
+/// Progress report period.
+const PROGRESS_PERIOD: Duration = Duration::from_millis(250);
+
+/// Default desired pose c*Mo: 0.5 m in front of the camera, no rotation
+/// (translation m, θu rad).
+pub const DEFAULT_TARGET: [f64; 6] = [0.0, 0.0, 0.5, 0.0, 0.0, 0.0];
+
+/// Validated options of a demo run.
+#[derive(Debug, Clone)]
+pub struct DemoPlan {
+    pub scheme: String,
+    pub servod: PathBuf,
+    pub viper_sim: PathBuf,
+    pub config: Option<PathBuf>,
+    pub plant_config: Option<PathBuf>,
+    /// c*Mo: translation m, θu rad.
+    pub target: [f64; 6],
+    pub timeout: Duration,
+    pub threshold_px: f64,
+    pub settle: Duration,
+    /// Where the children's logs go, and whether we made (and may remove) it.
+    pub log_dir: PathBuf,
+    pub log_dir_is_temporary: bool,
+}
+
+/// `name` in the directory of the running executable.
+pub fn sibling_binary(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot locate the servoctl executable")?;
+    let dir = exe
+        .parent()
+        .ok_or_else(|| anyhow!("servoctl has no parent directory"))?;
+    Ok(dir.join(name))
+}
+
+/// Checks that a binary exists, with a hint on how to get it.
+pub fn check_binary(path: &Path, flag: &str) -> Result<()> {
+    if path.is_file() {
+        Ok(())
+    } else {
+        Err(anyhow!(
+            "{} not found (looked for {}): build it next to servoctl (`cargo build -p daemon -p sim_plant`) or pass {flag} PATH",
+            path.file_name().and_then(|n| n.to_str()).unwrap_or("binary"),
+            path.display()
+        ))
+    }
+}
+
+/// Decides when the error has settled: `error_px < threshold_px` on every
+/// sample for `settle` of sample time (`stamp_ns`). A NaN error (fault, no
+/// image task) or one sample above the threshold restarts the window.
+#[derive(Debug, Clone)]
+pub struct ConvergenceDetector {
+    threshold_px: f64,
+    settle_ns: u64,
+    below_since_ns: Option<u64>,
+}
+
+impl ConvergenceDetector {
+    pub fn new(threshold_px: f64, settle: Duration) -> Self {
+        Self {
+            threshold_px,
+            settle_ns: settle.as_nanos() as u64,
+            below_since_ns: None,
+        }
+    }
+
+    /// Feeds one sample; returns the stamp at which the settled window began
+    /// once it has lasted `settle`.
+    pub fn feed(&mut self, stamp_ns: u64, error_px: f64) -> Option<u64> {
+        let below = error_px.is_finite() && error_px < self.threshold_px;
+        if !below {
+            self.below_since_ns = None;
+            return None;
+        }
+        let since = *self.below_since_ns.get_or_insert(stamp_ns);
+        (stamp_ns.saturating_sub(since) >= self.settle_ns).then_some(since)
+    }
+}
+
+/// CLOCK_MONOTONIC in ns, the clock of every `stamp_ns`.
+fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// A started child process and its log file.
+struct ChildProcess {
+    name: &'static str,
+    child: Child,
+    log: PathBuf,
+}
+
+/// The demo's children. Dropping it stops them (SIGTERM, grace, SIGKILL).
+#[derive(Default)]
+pub struct Children {
+    procs: Vec<ChildProcess>,
+}
+
+impl Children {
+    /// Starts `path args…` with stdout and stderr into `log`.
+    fn spawn(
+        &mut self,
+        name: &'static str,
+        path: &Path,
+        args: &[String],
+        log: PathBuf,
+    ) -> Result<()> {
+        let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
+        let err = out.try_clone().context("cannot duplicate the log file")?;
+        let mut command = Command::new(path);
+        command
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(out)
+            .stderr(err)
+            .process_group(0);
+        // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
+        unsafe {
+            command.pre_exec(|| {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                Ok(())
+            });
+        }
+        let child = command
+            .spawn()
+            .with_context(|| format!("cannot start {} ({})", name, path.display()))?;
+        tracing::info!(name, pid = child.id(), log = %log.display(), "started");
+        self.procs.push(ChildProcess { name, child, log });
+        Ok(())
+    }
+
+    /// Fails when a child has exited, quoting the end of its log.
+    fn check_alive(&mut self) -> Result<()> {
+        for p in &mut self.procs {
+            if let Some(status) = p.child.try_wait().context("cannot poll a child")? {
+                return Err(anyhow!(
+                    "{} exited early ({status}); end of {}:\n{}",
+                    p.name,
+                    p.log.display(),
+                    log_tail(&p.log, 15)
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// SIGTERM to every child (the daemon first, so it zeroes the command
+    /// while the plant still listens), wait up to `STOP_GRACE`, then SIGKILL.
+    pub fn stop_all(&mut self) {
+        for p in self.procs.iter_mut().rev() {
+            if let Ok(None) = p.child.try_wait() {
+                // SAFETY: plain kill(2) on the pid of a child we have not reaped yet.
+                unsafe { libc::kill(p.child.id() as libc::pid_t, libc::SIGTERM) };
+            }
+        }
+        let deadline = Instant::now() + STOP_GRACE;
+        for p in self.procs.iter_mut().rev() {
+            loop {
+                match p.child.try_wait() {
+                    Ok(Some(status)) => {
+                        tracing::info!(name = p.name, %status, "stopped");
+                        break;
+                    }
+                    Ok(None) if Instant::now() < deadline => {
+                        std::thread::sleep(Duration::from_millis(10))
+                    }
+                    _ => {
+                        eprintln!(
+                            "warning: {} ignored SIGTERM for {:?}; killing it",
+                            p.name, STOP_GRACE
+                        );
+                        let _ = p.child.kill();
+                        let _ = p.child.wait();
+                        break;
+                    }
+                }
+            }
+        }
+        self.procs.clear();
+    }
+}
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        self.stop_all();
+    }
+}
+
+/// The last `n` lines of a log file.
+fn log_tail(path: &Path, n: usize) -> String {
+    match std::fs::read_to_string(path) {
+        Ok(text) => {
+            let lines: Vec<&str> = text.lines().collect();
+            let start = lines.len().saturating_sub(n);
+            let tail = lines[start..].join("\n");
+            if tail.is_empty() {
+                "(empty)".to_string()
+            } else {
+                tail
+            }
+        }
+        Err(e) => format!("(cannot read: {e})"),
+    }
+}
+
+/// Fails when Ctrl-C was pressed.
+fn check_interrupt() -> Result<()> {
+    if crate::interrupted() {
+        Err(crate::Interrupted.into())
+    } else {
+        Ok(())
+    }
+}
+
+/// Polls `Status` until the daemon answers (children checked meanwhile).
+fn wait_for_daemon(control: &ControlClient, children: &mut Children, ns: &str) -> Result<()> {
+    let deadline = Instant::now() + STARTUP_TIMEOUT;
+    loop {
+        children.check_alive()?;
+        check_interrupt()?;
+        let error = match control.call(
+            ControlRequest::new(RequestCode::Status),
+            rpc::RESPONSE_TIMEOUT,
+        ) {
+            Ok(response) => match rpc::check(&response) {
+                Ok(()) => return Ok(()),
+                Err(refused) => return Err(refused.into()),
+            },
+            Err(e) => e,
+        };
+        if Instant::now() >= deadline {
+            return Err(error.context(format!(
+                "servod did not answer Status within {} s on namespace {ns}",
+                STARTUP_TIMEOUT.as_secs()
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Waits for the plant's joint state and enables velocity control if the
+/// plant is stopped (an emergency stop is left alone and reported).
+fn ensure_plant_enabled(session: &Session, children: &mut Children) -> Result<()> {
+    let deadline = Instant::now() + STARTUP_TIMEOUT;
+    let mut reader = loop {
+        children.check_alive()?;
+        check_interrupt()?;
+        match telemetry::open_joint_state(session) {
+            Ok(r) => break r,
+            Err(e) if e.is::<NotRunning>() && Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_millis(50))
+            }
+            Err(e) => return Err(e.context("viper-sim did not come up")),
+        }
+    };
+    let state = loop {
+        children.check_alive()?;
+        check_interrupt()?;
+        if let Some(j) = reader.wait_next(Duration::from_millis(100))? {
+            break j;
+        }
+        if Instant::now() >= deadline {
+            return Err(anyhow!(
+                "viper-sim publishes no joint state (waited {} s)",
+                STARTUP_TIMEOUT.as_secs()
+            ));
+        }
+    };
+    match PlantState::try_from(state.plant_state) {
+        Ok(PlantState::VelocityControl) => Ok(()),
+        Ok(PlantState::Stopped) => {
+            let response = rpc::plant_request(session, PlantRequestCode::Enable)?;
+            if response.code == 0 {
+                tracing::info!("plant enabled");
+                Ok(())
+            } else {
+                Err(anyhow!("viper-sim refused Enable: {}", response.message))
+            }
+        }
+        Ok(PlantState::EmergencyStop) => Err(anyhow!("viper-sim is in emergency stop")),
+        Err(e) => Err(anyhow!("viper-sim reports an {e}")),
+    }
+}
+
+/// Progress lines on stderr: rewritten in place on a terminal.
+struct Progress {
+    tty: bool,
+    last: Option<Instant>,
+    dirty: bool,
+}
+
+impl Progress {
+    fn new() -> Self {
+        Self {
+            tty: std::io::stderr().is_terminal(),
+            last: None,
+            dirty: false,
+        }
+    }
+
+    fn update(&mut self, elapsed: Duration, t: Option<&Telemetry>) {
+        let now = Instant::now();
+        if self
+            .last
+            .is_some_and(|l| now.duration_since(l) < PROGRESS_PERIOD)
+        {
+            return;
+        }
+        self.last = Some(now);
+        let line = match t {
+            Some(t) => format!(
+                "t = {:6.2} s  error {:>9} px  ‖e‖ {:.3e}  fault {}",
+                elapsed.as_secs_f64(),
+                if t.error_px.is_finite() {
+                    format!("{:.2}", t.error_px)
+                } else {
+                    "n/a".into()
+                },
+                t.error_norm,
+                shm_types::fault::describe(t.fault)
+            ),
+            None => format!("t = {:6.2} s  (no telemetry yet)", elapsed.as_secs_f64()),
+        };
+        let mut err = std::io::stderr().lock();
+        if self.tty {
+            let _ = write!(err, "\r\x1b[K{line}");
+            self.dirty = true;
+        } else {
+            let _ = writeln!(err, "{line}");
+        }
+    }
+
+    fn finish(&mut self) {
+        if self.dirty {
+            eprintln!();
+            self.dirty = false;
+        }
+    }
+}
+
+/// What the servoing loop saw.
+struct Servoed {
+    converged_at_ns: Option<u64>,
+    last: Option<Telemetry>,
+    samples: u64,
+}
+
+/// Reads telemetry until converged, `timeout`, Ctrl-C or a dead child.
+fn servo(
+    plan: &DemoPlan,
+    reader: &mut Reader<Telemetry>,
+    children: &mut Children,
+    applied_tick: u64,
+    started: Instant,
+) -> Result<Servoed> {
+    let mut detector = ConvergenceDetector::new(plan.threshold_px, plan.settle);
+    let mut progress = Progress::new();
+    let mut out = Servoed {
+        converged_at_ns: None,
+        last: None,
+        samples: 0,
+    };
+    let mut last_sample = Instant::now();
+    let result = loop {
+        if let Err(e) = children.check_alive().and_then(|()| check_interrupt()) {
+            break Err(e);
+        }
+        loop {
+            match reader.next() {
+                Ok(Some(t)) => {
+                    out.samples += 1;
+                    last_sample = Instant::now();
+                    if t.tick < applied_tick {
+                        continue;
+                    }
+                    out.last = Some(t);
+                    if let Some(since) = detector.feed(t.stamp_ns, t.error_px) {
+                        out.converged_at_ns = Some(since);
+                        break;
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => return Err(e),
+            }
+        }
+        progress.update(started.elapsed(), out.last.as_ref());
+        if out.converged_at_ns.is_some() || started.elapsed() >= plan.timeout {
+            break Ok(());
+        }
+        if last_sample.elapsed() >= telemetry::STALL_TIMEOUT {
+            break Err(anyhow!(
+                "servod stopped publishing telemetry for {} s",
+                telemetry::STALL_TIMEOUT.as_secs()
+            ));
+        }
+        std::thread::sleep(telemetry::POLL);
+    };
+    progress.finish();
+    result.map(|()| out)
+}
+
+/// Runs the whole demo and returns its summary (children stopped on return).
+pub fn run(plan: &DemoPlan) -> Result<DemoSummary> {
+    let ns = format!("demo-{}", std::process::id());
+    std::fs::create_dir_all(&plan.log_dir)
+        .with_context(|| format!("cannot create the log directory {}", plan.log_dir.display()))?;
+    let mut children = Children::default();
+    let result = run_with(plan, &ns, &mut children);
+    children.stop_all();
+    match &result {
+        Ok(_) if plan.log_dir_is_temporary => {
+            let _ = std::fs::remove_dir_all(&plan.log_dir);
+        }
+        Ok(_) => {}
+        Err(_) => eprintln!(
+            "note: logs of servod and viper-sim are in {}",
+            plan.log_dir.display()
+        ),
+    }
+    result
+}
+
+fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSummary> {
+    let started = Instant::now();
+    let mut plant_args = vec!["--namespace".to_string(), ns.to_string()];
+    if let Some(c) = &plan.plant_config {
+        plant_args.extend(["--config".to_string(), c.display().to_string()]);
+    }
+    let mut daemon_args = vec!["--namespace".to_string(), ns.to_string()];
+    if let Some(c) = &plan.config {
+        daemon_args.extend(["--config".to_string(), c.display().to_string()]);
+    }
+    children.spawn(
+        "viper-sim",
+        &plan.viper_sim,
+        &plant_args,
+        plan.log_dir.join("viper-sim.log"),
+    )?;
+    children.spawn(
+        "servod",
+        &plan.servod,
+        &daemon_args,
+        plan.log_dir.join("servod.log"),
+    )?;
+    eprintln!("demo: started viper-sim and servod on namespace {ns}");
+
+    let session = Session::open(ns)?;
+    let control = session.control()?;
+    wait_for_daemon(&control, children, ns)?;
+    ensure_plant_enabled(&session, children)?;
+    let mut reader = telemetry::open_telemetry(&session)?;
+
+    let mut target = ControlRequest::new(RequestCode::SetTarget);
+    target.values = plan.target;
+    control.request(target)?;
+    let mut switch = ControlRequest::new(RequestCode::Switch);
+    switch.name = FixedText::new(&plan.scheme);
+    let switch_ns = monotonic_ns();
+    let servo_started = Instant::now();
+    let applied_tick = control.request(switch)?.applied_tick;
+    eprintln!(
+        "demo: servoing with {} from tick {applied_tick}",
+        plan.scheme
+    );
+
+    let servoed = servo(plan, &mut reader, children, applied_tick, servo_started)?;
+    let status = control.status()?;
+    let final_error_px = servoed.last.map_or(status.error_px, |t| t.error_px);
+    Ok(DemoSummary {
+        namespace: ns.to_string(),
+        scheme: plan.scheme.clone(),
+        converged: servoed.converged_at_ns.is_some(),
+        time_to_converge_s: servoed
+            .converged_at_ns
+            .map(|since| since.saturating_sub(switch_ns) as f64 * 1e-9),
+        final_error_px,
+        threshold_px: plan.threshold_px,
+        settle_s: plan.settle.as_secs_f64(),
+        timeout_s: plan.timeout.as_secs_f64(),
+        elapsed_s: started.elapsed().as_secs_f64(),
+        ticks: status.ticks,
+        missed_deadlines: status.missed_deadlines,
+        worst_compute_us: status.worst_compute_ns as f64 * 1e-3,
+        faults: crate::output::fault_names(status.fault),
+        telemetry_samples: servoed.samples,
+        telemetry_dropped: reader.dropped,
+    })
+}
+
+/// Validates the demo arguments into a plan.
+pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
+    let positive = |v: f64, flag: &str| {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(Refused::local(format!(
+                "{flag} must be a positive number, got {v}"
+            )))
+        }
+    };
+    let timeout_s = positive(args.timeout_s, "--timeout-s")?;
+    let threshold_px = positive(args.threshold_px, "--threshold-px")?;
+    if !(args.settle_ms.is_finite() && args.settle_ms >= 0.0) {
+        return Err(
+            Refused::local(format!("--settle-ms must be ≥ 0, got {}", args.settle_ms)).into(),
+        );
+    }
+    let target = match &args.target {
+        None => DEFAULT_TARGET,
+        Some(v) => crate::pose_from_user(&v[..3], &v[3..], "--target")?,
+    };
+    crate::check_name(&args.scheme, 48, "--scheme")?;
+    for (file, flag) in [
+        (&args.config, "--config"),
+        (&args.plant_config, "--plant-config"),
+    ] {
+        if let Some(f) = file {
+            if !f.is_file() {
+                return Err(Refused::local(format!("{flag} {}: no such file", f.display())).into());
+            }
+        }
+    }
+    let servod = match &args.servod {
+        Some(p) => p.clone(),
+        None => sibling_binary("servod")?,
+    };
+    let viper_sim = match &args.viper_sim {
+        Some(p) => p.clone(),
+        None => sibling_binary("viper-sim")?,
+    };
+    check_binary(&servod, "--servod")?;
+    check_binary(&viper_sim, "--viper-sim")?;
+    let (log_dir, log_dir_is_temporary) = match &args.log_dir {
+        Some(d) => (d.clone(), false),
+        None => (
+            std::env::temp_dir().join(format!("servoctl-demo-{}", std::process::id())),
+            true,
+        ),
+    };
+    Ok(DemoPlan {
+        scheme: args.scheme.clone(),
+        servod,
+        viper_sim,
+        config: args.config.clone(),
+        plant_config: args.plant_config.clone(),
+        target,
+        timeout: Duration::from_secs_f64(timeout_s),
+        threshold_px,
+        settle: Duration::from_secs_f64(args.settle_ms * 1e-3),
+        log_dir,
+        log_dir_is_temporary,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn convergence_needs_the_error_below_threshold_for_the_whole_window() {
+        let mut d = ConvergenceDetector::new(0.5, Duration::from_millis(200));
+        assert_eq!(d.feed(0, 0.4), None, "window just opened");
+        assert_eq!(d.feed(199 * MS, 0.4), None, "199 ms is not enough");
+        assert_eq!(
+            d.feed(200 * MS, 0.4),
+            Some(0),
+            "200 ms below: converged since t = 0"
+        );
+    }
+
+    #[test]
+    fn one_sample_above_threshold_restarts_the_window() {
+        let mut d = ConvergenceDetector::new(0.5, Duration::from_millis(200));
+        d.feed(0, 0.1);
+        d.feed(100 * MS, 0.6);
+        assert_eq!(d.feed(250 * MS, 0.1), None, "window restarted at 250 ms");
+        assert_eq!(d.feed(450 * MS, 0.1), Some(250 * MS), "settled from 250 ms");
+    }
+
+    #[test]
+    fn a_nan_error_never_counts_as_converged() {
+        let mut d = ConvergenceDetector::new(0.5, Duration::ZERO);
+        assert_eq!(
+            d.feed(0, f64::NAN),
+            None,
+            "NaN (fault) is not below threshold"
+        );
+        assert_eq!(
+            d.feed(MS, 0.49),
+            Some(MS),
+            "with no settle time one sample suffices"
+        );
+    }
+
+    #[test]
+    fn missing_binaries_are_reported_with_the_flag_to_fix_it() {
+        let err = check_binary(Path::new("/nonexistent/servod"), "--servod").expect_err("missing");
+        let msg = err.to_string();
+        assert!(
+            msg.contains("/nonexistent/servod") && msg.contains("--servod"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn children_are_stopped_when_the_guard_drops() {
+        let dir = std::env::temp_dir().join(format!("servoctl-guard-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let mut children = Children::default();
+        children
+            .spawn(
+                "sleep",
+                Path::new("/bin/sleep"),
+                &["30".to_string()],
+                dir.join("sleep.log"),
+            )
+            .expect("spawn sleep");
+        let pid = children.procs[0].child.id() as libc::pid_t;
+        let t0 = Instant::now();
+        drop(children);
+        assert!(
+            t0.elapsed() < STOP_GRACE,
+            "sleep obeys SIGTERM at once: {:?}",
+            t0.elapsed()
+        );
+        // SAFETY: signal 0 only checks whether the pid exists.
+        let alive = unsafe { libc::kill(pid, 0) } == 0;
+        assert!(!alive, "the child must be gone (and reaped) after drop");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_child_that_ignores_sigterm_is_killed_after_the_grace_time() {
+        let dir = std::env::temp_dir().join(format!("servoctl-kill-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let mut children = Children::default();
+        let script = "trap '' TERM; echo ready; while true; do sleep 0.05; done".to_string();
+        children
+            .spawn(
+                "stubborn",
+                Path::new("/bin/sh"),
+                &["-c".to_string(), script],
+                dir.join("s.log"),
+            )
+            .expect("spawn sh");
+        // Let the shell install its trap before we signal it.
+        let log = dir.join("s.log");
+        let t_wait = Instant::now();
+        while !std::fs::read_to_string(&log)
+            .unwrap_or_default()
+            .contains("ready")
+            && t_wait.elapsed() < Duration::from_secs(5)
+        {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let t0 = Instant::now();
+        children.stop_all();
+        let took = t0.elapsed();
+        assert!(
+            took >= STOP_GRACE,
+            "SIGKILL only after the grace time: {took:?}"
+        );
+        assert!(
+            took < STOP_GRACE + Duration::from_secs(1),
+            "then at once: {took:?}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn an_exited_child_is_reported_with_its_log() {
+        let dir = std::env::temp_dir().join(format!("servoctl-exit-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let mut children = Children::default();
+        let script = "echo 'bad config: no such key'; exit 4".to_string();
+        children
+            .spawn(
+                "servod",
+                Path::new("/bin/sh"),
+                &["-c".to_string(), script],
+                dir.join("d.log"),
+            )
+            .expect("spawn sh");
+        let t0 = Instant::now();
+        let err = loop {
+            if let Err(e) = children.check_alive() {
+                break e;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(5),
+                "the child should exit"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        let msg = err.to_string();
+        assert!(
+            msg.contains("servod exited early") && msg.contains("bad config"),
+            "{msg}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

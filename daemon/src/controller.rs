@@ -1,0 +1,530 @@
+//! The controller: one tick from (joint sample, sensor sample) to a joint
+//! velocity command and a telemetry record, plus the handling of client
+//! requests at tick boundaries. No I/O and no clock: the loop (`rt`), the
+//! tests and the offline replay drive it alike, so a run is reproducible.
+
+use crate::control::registry::Registry;
+use crate::control::{norm, ControlLaw, Dims, LawError, TickReport, MAX_DOF};
+use crate::task::{TaskBuilder, TaskConfig, MAX_CONSTRAINTS, MAX_TASK};
+use core::fmt::Write;
+use shm_types::{
+    fault, ControlRequest, ControlResponse, FixedText, JointState, JointVelocityCommand,
+    MalformedSample, ParamInfo, PlantState, RequestCode, ResponseCode, SensorSample,
+    StatusSnapshot, Telemetry, MAX_WEIGHTS,
+};
+
+/// Loop-level settings the controller needs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// Control period, ns.
+    pub period_ns: u64,
+    /// Samples older than this are stale (real-time mode only), ns.
+    pub max_sample_age_ns: u64,
+    /// Blend time of a scheme switch and of the ramp after a fault, s.
+    pub blend_s: f64,
+    /// Lockstep: no wall-clock staleness, time from the plant's sim time.
+    pub lockstep: bool,
+    /// Scheme active at start.
+    pub initial_scheme: String,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            period_ns: 1_000_000,
+            max_sample_age_ns: 20_000_000,
+            blend_s: 0.1,
+            lockstep: false,
+            initial_scheme: "hold".into(),
+        }
+    }
+}
+
+/// Counters kept across ticks (read by status and telemetry).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Counters {
+    pub ticks: u64,
+    pub fault_ticks: u64,
+    pub rejected_samples: u64,
+    pub missed_deadlines: u64,
+    pub worst_compute_ns: u64,
+}
+
+/// The daemon's state machine around the control laws.
+pub struct Controller {
+    pub config: ControllerConfig,
+    registry: Registry,
+    active: usize,
+    builder: TaskBuilder,
+    /// Command at the start of the current blend, and its start tick.
+    blend_from: [f64; MAX_DOF],
+    blend_start: u64,
+    blend_from_name: FixedText<16>,
+    /// The law's raw output and the blended command of the last tick.
+    dq_law: [f64; MAX_DOF],
+    pub command: JointVelocityCommand,
+    pub telemetry: Telemetry,
+    report: TickReport,
+    pub counters: Counters,
+    fault: u32,
+    tick: u64,
+    /// Real-time options (bit 0 SCHED_FIFO, 1 mlockall, 2 affinity).
+    pub rt_requested: u32,
+    pub rt_granted: u32,
+    pub start_ns: u64,
+    pub last_now_ns: u64,
+}
+
+/// Sizes every law is built for.
+pub const DIMS: Dims = Dims { max_task: MAX_TASK, max_constraints: MAX_CONSTRAINTS, dof: MAX_DOF };
+
+/// Why the controller could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    #[error("unknown scheme {name:?} (--scheme); available: {available}")]
+    UnknownScheme { name: String, available: String },
+}
+
+impl Controller {
+    pub fn new(config: ControllerConfig, task: TaskConfig) -> Result<Self, ControllerError> {
+        let registry = Registry::new(DIMS);
+        let active = registry.index_of(&config.initial_scheme).ok_or_else(|| {
+            ControllerError::UnknownScheme {
+                name: config.initial_scheme.clone(),
+                available: registry.names_joined(),
+            }
+        })?;
+        let mut telemetry = Telemetry::default();
+        telemetry.scheme = FixedText::new(registry.get(active).name());
+        Ok(Self {
+            config,
+            registry,
+            active,
+            builder: TaskBuilder::new(task),
+            blend_from: [0.0; MAX_DOF],
+            blend_start: 0,
+            blend_from_name: FixedText::default(),
+            dq_law: [0.0; MAX_DOF],
+            command: JointVelocityCommand::default(),
+            telemetry,
+            report: TickReport::empty(),
+            counters: Counters::default(),
+            fault: fault::JOINT_STALE | fault::SENSOR_STALE,
+            tick: 0,
+            rt_requested: 0,
+            rt_granted: 0,
+            start_ns: 0,
+            last_now_ns: 0,
+        })
+    }
+
+    /// Runs every law once on a synthetic input so per-thread buffers
+    /// (faer's matmul arena) are allocated now, on the calling thread.
+    pub fn warm_up(&mut self) {
+        crate::control::linalg::Svd::new(MAX_TASK + MAX_CONSTRAINTS, MAX_DOF).warm_up();
+    }
+
+    pub fn scheme(&self) -> &'static str {
+        self.registry.get(self.active).name()
+    }
+
+    pub fn fault(&self) -> u32 {
+        self.fault
+    }
+
+    pub fn tick_index(&self) -> u64 {
+        self.tick
+    }
+
+    pub fn builder(&self) -> &TaskBuilder {
+        &self.builder
+    }
+
+    /// One control tick. `now_ns` is the monotonic time of the tick (used
+    /// only for staleness in real-time mode); `joint`/`sensor` are the latest
+    /// samples, if any. Fills `self.command` and `self.telemetry`.
+    pub fn step(
+        &mut self,
+        now_ns: u64,
+        joint: Option<&JointState>,
+        sensor: Option<&SensorSample>,
+    ) -> &JointVelocityCommand {
+        self.last_now_ns = now_ns;
+        let mut dq = [0.0; MAX_DOF];
+        let fault = match self.check_samples(now_ns, joint, sensor) {
+            Ok((j, s)) => self.compute(j, s),
+            Err(bits) => bits,
+        };
+        if fault == 0 {
+            self.blend(&mut dq);
+        } else {
+            self.enter_fault();
+        }
+        self.fault = fault;
+        self.counters.ticks += 1;
+        if fault != 0 {
+            self.counters.fault_ticks += 1;
+        }
+        self.fill_command(&dq, joint, sensor);
+        self.fill_telemetry(&dq);
+        self.tick += 1;
+        &self.command
+    }
+
+    /// Validates and dates the samples; returns fault bits when unusable.
+    fn check_samples<'a>(
+        &mut self,
+        now_ns: u64,
+        joint: Option<&'a JointState>,
+        sensor: Option<&'a SensorSample>,
+    ) -> Result<(&'a JointState, &'a SensorSample), u32> {
+        let (Some(j), Some(s)) = (joint, sensor) else {
+            let mut bits = 0;
+            if joint.is_none() {
+                bits |= fault::JOINT_STALE;
+            }
+            if sensor.is_none() {
+                bits |= fault::SENSOR_STALE;
+            }
+            return Err(bits);
+        };
+        let mut bits = 0;
+        for r in [j.validate(), s.validate()] {
+            if let Err(e) = r {
+                self.counters.rejected_samples += 1;
+                bits |= match e {
+                    MalformedSample::NonFinite(_) => fault::NON_FINITE,
+                    _ => fault::MALFORMED,
+                };
+            }
+        }
+        if !self.config.lockstep {
+            let age = |stamp: u64| now_ns.saturating_sub(stamp);
+            if age(j.stamp_ns) > self.config.max_sample_age_ns {
+                bits |= fault::JOINT_STALE;
+            }
+            if age(s.stamp_ns) > self.config.max_sample_age_ns {
+                bits |= fault::SENSOR_STALE;
+            }
+        }
+        if bits == 0 && j.plant_state != PlantState::VelocityControl.code() {
+            bits |= fault::PLANT_NOT_READY;
+        }
+        if bits != 0 {
+            return Err(bits);
+        }
+        Ok((j, s))
+    }
+
+    /// Builds the task and runs the active law into `dq_law`.
+    fn compute(&mut self, joint: &JointState, sensor: &SensorSample) -> u32 {
+        if let Err(bits) = self.builder.build(joint, sensor) {
+            return bits;
+        }
+        let n = self.builder.dof();
+        let time_s = if self.config.lockstep {
+            joint.sim_time_ns as f64 * 1e-9
+        } else {
+            self.tick as f64 * self.config.period_ns as f64 * 1e-9
+        };
+        let dt_s = self.config.period_ns as f64 * 1e-9;
+        let input = self.builder.input(time_s, dt_s);
+        let law: &mut dyn ControlLaw = self.registry.get_mut(self.active);
+        self.dq_law = [0.0; MAX_DOF];
+        match law.compute(&input, &mut self.dq_law[..n]) {
+            Ok(report) => self.report = report,
+            Err(LawError::NonFinite) => return fault::NON_FINITE,
+            Err(_) => return fault::SOLVER,
+        }
+        if !self.dq_law.iter().all(|v| v.is_finite()) {
+            return fault::NON_FINITE_COMMAND;
+        }
+        0
+    }
+
+    /// Bumpless output: ramps linearly from the command held at the last
+    /// switch (or zero after a fault) to the law's output over `blend_s`.
+    fn blend(&mut self, dq: &mut [f64; MAX_DOF]) {
+        let b = self.blend_factor();
+        for i in 0..MAX_DOF {
+            dq[i] = (1.0 - b) * self.blend_from[i] + b * self.dq_law[i];
+        }
+    }
+
+    fn blend_factor(&self) -> f64 {
+        let ticks = self.config.blend_s * 1e9 / self.config.period_ns as f64;
+        if ticks < 1.0 {
+            return 1.0;
+        }
+        ((self.tick.saturating_sub(self.blend_start)) as f64 / ticks).min(1.0)
+    }
+
+    /// In a fault the command is zero, and leaving it ramps up from zero.
+    fn enter_fault(&mut self) {
+        self.blend_from = [0.0; MAX_DOF];
+        self.blend_start = self.tick + 1;
+        self.blend_from_name = FixedText::new("fault");
+    }
+
+    fn fill_command(
+        &mut self,
+        dq: &[f64; MAX_DOF],
+        joint: Option<&JointState>,
+        sensor: Option<&SensorSample>,
+    ) {
+        let c = &mut self.command;
+        c.seq = self.tick;
+        c.tick = self.tick;
+        c.stamp_ns = self.last_now_ns;
+        c.fault = self.fault;
+        c.dq = *dq;
+        c.joint_seq = joint.map_or(0, |j| j.seq);
+        c.joint_stamp_ns = joint.map_or(0, |j| j.stamp_ns);
+        c.sensor_seq = sensor.map_or(0, |s| s.seq);
+        c.sensor_stamp_ns = sensor.map_or(0, |s| s.stamp_ns);
+    }
+
+    fn fill_telemetry(&mut self, dq: &[f64; MAX_DOF]) {
+        let healthy = self.fault == 0;
+        let b = self.blend_factor_for_telemetry();
+        let law = self.registry.get(self.active);
+        let t = &mut self.telemetry;
+        t.seq = self.tick;
+        t.tick = self.tick;
+        t.stamp_ns = self.last_now_ns;
+        t.fault = self.fault;
+        t.scheme = FixedText::new(law.name());
+        t.blend = b;
+        t.blend_from = if b < 1.0 { self.blend_from_name } else { FixedText::default() };
+        t.dq = *dq;
+        let n = self.builder.dof();
+        let (q_min, q_max) = self.builder.q_limits();
+        t.q = [0.0; MAX_DOF];
+        t.joint_limit_distance = [0.0; MAX_DOF];
+        for i in 0..n {
+            let q = self.builder.q()[i];
+            t.q[i] = q;
+            let range = q_max[i] - q_min[i];
+            t.joint_limit_distance[i] = ((q - q_min[i]).min(q_max[i] - q)) / range;
+        }
+        t.n_points = self.builder.n_points as u32;
+        t.points_px = self.builder.points_px;
+        t.desired_px = self.builder.desired_px;
+        t.error_px = self.builder.error_px;
+        t.missed_deadlines = self.counters.missed_deadlines;
+        t.worst_compute_ns = self.counters.worst_compute_ns;
+        t.lambda = law.params().value_of("lambda").unwrap_or(f64::NAN);
+        if healthy {
+            let r = &self.report;
+            t.error_norm = r.error_norm;
+            t.lambda = r.lambda;
+            t.secondary_cost = r.secondary_cost;
+            t.task_rank = r.task_rank;
+            t.projector_rank = r.projector_rank;
+            t.active_constraints = r.active_constraints;
+            t.alpha = r.alpha;
+            let w = law.weights();
+            let k = w.len().min(MAX_WEIGHTS);
+            t.n_weights = k as u32;
+            t.weights[..k].copy_from_slice(&w[..k]);
+        }
+    }
+
+    fn blend_factor_for_telemetry(&self) -> f64 {
+        if self.fault != 0 {
+            0.0
+        } else {
+            self.blend_factor()
+        }
+    }
+
+    /// Records the tick's timing (called by the loop after publishing).
+    pub fn record_timing(&mut self, compute_ns: u64, tick_ns: u64, wake_jitter_ns: i64, missed: bool) {
+        if missed {
+            self.counters.missed_deadlines += 1;
+        }
+        self.counters.worst_compute_ns = self.counters.worst_compute_ns.max(compute_ns);
+        let t = &mut self.telemetry;
+        t.compute_ns = compute_ns;
+        t.tick_ns = tick_ns;
+        t.wake_jitter_ns = wake_jitter_ns;
+        t.missed_deadlines = self.counters.missed_deadlines;
+        t.worst_compute_ns = self.counters.worst_compute_ns;
+    }
+
+    /// Handles one client request at a tick boundary; writes the response.
+    /// Never allocates: messages are formatted into the fixed text.
+    pub fn handle(&mut self, req: &ControlRequest, resp: &mut ControlResponse) {
+        *resp = ControlResponse { id: req.id, applied_tick: self.tick, ..Default::default() };
+        let code = match req.kind() {
+            Ok(code) => code,
+            Err(e) => return reply(resp, ResponseCode::Malformed, format_args!("malformed request: {e}")),
+        };
+        match code {
+            RequestCode::Status => {}
+            RequestCode::Switch => self.switch(req.name.as_str().unwrap_or(""), resp),
+            RequestCode::SetGain => {
+                let scheme = self.scheme();
+                self.set_param(scheme, "lambda", req, resp);
+            }
+            RequestCode::SetTarget => self.set_target(&req.values, resp),
+            RequestCode::GetParam => self.get_param(req, resp),
+            RequestCode::SetParam => {
+                let full = req.name.as_str().unwrap_or("");
+                match full.split_once('.') {
+                    Some((scheme, name)) => self.set_param(scheme, name, req, resp),
+                    None => reply(
+                        resp,
+                        ResponseCode::UnknownParameter,
+                        format_args!("parameter {full:?} must be written scheme.name (e.g. classic.lambda)"),
+                    ),
+                }
+            }
+        }
+        resp.status = self.status();
+    }
+
+    fn switch(&mut self, name: &str, resp: &mut ControlResponse) {
+        let Some(i) = self.registry.index_of(name) else {
+            return self.unknown_scheme(name, resp);
+        };
+        if i != self.active {
+            self.blend_from = self.command.dq;
+            self.blend_from_name = FixedText::new(self.scheme());
+            self.blend_start = self.tick;
+            self.active = i;
+            self.registry.get_mut(i).reset();
+        }
+        resp.applied_tick = self.tick;
+        reply(resp, ResponseCode::Ok, format_args!("switched to {name} at tick {}", self.tick));
+    }
+
+    fn unknown_scheme(&self, name: &str, resp: &mut ControlResponse) {
+        resp.code = ResponseCode::UnknownScheme.code();
+        let m = &mut resp.message;
+        let _ = write!(m, "unknown scheme {name:?}; available:");
+        for n in self.registry.names() {
+            let _ = write!(m, " {n}");
+        }
+    }
+
+    fn set_param(&mut self, scheme: &str, name: &str, req: &ControlRequest, resp: &mut ControlResponse) {
+        let Some(i) = self.registry.index_of(scheme) else {
+            return self.unknown_scheme(scheme, resp);
+        };
+        let law = self.registry.get_mut(i);
+        let choice = req.choice.as_str().unwrap_or("");
+        let out = if choice.is_empty() {
+            law.params_mut().set(name, req.value)
+        } else {
+            law.params_mut().set_choice(name, choice)
+        };
+        match out {
+            Ok(()) => {
+                let v = law.params().value_of(name).unwrap_or(f64::NAN);
+                reply(resp, ResponseCode::Ok, format_args!("{scheme}.{name} = {v}"));
+            }
+            Err(e) => {
+                use crate::control::ParamError;
+                let code = match e {
+                    ParamError::Unknown | ParamError::UnknownChoice { .. } => ResponseCode::UnknownParameter,
+                    ParamError::NotFinite { .. } => ResponseCode::NotFinite,
+                    ParamError::OutOfRange { .. } => ResponseCode::OutOfRange,
+                };
+                resp.code = code.code();
+                let mut full = FixedText::<64>::default();
+                let _ = write!(full, "{scheme}.{name}");
+                let _ = e.describe(full.as_str().unwrap_or(name), law.params(), &mut resp.message);
+            }
+        }
+    }
+
+    fn get_param(&self, req: &ControlRequest, resp: &mut ControlResponse) {
+        let name = req.name.as_str().unwrap_or("");
+        let i = if name.is_empty() { Some(self.active) } else { self.registry.index_of(name) };
+        let Some(i) = i else {
+            return self.unknown_scheme(name, resp);
+        };
+        let law = self.registry.get(i);
+        let specs = law.params().specs();
+        let k = req.index as usize;
+        let Some(spec) = specs.get(k) else {
+            return reply(
+                resp,
+                ResponseCode::UnknownParameter,
+                format_args!("{} has {} parameters; index {k} is beyond", law.name(), specs.len()),
+            );
+        };
+        let mut info = ParamInfo {
+            unit: FixedText::new(spec.unit),
+            value: law.params().get(k),
+            default: spec.default,
+            min: spec.min,
+            max: spec.max,
+            index: k as u32,
+            count: specs.len() as u32,
+            ..Default::default()
+        };
+        let _ = write!(info.name, "{}.{}", law.name(), spec.name);
+        let _ = write!(info.help, "{}", spec.help);
+        if !spec.choices.is_empty() {
+            let _ = write!(info.help, " (choices:");
+            for (ci, c) in spec.choices.iter().enumerate() {
+                let _ = write!(info.help, " {ci}={c}");
+            }
+            let _ = write!(info.help, ")");
+        }
+        resp.param = info;
+    }
+
+    fn set_target(&mut self, v: &[f64; 6], resp: &mut ControlResponse) {
+        if v[2] <= 0.0 || v[3..].iter().map(|x| x * x).sum::<f64>().sqrt() > core::f64::consts::PI {
+            return reply(
+                resp,
+                ResponseCode::OutOfRange,
+                format_args!("target: the target must be in front of the camera (t_z > 0) and |θu| ≤ 180°"),
+            );
+        }
+        self.builder.config.cd_m_o = kinematics::twist::pose([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
+        reply(resp, ResponseCode::Ok, format_args!("target set at tick {}", self.tick));
+    }
+
+    /// The state `servoctl status` shows.
+    pub fn status(&self) -> StatusSnapshot {
+        let law = self.registry.get(self.active);
+        let cd = &self.builder.config.cd_m_o;
+        let tu = kinematics::twist::thetau(&cd.rotation.to_rotation_matrix());
+        let t = cd.translation.vector;
+        StatusSnapshot {
+            scheme: FixedText::new(law.name()),
+            fault: self.fault,
+            lockstep: self.config.lockstep as u32,
+            ticks: self.counters.ticks,
+            missed_deadlines: self.counters.missed_deadlines,
+            worst_compute_ns: self.counters.worst_compute_ns,
+            rejected_samples: self.counters.rejected_samples,
+            fault_ticks: self.counters.fault_ticks,
+            lambda: law.params().value_of("lambda").unwrap_or(f64::NAN),
+            error_norm: self.telemetry.error_norm,
+            error_px: self.telemetry.error_px,
+            period_ns: self.config.period_ns,
+            uptime_ns: self.last_now_ns.saturating_sub(self.start_ns),
+            pid: std::process::id(),
+            rt_granted: self.rt_granted,
+            rt_requested: self.rt_requested,
+            _pad: 0,
+            target: [t.x, t.y, t.z, tu.x, tu.y, tu.z],
+        }
+    }
+
+    /// ‖q̇‖ of the last command (tests).
+    pub fn command_norm(&self) -> f64 {
+        norm(&self.command.dq)
+    }
+}
+
+fn reply(resp: &mut ControlResponse, code: ResponseCode, msg: core::fmt::Arguments) {
+    resp.code = code.code();
+    resp.message = FixedText::default();
+    let _ = resp.message.write_fmt(msg);
+}

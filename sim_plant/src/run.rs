@@ -1,0 +1,203 @@
+//! The two loops of `viper-sim`.
+//!
+//! - Real time: every period on absolute CLOCK_MONOTONIC deadlines, take the
+//!   newest command, step by the elapsed time, publish both samples of the
+//!   same instant, notify `sample_event`, serve `plant_control`.
+//! - Lockstep: publish sample k, wait for the command answering it
+//!   (`joint_seq == k`), step exactly one period, publish k + 1. While
+//!   waiting, republish sample k every 5 ms and serve requests; simulated
+//!   time stops, so the watchdog (simulated time) never trips.
+//!
+//! Seqs start at 1 (0 means "no sample" in a command). In lockstep seq
+//! k = 1 + steps + teleports: a teleport publishes a fresh sample under a new
+//! seq, so a command computed from the old joints is never applied.
+
+use crate::clock::{monotonic_ns, sleep_until};
+use crate::io::{record_latency, PlantIo};
+use crate::latency::LatencyHistogram;
+use crate::plant::{Outputs, Plant, Stamp};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Lockstep: republish the pending sample this often (wall time), ns.
+pub const REPUBLISH_NS: u64 = 5_000_000;
+/// Lockstep: longest wait for a command between checks.
+pub const LOCKSTEP_POLL: Duration = Duration::from_micros(50);
+/// Reporter period (counters logged at debug level), ns.
+const REPORT_NS: u64 = 1_000_000_000;
+
+/// When to stop.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RunLimits {
+    /// Wall-clock run time, s.
+    pub duration_s: Option<f64>,
+    /// Lockstep only: simulated run time, s.
+    pub sim_duration_s: Option<f64>,
+}
+
+/// What a run measured.
+#[derive(Debug, Clone)]
+pub struct RunStats {
+    /// Loop iterations that published a sample (real time) or steps (lockstep).
+    pub ticks: u64,
+    /// Real time: deadlines passed without a tick (the loop woke too late).
+    pub missed_deadlines: u64,
+    /// Real time: worst wake-up delay after a deadline, ns.
+    pub worst_wake_late_ns: u64,
+    /// Lockstep: commands whose `joint_seq` answered another sample.
+    pub stale_commands: u64,
+    /// Lockstep: republications of a pending sample.
+    pub republished: u64,
+    /// Command latency: arrival − `joint_stamp_ns` of its sample.
+    pub latency: LatencyHistogram,
+}
+
+impl RunStats {
+    fn new() -> Self {
+        Self {
+            ticks: 0,
+            missed_deadlines: 0,
+            worst_wake_late_ns: 0,
+            stale_commands: 0,
+            republished: 0,
+            latency: LatencyHistogram::new(),
+        }
+    }
+}
+
+struct Clock {
+    start_ns: u64,
+    end_ns: Option<u64>,
+    next_report_ns: u64,
+}
+
+impl Clock {
+    fn new(limits: &RunLimits) -> Self {
+        let start_ns = monotonic_ns();
+        let end_ns = limits.duration_s.map(|d| start_ns.saturating_add((d.max(0.0) * 1e9) as u64));
+        Self { start_ns, end_ns, next_report_ns: start_ns + REPORT_NS }
+    }
+
+    fn expired(&self, now: u64) -> bool {
+        matches!(self.end_ns, Some(end) if now >= end)
+    }
+
+    fn report(&mut self, now: u64, plant: &Plant, io: &PlantIo, stats: &RunStats) {
+        if now < self.next_report_ns {
+            return;
+        }
+        self.next_report_ns = now + REPORT_NS;
+        tracing::debug!(
+            uptime_s = (now - self.start_ns) as f64 * 1e-9,
+            ticks = stats.ticks,
+            missed = stats.missed_deadlines,
+            counters = ?plant.counters(),
+            io = ?io.counters,
+            "plant running"
+        );
+    }
+}
+
+/// Real-time loop until `stop` or the wall-clock limit.
+pub fn run_realtime(plant: &mut Plant, io: &mut PlantIo, limits: &RunLimits, stop: &AtomicBool) -> RunStats {
+    let mut stats = RunStats::new();
+    let mut clock = Clock::new(limits);
+    let period_ns = (plant.period_s() * 1e9).round().max(1.0) as u64;
+    let max_dt_s = plant.config().watchdog_s.max(plant.period_s());
+    let mut next = clock.start_ns;
+    let mut last_step = clock.start_ns;
+    let mut seq = 0;
+    while !stop.load(Ordering::Relaxed) {
+        sleep_until(next);
+        let now = monotonic_ns();
+        if clock.expired(now) {
+            break;
+        }
+        stats.worst_wake_late_ns = stats.worst_wake_late_ns.max(now.saturating_sub(next));
+        io.drain_commands(|cmd| {
+            record_latency(&mut stats.latency, cmd, now);
+            let _ = plant.receive_command(cmd);
+        });
+        let dt_s = ((now - last_step) as f64 * 1e-9).min(max_dt_s);
+        last_step = now;
+        plant.step(None, dt_s);
+        seq += 1;
+        let out = plant.sample(Stamp { seq, stamp_ns: now });
+        io.publish(&out);
+        io.serve_requests(plant);
+        stats.ticks += 1;
+        clock.report(now, plant, io, &stats);
+        next += period_ns;
+        while next <= now {
+            next += period_ns;
+            stats.missed_deadlines += 1;
+        }
+    }
+    stats
+}
+
+/// What the lockstep loop is waiting for.
+struct Pending {
+    seq: u64,
+    out: Outputs,
+    published_ns: u64,
+}
+
+impl Pending {
+    fn publish(plant: &mut Plant, io: &mut PlantIo, seq: u64) -> Self {
+        let now = monotonic_ns();
+        let out = plant.sample(Stamp { seq, stamp_ns: now });
+        io.publish(&out);
+        Self { seq, out, published_ns: now }
+    }
+}
+
+/// Lockstep loop until `stop`, the wall-clock or the simulated-time limit.
+pub fn run_lockstep(plant: &mut Plant, io: &mut PlantIo, limits: &RunLimits, stop: &AtomicBool) -> RunStats {
+    plant.set_lockstep(true);
+    let mut stats = RunStats::new();
+    let mut clock = Clock::new(limits);
+    let sim_end_ns = limits.sim_duration_s.map(|d| (d.max(0.0) * 1e9) as u64);
+    let mut pending = Pending::publish(plant, io, 1);
+    while !stop.load(Ordering::Relaxed) {
+        let now = monotonic_ns();
+        if clock.expired(now) || matches!(sim_end_ns, Some(end) if plant.time_ns() >= end) {
+            break;
+        }
+        if io.serve_requests(plant) {
+            pending = Pending::publish(plant, io, pending.seq + 1);
+        }
+        if answered(plant, io, pending.seq, &mut stats) {
+            plant.step(None, plant.period_s());
+            stats.ticks += 1;
+            pending = Pending::publish(plant, io, pending.seq + 1);
+            continue;
+        }
+        if now.saturating_sub(pending.published_ns) >= REPUBLISH_NS {
+            io.publish(&pending.out);
+            pending.published_ns = now;
+            stats.republished += 1;
+        }
+        clock.report(now, plant, io, &stats);
+        io.wait_for_command_event(LOCKSTEP_POLL);
+    }
+    stats
+}
+
+/// Drains the commands; true when one answered sample `seq`. A valid answer
+/// is handed to the plant; an invalid one is counted there and the step
+/// then runs as if no command had come.
+fn answered(plant: &mut Plant, io: &mut PlantIo, seq: u64, stats: &mut RunStats) -> bool {
+    let mut found = false;
+    let now = monotonic_ns();
+    io.drain_commands(|cmd| {
+        if cmd.joint_seq != seq {
+            stats.stale_commands += 1;
+            return;
+        }
+        record_latency(&mut stats.latency, cmd, now);
+        let _ = plant.receive_command(cmd);
+        found = true;
+    });
+    found
+}
