@@ -123,7 +123,7 @@ pub enum Command {
 #[derive(Debug, Args)]
 pub struct WatchArgs {
     /// Print at most this many samples per second (text default 10; JSON default: every sample).
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
     pub rate: Option<f64>,
     /// Stop after printing this many lines.
     #[arg(long, value_name = "N")]
@@ -146,7 +146,12 @@ pub struct DemoArgs {
     #[arg(long, num_args = 6, value_names = ["X", "Y", "Z", "RX", "RY", "RZ"], allow_negative_numbers = true)]
     pub target: Option<Vec<f64>>,
     /// Give up after this many seconds without convergence.
-    #[arg(long, default_value_t = 20.0, value_name = "S")]
+    #[arg(
+        long,
+        default_value_t = 20.0,
+        value_name = "S",
+        allow_negative_numbers = true
+    )]
     pub timeout_s: f64,
     /// Converged when the feature error stays below this (px) ...
     #[arg(long, default_value_t = 0.5, value_name = "PX")]

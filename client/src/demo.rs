@@ -1,6 +1,7 @@
-//! `servoctl demo`: start `viper-sim` and `servod` (found next to `servoctl`)
-//! on a private namespace `demo-<pid>` in real-time mode, servo to a target
-//! pose with one scheme, stop when the feature error has settled, report.
+//! `servoctl demo`: start `servod` and then `viper-sim` (found next to
+//! `servoctl`) on a private namespace `demo-<pid>` in real-time mode, servo
+//! to a target pose with one scheme, stop when the feature error has settled,
+//! report.
 //!
 //! The children live in their own process group (so a terminal Ctrl-C reaches
 //! only `servoctl`, which then stops them in order) and get `SIGTERM` if
@@ -176,17 +177,16 @@ impl Children {
         Ok(())
     }
 
-    /// SIGTERM to every child (the daemon first, so it zeroes the command
-    /// while the plant still listens), wait up to `STOP_GRACE`, then SIGKILL.
+    /// Stops the children one by one in start order — the daemon first, so it
+    /// publishes zero velocity while the plant still listens: SIGTERM, wait up
+    /// to `STOP_GRACE`, then SIGKILL.
     pub fn stop_all(&mut self) {
-        for p in self.procs.iter_mut().rev() {
+        for p in &mut self.procs {
             if let Ok(None) = p.child.try_wait() {
                 // SAFETY: plain kill(2) on the pid of a child we have not reaped yet.
                 unsafe { libc::kill(p.child.id() as libc::pid_t, libc::SIGTERM) };
             }
-        }
-        let deadline = Instant::now() + STOP_GRACE;
-        for p in self.procs.iter_mut().rev() {
+            let deadline = Instant::now() + STOP_GRACE;
             loop {
                 match p.child.try_wait() {
                     Ok(Some(status)) => {
@@ -198,8 +198,9 @@ impl Children {
                     }
                     _ => {
                         eprintln!(
-                            "warning: {} ignored SIGTERM for {:?}; killing it",
-                            p.name, STOP_GRACE
+                            "warning: {} ignored SIGTERM for {} s; killing it",
+                            p.name,
+                            STOP_GRACE.as_secs()
                         );
                         let _ = p.child.kill();
                         let _ = p.child.wait();
@@ -462,24 +463,17 @@ fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSu
     if let Some(c) = &plan.config {
         daemon_args.extend(["--config".to_string(), c.display().to_string()]);
     }
-    children.spawn(
-        "viper-sim",
-        &plan.viper_sim,
-        &plant_args,
-        plan.log_dir.join("viper-sim.log"),
-    )?;
-    children.spawn(
-        "servod",
-        &plan.servod,
-        &daemon_args,
-        plan.log_dir.join("servod.log"),
-    )?;
-    eprintln!("demo: started viper-sim and servod on namespace {ns}");
-
+    // The daemon first, and the plant only once it answers: servod then owns
+    // the settings of every shared service, whatever the plant would pick.
     let session = Session::open(ns)?;
     let control = session.control()?;
+    let daemon_log = plan.log_dir.join("servod.log");
+    children.spawn("servod", &plan.servod, &daemon_args, daemon_log)?;
     wait_for_daemon(&control, children, ns)?;
+    let plant_log = plan.log_dir.join("viper-sim.log");
+    children.spawn("viper-sim", &plan.viper_sim, &plant_args, plant_log)?;
     ensure_plant_enabled(&session, children)?;
+    eprintln!("demo: servod and viper-sim up on namespace {ns}");
     let mut reader = telemetry::open_telemetry(&session)?;
 
     let mut target = ControlRequest::new(RequestCode::SetTarget);

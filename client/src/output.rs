@@ -250,7 +250,7 @@ impl AckReport {
         if self.message.is_empty() {
             format!("ok: {} applied at tick {}", self.request, self.applied_tick)
         } else {
-            format!("ok: {} (tick {})", self.message, self.applied_tick)
+            format!("ok: {}", self.message)
         }
     }
 }
@@ -267,6 +267,8 @@ pub struct ParamRow {
     pub unit: String,
     pub min: f64,
     pub max: f64,
+    /// Name of the current value for a choice parameter.
+    pub choice: Option<String>,
     pub help: String,
 }
 
@@ -280,6 +282,7 @@ impl From<&ParamInfo> for ParamRow {
             unit: p.unit.to_string(),
             min: p.min,
             max: p.max,
+            choice: choice_name(&p.help.to_string(), p.value),
             help: p.help.to_string(),
         }
     }
@@ -296,12 +299,23 @@ fn value(v: f64) -> String {
             "-∞".into()
         };
     }
-    if v == v.trunc() && v.abs() < 1e15 {
-        format!("{v:.0}")
+    let a = v.abs();
+    if a == 0.0 || (1e-6..1e15).contains(&a) {
+        // Shortest text that reads back as the same number: 0.5, 20, 0.000001.
+        format!("{v}")
     } else {
-        let s = format!("{v:.6}");
-        s.trim_end_matches('0').to_string()
+        format!("{v:e}")
     }
+}
+
+/// The name of choice `value` when `help` lists the choices the way servod
+/// writes them ("… (choices: 0=current 1=desired 2=mean)").
+pub fn choice_name(help: &str, value: f64) -> Option<String> {
+    let list = help.split("(choices:").nth(1)?.split(')').next()?;
+    list.split_whitespace().find_map(|pair| {
+        let (k, name) = pair.split_once('=')?;
+        (k.parse::<f64>().ok()? == value).then(|| name.trim_end_matches(',').to_string())
+    })
 }
 
 /// "[min, max]" with infinite ends shown as ∞.
@@ -320,7 +334,10 @@ pub fn params_table(rows: &[ParamRow]) -> String {
         .map(|r| {
             [
                 r.name.clone(),
-                value(r.value),
+                match &r.choice {
+                    Some(c) => format!("{} ({c})", value(r.value)),
+                    None => value(r.value),
+                },
                 value(r.default),
                 r.unit.clone(),
                 range(r.min, r.max),
@@ -698,6 +715,7 @@ mod tests {
                 unit: "1/s".into(),
                 min: 0.0,
                 max: f64::INFINITY,
+                choice: None,
                 help: "gain".into(),
             },
             ParamRow {
@@ -708,6 +726,7 @@ mod tests {
                 unit: "".into(),
                 min: 0.0,
                 max: 0.5,
+                choice: None,
                 help: "activation threshold".into(),
             },
         ];
@@ -720,13 +739,49 @@ mod tests {
         );
         assert!(lines[1].contains("[0, ∞]"), "infinite max: {table}");
         assert!(lines[2].contains("0.125"), "value digits: {table}");
+        // Column of the help text, in characters (∞ is 3 bytes).
         let col = |l: &str| {
-            l.find("help")
+            let byte = l
+                .find("help")
                 .or_else(|| l.find("gain"))
-                .or_else(|| l.find("activ"))
+                .or_else(|| l.find("activ"));
+            byte.map(|b| l[..b].chars().count())
         };
         assert_eq!(col(lines[0]), col(lines[1]), "help column aligned: {table}");
         assert_eq!(col(lines[1]), col(lines[2]), "help column aligned: {table}");
+    }
+
+    #[test]
+    fn parameter_values_keep_small_numbers_readable() {
+        assert_eq!(value(0.000001), "0.000001", "1e-6 in plain digits");
+        assert_eq!(value(1e-12), "1e-12", "tiny numbers in exponent form");
+        assert_eq!(value(20.0), "20", "integers without decimals");
+        assert_eq!(value(0.0), "0", "zero");
+        assert_eq!(
+            range(f64::NEG_INFINITY, 0.1),
+            "[-∞, 0.1]",
+            "infinite lower end"
+        );
+    }
+
+    #[test]
+    fn choice_parameters_show_the_name_of_their_value() {
+        let help = "interaction matrix (choices: 0=current 1=desired 2=mean)";
+        assert_eq!(choice_name(help, 2.0).as_deref(), Some("mean"), "2 is mean");
+        assert_eq!(choice_name(help, 5.0), None, "no such choice");
+        assert_eq!(choice_name("gain λ", 0.0), None, "not a choice parameter");
+        let info = ParamInfo {
+            name: FixedText::new("classic.interaction"),
+            help: FixedText::new(help),
+            value: 1.0,
+            count: 1,
+            ..ParamInfo::default()
+        };
+        let table = params_table(&[ParamRow::from(&info)]);
+        assert!(
+            table.contains("classic.interaction  1 (desired)"),
+            "{table}"
+        );
     }
 
     #[test]

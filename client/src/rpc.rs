@@ -13,6 +13,7 @@ use iceoryx2::service::builder::request_response::{
     RequestResponseOpenError, RequestResponseOpenOrCreateError,
 };
 use iceoryx2::service::port_factory::request_response::PortFactory as RequestResponseFactory;
+use shm_types::services::qos;
 use shm_types::{
     ControlRequest, ControlResponse, FixedText, ParamInfo, PlantRequest, PlantRequestCode,
     PlantResponse, RequestCode, ResponseCode, ServiceNames, StatusSnapshot,
@@ -168,7 +169,7 @@ pub struct ControlClient {
 }
 
 impl ControlClient {
-    /// Opens (or creates, with the daemon's settings) `<ns>/control`.
+    /// Opens (or creates, with the shared `services::qos` settings) `<ns>/control`.
     pub fn open(session: &Session) -> Result<Self> {
         let name = session.service_name(&session.names.control)?;
         let builder = || {
@@ -178,9 +179,9 @@ impl ControlClient {
                 .request_response::<ControlRequest, ControlResponse>()
         };
         let service = match builder()
-            .max_clients(16)
-            .max_servers(2)
-            .max_nodes(32)
+            .max_clients(qos::MAX_CLIENTS)
+            .max_servers(qos::MAX_SERVERS)
+            .max_nodes(qos::MAX_NODES)
             .open_or_create()
         {
             Ok(s) => s,

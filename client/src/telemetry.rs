@@ -12,6 +12,7 @@ use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use shm_types::services::qos;
 use shm_types::{JointState, Telemetry};
 use std::time::{Duration, Instant};
 
@@ -124,7 +125,8 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + Sequenced + 'static> Reader<T> {
     }
 }
 
-/// Subscribes to `<ns>/telemetry`, creating it with the daemon's settings if needed.
+/// Subscribes to `<ns>/telemetry`, creating it with the shared `services::qos`
+/// settings (the daemon's) if needed.
 pub fn open_telemetry(session: &Session) -> Result<Reader<Telemetry>> {
     let what = &session.names.telemetry;
     let name = session.service_name(what)?;
@@ -135,11 +137,11 @@ pub fn open_telemetry(session: &Session) -> Result<Reader<Telemetry>> {
             .publish_subscribe::<Telemetry>()
     };
     let service = match builder()
-        .history_size(1)
-        .subscriber_max_buffer_size(16)
-        .max_publishers(2)
-        .max_subscribers(16)
-        .max_nodes(32)
+        .history_size(qos::HISTORY)
+        .subscriber_max_buffer_size(qos::TELEMETRY_BUFFER)
+        .max_publishers(qos::MAX_PUBLISHERS)
+        .max_subscribers(qos::MAX_SUBSCRIBERS)
+        .max_nodes(qos::MAX_NODES)
         .open_or_create()
     {
         Ok(s) => s,
@@ -174,15 +176,29 @@ pub fn open_joint_state(session: &Session) -> Result<Reader<JointState>> {
     Reader::new(service, what)
 }
 
-/// The first telemetry sample, or a "no servod" error within `FIRST_SAMPLE_TIMEOUT`.
+/// With no publisher at all after this long, the daemon is not running.
+pub const NO_PUBLISHER_TIMEOUT: Duration = Duration::from_millis(500);
+
+/// The first telemetry sample, or a "no servod" error: after
+/// `NO_PUBLISHER_TIMEOUT` when nobody publishes, after `FIRST_SAMPLE_TIMEOUT`
+/// when a publisher exists but sends nothing.
 pub fn first_telemetry(reader: &mut Reader<Telemetry>, ns: &str) -> Result<Telemetry> {
-    match reader.wait_next(FIRST_SAMPLE_TIMEOUT)? {
-        Some(t) => Ok(t),
-        None if reader.publishers() == 0 => Err(NotRunning::servod(ns).into()),
-        None => Err(anyhow!(
-            "servod on namespace {ns} publishes no telemetry (waited {:.1} s)",
-            FIRST_SAMPLE_TIMEOUT.as_secs_f64()
-        )),
+    let start = Instant::now();
+    loop {
+        if let Some(t) = reader.next()? {
+            return Ok(t);
+        }
+        let waited = start.elapsed();
+        if waited >= NO_PUBLISHER_TIMEOUT && reader.publishers() == 0 {
+            return Err(NotRunning::servod(ns).into());
+        }
+        if waited >= FIRST_SAMPLE_TIMEOUT {
+            return Err(anyhow!(
+                "servod on namespace {ns} publishes no telemetry (waited {:.1} s)",
+                waited.as_secs_f64()
+            ));
+        }
+        std::thread::sleep(POLL);
     }
 }
 

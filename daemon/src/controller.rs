@@ -76,7 +76,11 @@ pub struct Controller {
 }
 
 /// Sizes every law is built for.
-pub const DIMS: Dims = Dims { max_task: MAX_TASK, max_constraints: MAX_CONSTRAINTS, dof: MAX_DOF };
+pub const DIMS: Dims = Dims {
+    max_task: MAX_TASK,
+    max_constraints: MAX_CONSTRAINTS,
+    dof: MAX_DOF,
+};
 
 /// Why the controller could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -295,7 +299,11 @@ impl Controller {
         t.fault = self.fault;
         t.scheme = FixedText::new(law.name());
         t.blend = b;
-        t.blend_from = if b < 1.0 { self.blend_from_name } else { FixedText::default() };
+        t.blend_from = if b < 1.0 {
+            self.blend_from_name
+        } else {
+            FixedText::default()
+        };
         t.dq = *dq;
         let n = self.builder.dof();
         let (q_min, q_max) = self.builder.q_limits();
@@ -339,7 +347,13 @@ impl Controller {
     }
 
     /// Records the tick's timing (called by the loop after publishing).
-    pub fn record_timing(&mut self, compute_ns: u64, tick_ns: u64, wake_jitter_ns: i64, missed: bool) {
+    pub fn record_timing(
+        &mut self,
+        compute_ns: u64,
+        tick_ns: u64,
+        wake_jitter_ns: i64,
+        missed: bool,
+    ) {
         if missed {
             self.counters.missed_deadlines += 1;
         }
@@ -355,10 +369,20 @@ impl Controller {
     /// Handles one client request at a tick boundary; writes the response.
     /// Never allocates: messages are formatted into the fixed text.
     pub fn handle(&mut self, req: &ControlRequest, resp: &mut ControlResponse) {
-        *resp = ControlResponse { id: req.id, applied_tick: self.tick, ..Default::default() };
+        *resp = ControlResponse {
+            id: req.id,
+            applied_tick: self.tick,
+            ..Default::default()
+        };
         let code = match req.kind() {
             Ok(code) => code,
-            Err(e) => return reply(resp, ResponseCode::Malformed, format_args!("malformed request: {e}")),
+            Err(e) => {
+                return reply(
+                    resp,
+                    ResponseCode::Malformed,
+                    format_args!("malformed request: {e}"),
+                )
+            }
         };
         match code {
             RequestCode::Status => {}
@@ -376,7 +400,9 @@ impl Controller {
                     None => reply(
                         resp,
                         ResponseCode::UnknownParameter,
-                        format_args!("parameter {full:?} must be written scheme.name (e.g. classic.lambda)"),
+                        format_args!(
+                            "parameter {full:?} must be written scheme.name (e.g. classic.lambda)"
+                        ),
                     ),
                 }
             }
@@ -396,7 +422,11 @@ impl Controller {
             self.registry.get_mut(i).reset();
         }
         resp.applied_tick = self.tick;
-        reply(resp, ResponseCode::Ok, format_args!("switched to {name} at tick {}", self.tick));
+        reply(
+            resp,
+            ResponseCode::Ok,
+            format_args!("switched to {name} at tick {}", self.tick),
+        );
     }
 
     fn unknown_scheme(&self, name: &str, resp: &mut ControlResponse) {
@@ -408,7 +438,13 @@ impl Controller {
         }
     }
 
-    fn set_param(&mut self, scheme: &str, name: &str, req: &ControlRequest, resp: &mut ControlResponse) {
+    fn set_param(
+        &mut self,
+        scheme: &str,
+        name: &str,
+        req: &ControlRequest,
+        resp: &mut ControlResponse,
+    ) {
         let Some(i) = self.registry.index_of(scheme) else {
             return self.unknown_scheme(scheme, resp);
         };
@@ -422,26 +458,40 @@ impl Controller {
         match out {
             Ok(()) => {
                 let v = law.params().value_of(name).unwrap_or(f64::NAN);
-                reply(resp, ResponseCode::Ok, format_args!("{scheme}.{name} = {v}"));
+                reply(
+                    resp,
+                    ResponseCode::Ok,
+                    format_args!("{scheme}.{name} = {v}"),
+                );
             }
             Err(e) => {
                 use crate::control::ParamError;
                 let code = match e {
-                    ParamError::Unknown | ParamError::UnknownChoice { .. } => ResponseCode::UnknownParameter,
+                    ParamError::Unknown | ParamError::UnknownChoice { .. } => {
+                        ResponseCode::UnknownParameter
+                    }
                     ParamError::NotFinite { .. } => ResponseCode::NotFinite,
                     ParamError::OutOfRange { .. } => ResponseCode::OutOfRange,
                 };
                 resp.code = code.code();
                 let mut full = FixedText::<64>::default();
                 let _ = write!(full, "{scheme}.{name}");
-                let _ = e.describe(full.as_str().unwrap_or(name), law.params(), &mut resp.message);
+                let _ = e.describe(
+                    full.as_str().unwrap_or(name),
+                    law.params(),
+                    &mut resp.message,
+                );
             }
         }
     }
 
     fn get_param(&self, req: &ControlRequest, resp: &mut ControlResponse) {
         let name = req.name.as_str().unwrap_or("");
-        let i = if name.is_empty() { Some(self.active) } else { self.registry.index_of(name) };
+        let i = if name.is_empty() {
+            Some(self.active)
+        } else {
+            self.registry.index_of(name)
+        };
         let Some(i) = i else {
             return self.unknown_scheme(name, resp);
         };
@@ -452,7 +502,11 @@ impl Controller {
             return reply(
                 resp,
                 ResponseCode::UnknownParameter,
-                format_args!("{} has {} parameters; index {k} is beyond", law.name(), specs.len()),
+                format_args!(
+                    "{} has {} parameters; index {k} is beyond",
+                    law.name(),
+                    specs.len()
+                ),
             );
         };
         let mut info = ParamInfo {
@@ -482,11 +536,18 @@ impl Controller {
             return reply(
                 resp,
                 ResponseCode::OutOfRange,
-                format_args!("target: the target must be in front of the camera (t_z > 0) and |θu| ≤ 180°"),
+                format_args!(
+                    "target: the target must be in front of the camera (t_z > 0) and |θu| ≤ 180°"
+                ),
             );
         }
-        self.builder.config.cd_m_o = kinematics::twist::pose([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
-        reply(resp, ResponseCode::Ok, format_args!("target set at tick {}", self.tick));
+        self.builder.config.cd_m_o =
+            kinematics::twist::pose([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
+        reply(
+            resp,
+            ResponseCode::Ok,
+            format_args!("target set at tick {}", self.tick),
+        );
     }
 
     /// The state `servoctl status` shows.
@@ -514,6 +575,25 @@ impl Controller {
             rt_requested: self.rt_requested,
             _pad: 0,
             target: [t.x, t.y, t.z, tu.x, tu.y, tu.z],
+        }
+    }
+
+    /// Sets a scheme parameter from the configuration file (start-up only).
+    pub fn apply_param(
+        &mut self,
+        scheme: &str,
+        name: &str,
+        value: &crate::config::ParamValue,
+    ) -> Result<(), crate::control::ParamError> {
+        use crate::config::ParamValue;
+        let i = self
+            .registry
+            .index_of(scheme)
+            .ok_or(crate::control::ParamError::Unknown)?;
+        let params = self.registry.get_mut(i).params_mut();
+        match value {
+            ParamValue::Number(v) => params.set(name, *v),
+            ParamValue::Choice(c) => params.set_choice(name, c),
         }
     }
 

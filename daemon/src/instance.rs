@@ -14,7 +14,9 @@ pub struct InstanceLock {
 
 /// Where the lock files live: $XDG_RUNTIME_DIR, else /tmp.
 fn lock_dir() -> PathBuf {
-    std::env::var_os("XDG_RUNTIME_DIR").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/tmp"))
+    std::env::var_os("XDG_RUNTIME_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/tmp"))
 }
 
 impl InstanceLock {

@@ -27,7 +27,9 @@ pub fn stream<T: core::fmt::Debug + ZeroCopySend + Copy + 'static>(
     name: &str,
     buffer: usize,
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>> {
-    let service_name: ServiceName = name.try_into().with_context(|| format!("service name {name}"))?;
+    let service_name: ServiceName = name
+        .try_into()
+        .with_context(|| format!("service name {name}"))?;
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
         .history_size(qos::HISTORY)
@@ -63,17 +65,21 @@ impl Ports {
             .subscriber_builder()
             .create()
             .context("sensor subscriber")?;
-        let command = stream::<JointVelocityCommand>(&node, &names.joint_velocity, qos::STREAM_BUFFER)?
-            .publisher_builder()
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .context("joint_velocity publisher (is another servod running on this namespace?)")?;
+        let command =
+            stream::<JointVelocityCommand>(&node, &names.joint_velocity, qos::STREAM_BUFFER)?
+                .publisher_builder()
+                .backpressure_strategy(BackpressureStrategy::DiscardData)
+                .create()
+                .context(
+                    "joint_velocity publisher (is another servod running on this namespace?)",
+                )?;
         let telemetry = stream::<Telemetry>(&node, &names.telemetry, qos::TELEMETRY_BUFFER)?
             .publisher_builder()
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .context("telemetry publisher")?;
-        let control_name: ServiceName = names.control.as_str().try_into().context("control name")?;
+        let control_name: ServiceName =
+            names.control.as_str().try_into().context("control name")?;
         let server = node
             .service_builder(&control_name)
             .request_response::<ControlRequest, ControlResponse>()
@@ -86,7 +92,14 @@ impl Ports {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .context("control server")?;
-        Ok(Self { node, joint, sensor, command, telemetry, server })
+        Ok(Self {
+            node,
+            joint,
+            sensor,
+            command,
+            telemetry,
+            server,
+        })
     }
 }
 

@@ -6,6 +6,7 @@
 //! - `rt`: the periodic loop, clocks and real-time options.
 //! - `io`: iceoryx2 ports.
 
+pub mod config;
 pub mod control;
 pub mod controller;
 pub mod instance;

@@ -1,140 +1,185 @@
 //! `servod`: the real-time visual-servoing daemon.
 //!
-//! Exit codes: 0 clean stop (Ctrl-C / SIGTERM, zero velocity published),
-//! 1 start-up failure (bad arguments, another daemon on the namespace, IPC).
+//! Exit codes: 0 clean stop (Ctrl-C / SIGTERM, zero velocity published) or
+//! valid configuration; 1 start-up failure (bad arguments or configuration,
+//! another daemon on the namespace, IPC).
 
 use anyhow::{Context, Result};
-use clap::Parser;
+use clap::{Parser, Subcommand};
 use core::sync::atomic::{AtomicBool, Ordering};
-use daemon::controller::{Controller, ControllerConfig};
+use daemon::config::{self, DaemonConfig, Resolved};
+use daemon::controller::Controller;
 use daemon::rt::clock::WaitStrategy;
-use daemon::rt::options::{describe, RtOptions};
+use daemon::rt::options::describe;
 use daemon::rt::{run, LoopConfig};
-use daemon::task::{TaskConfig, TaskKind};
 use shm_types::ServiceNames;
+use std::path::PathBuf;
 use std::sync::Arc;
 
 /// Real-time visual-servoing daemon for the Viper s850 (and the papers' robots).
 #[derive(Debug, Parser)]
-#[command(version, after_help = "Examples:\n  servod --namespace rig1\n  servod --lockstep --scheme classic\n  servod --rt-priority 80 --cpu 1 --lock-memory")]
+#[command(
+    version,
+    after_help = "Examples:\n  servod --namespace rig1\n  servod --config /etc/servod/servod.toml\n  \
+                  servod --lockstep --scheme classic\n  servod --rt-priority 80 --cpu 1 --lock-memory\n  \
+                  servod check-config /etc/servod/servod.toml"
+)]
 struct Args {
-    /// Service namespace shared with viper-sim and servoctl.
-    #[arg(long, default_value = shm_types::services::DEFAULT_NAMESPACE)]
-    namespace: String,
-    /// Scheme active at start (hold, classic, gpm, directional, fusion, weighted).
-    #[arg(long, default_value = "hold")]
-    scheme: String,
-    /// Main task: ibvs (image points) or pbvs (translation + θu).
-    #[arg(long, default_value = "ibvs")]
-    task: String,
+    #[command(subcommand)]
+    command: Option<Cmd>,
+    /// Configuration file (TOML); flags override its values.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Service namespace shared with viper-sim and servoctl [default: servod].
+    #[arg(long)]
+    namespace: Option<String>,
+    /// Scheme active at start: hold, classic, gpm, directional, fusion, weighted [default: hold].
+    #[arg(long)]
+    scheme: Option<String>,
+    /// Main task: ibvs (image points) or pbvs (translation + θu) [default: ibvs].
+    #[arg(long)]
+    task: Option<String>,
     /// Answer each plant sample exactly once (reproducible runs).
     #[arg(long)]
     lockstep: bool,
-    /// Control period, µs.
-    #[arg(long, default_value_t = 1000)]
-    period_us: u64,
-    /// Samples older than this are stale → zero velocity, ms.
-    #[arg(long, default_value_t = 20.0)]
-    max_sample_age_ms: f64,
-    /// Blend time of a scheme switch (and of the ramp after a fault), s.
-    #[arg(long, default_value_t = 0.1)]
-    blend_s: f64,
-    /// SCHED_FIFO priority of the loop thread (1..=99).
+    /// Control period, µs [default: 1000].
+    #[arg(long)]
+    period_us: Option<u64>,
+    /// Samples older than this are stale → zero velocity, ms [default: 20].
+    #[arg(long)]
+    max_sample_age_ms: Option<f64>,
+    /// Blend time of a scheme switch (and of the ramp after a fault), s [default: 0.1].
+    #[arg(long)]
+    blend_s: Option<f64>,
+    /// SCHED_FIFO priority of the loop thread (1..=99); refused → warning.
     #[arg(long)]
     rt_priority: Option<i32>,
-    /// Pin the loop thread to this CPU.
+    /// Pin the loop thread to this CPU; refused → warning.
     #[arg(long)]
     cpu: Option<usize>,
-    /// mlockall and pre-fault memory before the loop starts.
+    /// mlockall and pre-fault memory before the loop starts; refused → warning.
     #[arg(long)]
     lock_memory: bool,
     /// Sleep until this many µs before each deadline, then spin (0 = sleep only).
-    #[arg(long, default_value_t = 0)]
-    spin_us: u64,
-    /// Log level (error, warn, info, debug, trace); RUST_LOG overrides.
-    #[arg(long, default_value = "info")]
-    log_level: String,
+    #[arg(long)]
+    spin_us: Option<u64>,
+    /// Log level (error, warn, info, debug, trace) [default: info]; RUST_LOG overrides.
+    #[arg(long)]
+    log_level: Option<String>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Validate a configuration file: prints every error with its key; exit 0 if valid.
+    CheckConfig {
+        /// The TOML file to check.
+        file: PathBuf,
+    },
 }
 
 fn main() {
     let args = Args::parse();
-    init_logging(&args.log_level);
-    if let Err(e) = run_daemon(args) {
+    if let Some(Cmd::CheckConfig { file }) = &args.command {
+        std::process::exit(check_config(file));
+    }
+    let resolved = match resolve(&args) {
+        Ok(r) => r,
+        Err(problems) => {
+            for p in &problems {
+                eprintln!("servod: error: {p}");
+            }
+            std::process::exit(1);
+        }
+    };
+    init_logging(&resolved.log_level);
+    if let Err(e) = run_daemon(resolved) {
         eprintln!("servod: error: {e:#}");
         std::process::exit(1);
+    }
+}
+
+fn check_config(file: &std::path::Path) -> i32 {
+    match config::load(file).and_then(|c| c.resolve()) {
+        Ok(_) => {
+            println!("{}: valid", file.display());
+            0
+        }
+        Err(problems) => {
+            for p in &problems {
+                eprintln!("{}: {p}", file.display());
+            }
+            1
+        }
+    }
+}
+
+/// File, then flags on top, then one validation of the whole.
+fn resolve(args: &Args) -> Result<Resolved, Vec<config::ConfigProblem>> {
+    let mut cfg = match &args.config {
+        Some(path) => config::load(path)?,
+        None => DaemonConfig::default(),
+    };
+    overlay(&mut cfg, args);
+    cfg.resolve()
+}
+
+fn overlay(cfg: &mut DaemonConfig, a: &Args) {
+    fn set<T: Clone>(slot: &mut Option<T>, flag: &Option<T>) {
+        if flag.is_some() {
+            slot.clone_from(flag);
+        }
+    }
+    set(&mut cfg.namespace, &a.namespace);
+    set(&mut cfg.scheme, &a.scheme);
+    set(&mut cfg.task, &a.task);
+    set(&mut cfg.period_us, &a.period_us);
+    set(&mut cfg.max_sample_age_ms, &a.max_sample_age_ms);
+    set(&mut cfg.blend_s, &a.blend_s);
+    set(&mut cfg.log_level, &a.log_level);
+    set(&mut cfg.rt.priority, &a.rt_priority);
+    set(&mut cfg.rt.cpu, &a.cpu);
+    set(&mut cfg.rt.spin_us, &a.spin_us);
+    if a.lockstep {
+        cfg.lockstep = Some(true);
+    }
+    if a.lock_memory {
+        cfg.rt.lock_memory = Some(true);
     }
 }
 
 fn init_logging(level: &str) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .init();
 }
 
-fn configs(args: &Args) -> Result<(ControllerConfig, TaskConfig, LoopConfig)> {
-    anyhow::ensure!(args.period_us >= 100, "--period-us {} is below 100 µs", args.period_us);
-    anyhow::ensure!(
-        args.max_sample_age_ms.is_finite() && args.max_sample_age_ms > 0.0,
-        "--max-sample-age-ms must be a positive number of ms"
-    );
-    anyhow::ensure!(
-        args.blend_s.is_finite() && (0.0..=10.0).contains(&args.blend_s),
-        "--blend-s must be within [0, 10] s"
-    );
-    let kind = TaskKind::parse(&args.task)
-        .with_context(|| format!("--task {:?}: use one of {:?}", args.task, TaskKind::NAMES))?;
-    let period_ns = args.period_us * 1000;
-    let ctl = ControllerConfig {
-        period_ns,
-        max_sample_age_ns: (args.max_sample_age_ms * 1e6) as u64,
-        blend_s: args.blend_s,
-        lockstep: args.lockstep,
-        initial_scheme: args.scheme.clone(),
-    };
-    let wait = match args.spin_us {
-        0 => WaitStrategy::Sleep,
-        us => WaitStrategy::SleepThenSpin { spin_ns: us * 1000 },
-    };
-    let task = TaskConfig { kind, ..TaskConfig::default() };
-    Ok((ctl, task, LoopConfig { period_ns, wait, lockstep: args.lockstep }))
-}
-
-fn run_daemon(args: Args) -> Result<()> {
-    let names = ServiceNames::new(&args.namespace).context("--namespace")?;
-    let (ctl_cfg, task_cfg, loop_cfg) = configs(&args)?;
-    let _lock = daemon::instance::InstanceLock::acquire(&args.namespace)?;
+fn run_daemon(r: Resolved) -> Result<()> {
+    let names = ServiceNames::new(&r.namespace).context("namespace")?;
+    let _lock = daemon::instance::InstanceLock::acquire(&r.namespace)?;
     let stop = Arc::new(AtomicBool::new(false));
     let handler_stop = stop.clone();
     ctrlc::set_handler(move || handler_stop.store(true, Ordering::Relaxed))
         .context("cannot install the SIGINT/SIGTERM handler")?;
-    let rt = RtOptions { priority: args.rt_priority, cpu: args.cpu, lock_memory: args.lock_memory };
-    let ns = args.namespace.clone();
+    let loop_cfg = LoopConfig {
+        period_ns: r.controller.period_ns,
+        wait: match r.spin_us {
+            0 => WaitStrategy::Sleep,
+            us => WaitStrategy::SleepThenSpin { spin_ns: us * 1000 },
+        },
+        lockstep: r.controller.lockstep,
+    };
     // The loop thread creates its own ports (iceoryx2 ports are not Send).
     let worker = std::thread::Builder::new()
         .name("servod-loop".into())
-        .spawn(move || -> Result<daemon::rt::LoopSummary> {
-            daemon::io::quiet_iceoryx_logs();
-            let mut ctl = Controller::new(ctl_cfg, task_cfg)?;
-            ctl.warm_up();
-            let ports = daemon::io::Ports::open(&names)?;
-            let grant = rt.apply();
-            for w in &grant.warnings {
-                tracing::warn!("{w}");
-            }
-            ctl.rt_requested = grant.requested;
-            ctl.rt_granted = grant.granted;
-            tracing::info!(
-                namespace = %ns,
-                scheme = ctl.scheme(),
-                lockstep = loop_cfg.lockstep,
-                period_us = loop_cfg.period_ns / 1000,
-                rt = %describe(grant.granted),
-                "servod running"
-            );
-            Ok(run(&mut ctl, &ports, &loop_cfg, &stop))
-        })
+        .spawn(move || loop_thread(r, names, loop_cfg, stop))
         .context("cannot start the loop thread")?;
-    let summary = worker.join().map_err(|_| anyhow::anyhow!("the loop thread panicked"))??;
+    let summary = worker
+        .join()
+        .map_err(|_| anyhow::anyhow!("the loop thread panicked"))??;
     tracing::info!(
         ticks = summary.ticks,
         missed_deadlines = summary.missed_deadlines,
@@ -143,4 +188,35 @@ fn run_daemon(args: Args) -> Result<()> {
         "servod stopped; zero velocity published"
     );
     Ok(())
+}
+
+fn loop_thread(
+    r: Resolved,
+    names: ServiceNames,
+    loop_cfg: LoopConfig,
+    stop: Arc<AtomicBool>,
+) -> Result<daemon::rt::LoopSummary> {
+    daemon::io::quiet_iceoryx_logs();
+    let mut ctl = Controller::new(r.controller.clone(), r.task.clone())?;
+    for (scheme, name, value) in &r.params {
+        ctl.apply_param(scheme, name, value)
+            .map_err(|_| anyhow::anyhow!("schemes.{scheme}.{name}: rejected"))?;
+    }
+    ctl.warm_up();
+    let ports = daemon::io::Ports::open(&names)?;
+    let grant = r.rt.apply();
+    for w in &grant.warnings {
+        tracing::warn!("{w}");
+    }
+    ctl.rt_requested = grant.requested;
+    ctl.rt_granted = grant.granted;
+    tracing::info!(
+        namespace = %r.namespace,
+        scheme = ctl.scheme(),
+        lockstep = loop_cfg.lockstep,
+        period_us = loop_cfg.period_ns / 1000,
+        rt = %describe(grant.granted),
+        "servod running"
+    );
+    Ok(run(&mut ctl, &ports, &loop_cfg, &stop))
 }

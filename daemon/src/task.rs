@@ -254,10 +254,17 @@ impl TaskBuilder {
                 let d = cam.project_from(&self.config.cd_m_o, &Point3::new(o_p[0], o_p[1], o_p[2]));
                 self.desired_px[i] = [d.u, d.v];
             }
-            let (du, dv) = (p.u_px - self.desired_px[i][0], p.v_px - self.desired_px[i][1]);
+            let (du, dv) = (
+                p.u_px - self.desired_px[i][0],
+                p.v_px - self.desired_px[i][1],
+            );
             sq += du * du + dv * dv;
         }
-        self.error_px = if points.is_empty() { f64::NAN } else { (sq / points.len() as f64).sqrt() };
+        self.error_px = if points.is_empty() {
+            f64::NAN
+        } else {
+            (sq / points.len() as f64).sqrt()
+        };
     }
 
     fn build_constraints(
@@ -283,7 +290,13 @@ impl TaskBuilder {
             let cam = camera_of(sensor);
             for pt in sensor.points() {
                 let l = interaction::point_uv(cam.px, cam.py, pt.x, pt.y, pt.z_m) * c_j_e;
-                p = self.push_uv(p, [pt.u_px, pt.v_px], &cam, &l, ConstraintKind::ImageEyeInHand);
+                p = self.push_uv(
+                    p,
+                    [pt.u_px, pt.v_px],
+                    &cam,
+                    &l,
+                    ConstraintKind::ImageEyeInHand,
+                );
             }
         }
         if self.config.eye_to_hand_constraints && sensor.n_markers > 0 {
@@ -330,8 +343,12 @@ impl TaskBuilder {
             let f_p = f_m_e.rotation * Vector3::new(e_p[0], e_p[1], e_p[2]);
             // [I  −[fRe e_p]×] maps (v_e, ω_e) to the marker's velocity.
             let mut lever = SMatrix::<f64, 3, 6>::zeros();
-            lever.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
-            lever.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-twist::skew(&f_p)));
+            lever
+                .fixed_view_mut::<3, 3>(0, 0)
+                .copy_from(&Matrix3::identity());
+            lever
+                .fixed_view_mut::<3, 3>(0, 3)
+                .copy_from(&(-twist::skew(&f_p)));
             let z = mk.z_m.max(1e-6);
             let proj = SMatrix::<f64, 2, 3>::new(
                 cam.px / z,
@@ -342,7 +359,13 @@ impl TaskBuilder {
                 -cam.py * mk.y / z,
             );
             let j_uv = proj * fc_r_f * lever * f_j_e;
-            p = self.push_uv(p, [mk.u_px, mk.v_px], &cam, &j_uv, ConstraintKind::ImageEyeToHand);
+            p = self.push_uv(
+                p,
+                [mk.u_px, mk.v_px],
+                &cam,
+                &j_uv,
+                ConstraintKind::ImageEyeToHand,
+            );
         }
         p
     }
@@ -402,7 +425,14 @@ impl TaskBuilder {
 }
 
 fn intrinsics(c: &shm_types::CameraIntrinsics) -> Camera {
-    Camera { px: c.px, py: c.py, u0: c.u0, v0: c.v0, width: c.width_px, height: c.height_px }
+    Camera {
+        px: c.px,
+        py: c.py,
+        u0: c.u0,
+        v0: c.v0,
+        width: c.width_px,
+        height: c.height_px,
+    }
 }
 
 fn camera_of(sensor: &SensorSample) -> Camera {

@@ -53,14 +53,25 @@ fn cases() -> Vec<Case> {
     big.fixed_camera.enabled = true;
     vec![
         // m = 8: 4-point IBVS; fusion/weighted add 6 joints (14 rows).
-        Case { label: "ibvs-4pt", plant: PlantConfig::default(), task: ibvs_only },
+        Case {
+            label: "ibvs-4pt",
+            plant: PlantConfig::default(),
+            task: ibvs_only,
+        },
         // 4-point IBVS with eye-in-hand visibility: 8 + 6 + 8 rows.
-        Case { label: "ibvs-4pt+visibility", plant: PlantConfig::default(), task: TaskConfig::default() },
+        Case {
+            label: "ibvs-4pt+visibility",
+            plant: PlantConfig::default(),
+            task: TaskConfig::default(),
+        },
         // The 2014 paper's 96 features: PBVS 6 + 2×12 + 2×30 + 6 joints.
         Case {
             label: "pbvs+12pt+30markers",
             plant: big,
-            task: TaskConfig { kind: TaskKind::Pbvs, ..TaskConfig::default() },
+            task: TaskConfig {
+                kind: TaskKind::Pbvs,
+                ..TaskConfig::default()
+            },
         },
     ]
 }
@@ -72,10 +83,18 @@ fn count_ticks(plant: &mut Plant, ctl: &mut Controller, first_seq: u64, ticks: u
     let status = ControlRequest::new(RequestCode::Status);
     for k in 0..ticks {
         let seq = first_seq + k;
-        let out = plant.sample(Stamp { seq, stamp_ns: seq * 1_000_000 });
+        let out = plant.sample(Stamp {
+            seq,
+            stamp_ns: seq * 1_000_000,
+        });
         let before = ALLOCATIONS.load(Ordering::Relaxed);
         let cmd = *ctl.step(seq * 1_000_000, out.joint.as_ref(), out.sensor.as_ref());
-        assert_eq!(ctl.fault(), 0, "tick {seq} faulted ({}): nothing computed", shm_types::fault::describe(ctl.fault()));
+        assert_eq!(
+            ctl.fault(),
+            0,
+            "tick {seq} faulted ({}): nothing computed",
+            shm_types::fault::describe(ctl.fault())
+        );
         if k % 100 == 0 {
             ctl.handle(&status, &mut resp);
         }
@@ -89,12 +108,20 @@ fn count_ticks(plant: &mut Plant, ctl: &mut Controller, first_seq: u64, ticks: u
 fn every_scheme_ticks_without_allocating_for_8_14_and_96_features() {
     let mut report = Vec::new();
     for case in cases() {
-        let probe = Controller::new(ControllerConfig::default(), case.task.clone()).expect("controller");
+        let probe =
+            Controller::new(ControllerConfig::default(), case.task.clone()).expect("controller");
         let schemes: Vec<String> = {
             let mut resp = ControlResponse::default();
             let mut v = Vec::new();
             let mut probe = probe;
-            for name in ["hold", "classic", "gpm", "directional", "fusion", "weighted"] {
+            for name in [
+                "hold",
+                "classic",
+                "gpm",
+                "directional",
+                "fusion",
+                "weighted",
+            ] {
                 let mut req = ControlRequest::new(RequestCode::Switch);
                 req.name = shm_types::FixedText::new(name);
                 probe.handle(&req, &mut resp);
@@ -105,7 +132,11 @@ fn every_scheme_ticks_without_allocating_for_8_14_and_96_features() {
             v
         };
         for scheme in &schemes {
-            let cfg = ControllerConfig { lockstep: true, initial_scheme: scheme.clone(), ..Default::default() };
+            let cfg = ControllerConfig {
+                lockstep: true,
+                initial_scheme: scheme.clone(),
+                ..Default::default()
+            };
             let mut ctl = Controller::new(cfg, case.task.clone()).expect("controller");
             ctl.warm_up();
             let mut plant = Plant::new(case.plant.clone()).expect("plant config");
@@ -121,7 +152,8 @@ fn every_scheme_ticks_without_allocating_for_8_14_and_96_features() {
                 ctl.telemetry.error_px
             ));
             assert_eq!(
-                n, 0,
+                n,
+                0,
                 "scheme {scheme} on {} allocated {n} times in 3000 ticks (fault bits {})",
                 case.label,
                 ctl.fault()

@@ -167,8 +167,14 @@ mod tests {
     #[test]
     fn unknown_codes_are_rejected() {
         assert_eq!(PlantState::try_from(1), Ok(PlantState::VelocityControl));
-        assert!(PlantState::try_from(7).is_err(), "code 7 names no plant state");
-        assert!(RequestCode::try_from(u32::MAX).is_err(), "garbage request code");
+        assert!(
+            PlantState::try_from(7).is_err(),
+            "code 7 names no plant state"
+        );
+        assert!(
+            RequestCode::try_from(u32::MAX).is_err(),
+            "garbage request code"
+        );
     }
 
     #[test]

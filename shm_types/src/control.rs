@@ -48,7 +48,10 @@ impl Default for ControlRequest {
 
 impl ControlRequest {
     pub fn new(code: RequestCode) -> Self {
-        Self { code: code.code(), ..Self::default() }
+        Self {
+            code: code.code(),
+            ..Self::default()
+        }
     }
 
     /// Decodes the request kind, rejecting other layouts and unknown codes.

@@ -142,7 +142,11 @@ impl SensorSample {
         if self.n_markers as usize > MAX_MARKERS {
             return Err(MalformedSample::Count("n_markers", self.n_markers));
         }
-        let flags_ok = self.points().iter().chain(self.markers()).all(|p| p.visible <= 1)
+        let flags_ok = self
+            .points()
+            .iter()
+            .chain(self.markers())
+            .all(|p| p.visible <= 1)
             && self.occluder.present <= 1
             && self.occluder.visible <= 1;
         if !flags_ok {

@@ -66,7 +66,10 @@ mod tests {
     #[test]
     fn namespaces_with_separators_are_rejected() {
         assert!(ServiceNames::new("rig-1").is_ok(), "plain names are fine");
-        assert!(ServiceNames::new("a/b").is_err(), "a slash would nest services");
+        assert!(
+            ServiceNames::new("a/b").is_err(),
+            "a slash would nest services"
+        );
         assert!(ServiceNames::new("").is_err(), "empty namespace");
     }
 }

@@ -14,7 +14,10 @@ pub struct FixedText<const N: usize> {
 
 impl<const N: usize> Default for FixedText<N> {
     fn default() -> Self {
-        Self { len: 0, bytes: [0; N] }
+        Self {
+            len: 0,
+            bytes: [0; N],
+        }
     }
 }
 
@@ -55,8 +58,15 @@ mod tests {
     fn text_round_trips_and_truncates_at_char_boundary() {
         let t = FixedText::<4>::new("abé!");
         assert_eq!(t.as_str(), Some("abé"), "truncation must keep valid UTF-8");
-        let bad = FixedText::<4> { len: 9, bytes: [0; 4] };
-        assert_eq!(bad.as_str(), None, "an out-of-range length must be rejected");
+        let bad = FixedText::<4> {
+            len: 9,
+            bytes: [0; 4],
+        };
+        assert_eq!(
+            bad.as_str(),
+            None,
+            "an out-of-range length must be rejected"
+        );
     }
 }
 

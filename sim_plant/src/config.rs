@@ -42,30 +42,46 @@ pub const DEFAULT_N_MARKERS: usize = 30;
 /// Why a configuration cannot be used. Each message names the key.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("cannot read config file {path}: {source}")]
-    Read {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("cannot read config file {path}: {error}")]
+    Read { path: String, error: std::io::Error },
     #[error("invalid TOML config: {0}")]
-    Parse(#[from] toml::de::Error),
+    Parse(toml::de::Error),
     #[error("unknown robot {0:?}: use \"viper850\", \"gantry6\" or \"cartesian2d\"")]
     UnknownRobot(String),
     #[error("`{key}` has {got} values, the robot has {want} joints")]
-    Length { key: &'static str, got: usize, want: usize },
+    Length {
+        key: &'static str,
+        got: usize,
+        want: usize,
+    },
     #[error("`{key}` must be finite")]
     NonFinite { key: &'static str },
     #[error("`{key}` must be > 0 (got {value})")]
     NotPositive { key: &'static str, value: f64 },
     #[error("joint {joint}: q_min ({q_min}) must be below q_max ({q_max})")]
-    Limits { joint: usize, q_min: f64, q_max: f64 },
+    Limits {
+        joint: usize,
+        q_min: f64,
+        q_max: f64,
+    },
     #[error("joint {joint}: q0 = {q0} is outside [{q_min}, {q_max}]")]
-    Q0OutOfLimits { joint: usize, q0: f64, q_min: f64, q_max: f64 },
+    Q0OutOfLimits {
+        joint: usize,
+        q0: f64,
+        q_min: f64,
+        q_max: f64,
+    },
     #[error("`{key}` = {got} is beyond the capacity of {max}")]
-    TooMany { key: &'static str, got: usize, max: usize },
+    TooMany {
+        key: &'static str,
+        got: usize,
+        max: usize,
+    },
     #[error("`{key}`: {why}")]
-    Invalid { key: &'static str, why: &'static str },
+    Invalid {
+        key: &'static str,
+        why: &'static str,
+    },
 }
 
 /// The whole plant configuration (one TOML file).
@@ -119,7 +135,14 @@ pub struct Intrinsics {
 
 impl Intrinsics {
     pub fn from_camera(c: &Camera) -> Self {
-        Self { px: c.px, py: c.py, u0: c.u0, v0: c.v0, width_px: c.width, height_px: c.height }
+        Self {
+            px: c.px,
+            py: c.py,
+            u0: c.u0,
+            v0: c.v0,
+            width_px: c.width,
+            height_px: c.height,
+        }
     }
 
     pub fn camera(&self) -> Camera {
@@ -145,12 +168,22 @@ impl Intrinsics {
     }
 
     fn validate(&self, key: &'static str) -> Result<(), ConfigError> {
-        let v = [self.px, self.py, self.u0, self.v0, self.width_px, self.height_px];
+        let v = [
+            self.px,
+            self.py,
+            self.u0,
+            self.v0,
+            self.width_px,
+            self.height_px,
+        ];
         if !shm_types::all_finite(&v) {
             return Err(ConfigError::NonFinite { key });
         }
         if v[0] <= 0.0 || v[1] <= 0.0 || v[4] <= 0.0 || v[5] <= 0.0 {
-            return Err(ConfigError::Invalid { key, why: "px, py, width_px, height_px must be > 0" });
+            return Err(ConfigError::Invalid {
+                key,
+                why: "px, py, width_px, height_px must be > 0",
+            });
         }
         Ok(())
     }
@@ -238,13 +271,23 @@ impl TargetConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         let n = self.point_count();
         if n == 0 {
-            return Err(ConfigError::Invalid { key: "target", why: "the layout has no point" });
+            return Err(ConfigError::Invalid {
+                key: "target",
+                why: "the layout has no point",
+            });
         }
         if n > MAX_POINTS {
-            return Err(ConfigError::TooMany { key: "target points", got: n, max: MAX_POINTS });
+            return Err(ConfigError::TooMany {
+                key: "target points",
+                got: n,
+                max: MAX_POINTS,
+            });
         }
         if self.layout == TargetLayout::Grid && (self.rows < 2 || self.cols < 2) {
-            return Err(ConfigError::Invalid { key: "target.rows/cols", why: "a grid needs ≥ 2 × 2" });
+            return Err(ConfigError::Invalid {
+                key: "target.rows/cols",
+                why: "a grid needs ≥ 2 × 2",
+            });
         }
         positive("target.size_m", self.size_m)?;
         finite3("target.c_t_o_m", &self.c_t_o_m)?;
@@ -349,7 +392,9 @@ impl FixedCameraConfig {
             });
         }
         if !m.iter().all(|p| shm_types::all_finite(p)) {
-            return Err(ConfigError::NonFinite { key: "fixed_camera.e_p_markers_m" });
+            return Err(ConfigError::NonFinite {
+                key: "fixed_camera.e_p_markers_m",
+            });
         }
         Ok(())
     }
@@ -431,7 +476,12 @@ impl RobotModel {
     }
 
     /// Replaces the limits and maximum speeds.
-    pub fn set_limits(&mut self, q_min: [f64; MAX_DOF], q_max: [f64; MAX_DOF], dq_max: [f64; MAX_DOF]) {
+    pub fn set_limits(
+        &mut self,
+        q_min: [f64; MAX_DOF],
+        q_max: [f64; MAX_DOF],
+        dq_max: [f64; MAX_DOF],
+    ) {
         let (a, b, c) = match self {
             Self::Viper850(r) => (&mut r.q_min, &mut r.q_max, &mut r.dq_max),
             Self::Gantry6(r) => (&mut r.q_min, &mut r.q_max, &mut r.dq_max),
@@ -454,16 +504,16 @@ pub struct JointSetup {
 impl PlantConfig {
     /// Parses a TOML text (unknown keys are errors) and validates it.
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        let cfg: Self = toml::from_str(text)?;
+        let cfg: Self = toml::from_str(text).map_err(ConfigError::Parse)?;
         cfg.validate()?;
         Ok(cfg)
     }
 
     /// Reads and validates a TOML file.
     pub fn load(path: &std::path::Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read {
             path: path.display().to_string(),
-            source,
+            error,
         })?;
         Self::from_toml_str(&text)
     }
@@ -502,7 +552,11 @@ impl PlantConfig {
         let q0 = per_joint("q0", &self.q0, model.default_q0(), dof)?;
         for i in 0..dof {
             if q_min[i] >= q_max[i] {
-                return Err(ConfigError::Limits { joint: i + 1, q_min: q_min[i], q_max: q_max[i] });
+                return Err(ConfigError::Limits {
+                    joint: i + 1,
+                    q_min: q_min[i],
+                    q_max: q_max[i],
+                });
             }
             positive("limits.dq_max", dq_max[i])?;
             if q0[i] < q_min[i] || q0[i] > q_max[i] {
@@ -531,7 +585,11 @@ fn per_joint(
     match value {
         None => out[..dof].copy_from_slice(&default[..dof]),
         Some(v) if v.len() != dof => {
-            return Err(ConfigError::Length { key, got: v.len(), want: dof });
+            return Err(ConfigError::Length {
+                key,
+                got: v.len(),
+                want: dof,
+            });
         }
         Some(v) => out[..dof].copy_from_slice(v),
     }

@@ -25,7 +25,12 @@ fn index(f: PlantFault) -> usize {
 
 impl FaultSet {
     /// Activates `fault` for `duration_s` from `now_ns`; 0 s clears it.
-    pub fn inject(&mut self, fault: PlantFault, now_ns: u64, duration_s: f64) -> Result<(), FaultError> {
+    pub fn inject(
+        &mut self,
+        fault: PlantFault,
+        now_ns: u64,
+        duration_s: f64,
+    ) -> Result<(), FaultError> {
         if !duration_s.is_finite() || duration_s < 0.0 {
             return Err(FaultError::Duration);
         }
@@ -60,11 +65,27 @@ mod tests {
     #[test]
     fn a_fault_is_active_for_its_duration_only() {
         let mut f = FaultSet::default();
-        f.inject(PlantFault::SensorNan, 1_000, 0.002).expect("a valid duration is accepted");
-        assert!(f.active(PlantFault::SensorNan, 1_000), "active at injection");
-        assert!(f.active(PlantFault::SensorNan, 2_000_999), "active just before expiry");
-        assert!(!f.active(PlantFault::SensorNan, 2_001_000), "inactive at expiry");
-        assert!(!f.active(PlantFault::JointInf, 1_500), "other faults stay inactive");
-        assert!(f.inject(PlantFault::JointInf, 0, f64::NAN).is_err(), "NaN duration refused");
+        f.inject(PlantFault::SensorNan, 1_000, 0.002)
+            .expect("a valid duration is accepted");
+        assert!(
+            f.active(PlantFault::SensorNan, 1_000),
+            "active at injection"
+        );
+        assert!(
+            f.active(PlantFault::SensorNan, 2_000_999),
+            "active just before expiry"
+        );
+        assert!(
+            !f.active(PlantFault::SensorNan, 2_001_000),
+            "inactive at expiry"
+        );
+        assert!(
+            !f.active(PlantFault::JointInf, 1_500),
+            "other faults stay inactive"
+        );
+        assert!(
+            f.inject(PlantFault::JointInf, 0, f64::NAN).is_err(),
+            "NaN duration refused"
+        );
     }
 }

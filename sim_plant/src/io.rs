@@ -17,40 +17,39 @@ use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe, request_response};
-use shm_types::{JointState, JointVelocityCommand, PlantRequest, PlantResponse, SensorSample, ServiceNames};
+use shm_types::{
+    JointState, JointVelocityCommand, PlantRequest, PlantResponse, SensorSample, ServiceNames,
+};
 use std::time::Duration;
 
-/// Service settings used by the plant (the daemon and tools should mirror them).
+/// Service settings used by the plant. Those the daemon also sets come from
+/// `shm_types::services::qos`, so both sides request the same values.
 pub mod qos {
+    use shm_types::services::qos as shared;
+
     /// Publish-subscribe (`joint_state`, `sensor`, `joint_velocity`): samples
     /// kept for late joiners.
-    pub const HISTORY_SIZE: usize = 1;
+    pub const HISTORY_SIZE: usize = shared::HISTORY;
     /// Publish-subscribe: largest subscriber buffer (the plant's subscriber uses all of it).
-    pub const SUBSCRIBER_MAX_BUFFER_SIZE: usize = 4;
-    /// Publish-subscribe: samples a subscriber may hold at once.
-    pub const SUBSCRIBER_MAX_BORROWED_SAMPLES: usize = 2;
-    /// Publish-subscribe: publishers per service (the owner plus one spare, e.g. a replayer).
-    pub const MAX_PUBLISHERS: usize = 2;
+    pub const SUBSCRIBER_MAX_BUFFER_SIZE: usize = shared::STREAM_BUFFER;
+    /// Publish-subscribe: publishers per service (the owner plus one spare).
+    pub const MAX_PUBLISHERS: usize = shared::MAX_PUBLISHERS;
     /// Publish-subscribe: subscribers per service (daemon, bridge, recorder, tests).
-    pub const MAX_SUBSCRIBERS: usize = 8;
-    /// Publish-subscribe and request-response: nodes per service.
-    pub const MAX_NODES: usize = 20;
-    /// Publish-subscribe: a full subscriber buffer drops its oldest sample.
-    pub const ENABLE_SAFE_OVERFLOW: bool = true;
+    pub const MAX_SUBSCRIBERS: usize = shared::MAX_SUBSCRIBERS;
+    /// Every service: nodes that may open it.
+    pub const MAX_NODES: usize = shared::MAX_NODES;
     /// Request-response (`plant_control`): servers (the plant, plus one spare).
-    pub const RR_MAX_SERVERS: usize = 2;
+    pub const RR_MAX_SERVERS: usize = shared::MAX_SERVERS;
     /// Request-response: clients (servoctl, tests, the daemon).
-    pub const RR_MAX_CLIENTS: usize = 8;
-    /// Request-response: requests in flight per client.
+    pub const RR_MAX_CLIENTS: usize = shared::MAX_CLIENTS;
+    /// Request-response: requests in flight per client (iceoryx2 default).
     pub const RR_MAX_ACTIVE_REQUESTS_PER_CLIENT: usize = 4;
-    /// Request-response: responses buffered per pending request.
+    /// Request-response: responses buffered per pending request (iceoryx2 default).
     pub const RR_MAX_RESPONSE_BUFFER_SIZE: usize = 2;
-    /// Event services (`sample_event`, `command_event`): notifiers.
+    /// Event services (`sample_event`, `command_event`): notifiers (iceoryx2 default).
     pub const EVENT_MAX_NOTIFIERS: usize = 16;
-    /// Event services: listeners.
+    /// Event services: listeners (iceoryx2 default).
     pub const EVENT_MAX_LISTENERS: usize = 16;
-    /// Event services: nodes.
-    pub const EVENT_MAX_NODES: usize = 36;
 }
 
 /// An iceoryx2 set-up or transport failure, with the service it concerns.
@@ -64,7 +63,11 @@ pub struct IoError {
 
 impl IoError {
     fn new(what: &'static str, service: &str, e: impl Debug) -> Self {
-        Self { what, service: service.to_string(), detail: format!("{e:?}") }
+        Self {
+            what,
+            service: service.to_string(),
+            detail: format!("{e:?}"),
+        }
     }
 }
 
@@ -87,31 +90,36 @@ pub fn open_pubsub<T: Debug + ZeroCopySend>(
         .publish_subscribe::<T>()
         .history_size(qos::HISTORY_SIZE)
         .subscriber_max_buffer_size(qos::SUBSCRIBER_MAX_BUFFER_SIZE)
-        .subscriber_max_borrowed_samples(qos::SUBSCRIBER_MAX_BORROWED_SAMPLES)
         .max_publishers(qos::MAX_PUBLISHERS)
         .max_subscribers(qos::MAX_SUBSCRIBERS)
         .max_nodes(qos::MAX_NODES)
-        .enable_safe_overflow(qos::ENABLE_SAFE_OVERFLOW)
         .open_or_create()
         .map_err(|e| IoError::new("cannot open publish-subscribe service", name, e))
 }
 
 /// Opens (or creates) an event service with the [`qos`] settings.
-pub fn open_event(node: &Node<ipc::Service>, name: &str) -> Result<event::PortFactory<ipc::Service>, IoError> {
+pub fn open_event(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> Result<event::PortFactory<ipc::Service>, IoError> {
     node.service_builder(&service_name(name)?)
         .event()
         .max_notifiers(qos::EVENT_MAX_NOTIFIERS)
         .max_listeners(qos::EVENT_MAX_LISTENERS)
-        .max_nodes(qos::EVENT_MAX_NODES)
+        .max_nodes(qos::MAX_NODES)
         .open_or_create()
         .map_err(|e| IoError::new("cannot open event service", name, e))
 }
 
 /// The request-response service type of `plant_control`.
-pub type PlantControlService = request_response::PortFactory<ipc::Service, PlantRequest, (), PlantResponse, ()>;
+pub type PlantControlService =
+    request_response::PortFactory<ipc::Service, PlantRequest, (), PlantResponse, ()>;
 
 /// Opens (or creates) the `plant_control` request-response service.
-pub fn open_plant_control(node: &Node<ipc::Service>, name: &str) -> Result<PlantControlService, IoError> {
+pub fn open_plant_control(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> Result<PlantControlService, IoError> {
     node.service_builder(&service_name(name)?)
         .request_response::<PlantRequest, PlantResponse>()
         .max_servers(qos::RR_MAX_SERVERS)
@@ -151,8 +159,10 @@ pub struct PlantIo {
 impl PlantIo {
     /// Creates the node and every port of `namespace`.
     pub fn open(namespace: &str) -> Result<Self, IoError> {
-        let names = ServiceNames::new(namespace).map_err(|e| IoError::new("bad namespace", namespace, e))?;
-        let node_name = NodeName::new("viper-sim").map_err(|e| IoError::new("bad node name", "viper-sim", e))?;
+        let names = ServiceNames::new(namespace)
+            .map_err(|e| IoError::new("bad namespace", namespace, e))?;
+        let node_name = NodeName::new("viper-sim")
+            .map_err(|e| IoError::new("bad node name", "viper-sim", e))?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -255,7 +265,10 @@ impl PlantIo {
                 }
             };
             self.counters.requests += 1;
-            let RequestOutcome { response, resample: r } = plant.handle_request(active.payload());
+            let RequestOutcome {
+                response,
+                resample: r,
+            } = plant.handle_request(active.payload());
             resample |= r;
             if active.send_copy(response).is_err() {
                 self.counters.request_errors += 1;
@@ -263,11 +276,28 @@ impl PlantIo {
         }
     }
 
-    /// Waits up to `timeout` for a `command_event` notification.
+    /// Waits up to `timeout` for a `command_event` notification, then drains
+    /// the notifications. `Listener::timed_wait` sleeps in ~10 ms steps on
+    /// this machine, so the wait is a `ppoll` on the listener's socket.
     pub fn wait_for_command_event(&mut self, timeout: Duration) {
-        if self.command_listener.timed_wait(|_| {}, timeout).is_err() {
-            self.counters.receive_errors += 1;
+        // SAFETY: the descriptor belongs to the listener, which outlives this call.
+        let fd = unsafe { self.command_listener.file_descriptor().native_handle() };
+        let mut pfd = libc::pollfd {
+            fd,
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let ts = libc::timespec {
+            tv_sec: timeout.as_secs() as libc::time_t,
+            tv_nsec: timeout.subsec_nanos() as libc::c_long,
+        };
+        // SAFETY: one valid pollfd, a valid timeout, no signal mask.
+        let rc = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+        if rc < 0 {
             std::thread::sleep(timeout);
+        }
+        if self.command_listener.try_wait(|_| {}).is_err() {
+            self.counters.receive_errors += 1;
         }
     }
 }

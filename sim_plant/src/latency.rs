@@ -32,7 +32,12 @@ impl Default for LatencyHistogram {
 
 impl LatencyHistogram {
     pub fn new() -> Self {
-        Self { buckets: vec![0; N_BUCKETS], overflow: 0, count: 0, max_ns: 0 }
+        Self {
+            buckets: vec![0; N_BUCKETS],
+            overflow: 0,
+            count: 0,
+            max_ns: 0,
+        }
     }
 
     /// Records one latency, ns.
@@ -73,7 +78,11 @@ impl LatencyHistogram {
             count: self.count,
             p50_us: self.quantile_us(0.5),
             p99_us: self.quantile_us(0.99),
-            max_us: if self.count == 0 { f64::NAN } else { self.max_ns as f64 / 1e3 },
+            max_us: if self.count == 0 {
+                f64::NAN
+            } else {
+                self.max_ns as f64 / 1e3
+            },
         }
     }
 }
@@ -91,8 +100,19 @@ mod tests {
         h.record(50_000_000);
         let s = h.summary();
         assert_eq!(s.count, 101, "every value counted");
-        assert!((s.p50_us - 51.0).abs() < 1e-9, "median bucket edge 51 µs, got {}", s.p50_us);
-        assert!((s.p99_us - 100.0).abs() < 1e-9, "p99 in the last bucket, got {}", s.p99_us);
-        assert_eq!(s.max_us, 50_000.0, "the overflowing maximum is kept exactly");
+        assert!(
+            (s.p50_us - 51.0).abs() < 1e-9,
+            "median bucket edge 51 µs, got {}",
+            s.p50_us
+        );
+        assert!(
+            (s.p99_us - 100.0).abs() < 1e-9,
+            "p99 in the last bucket, got {}",
+            s.p99_us
+        );
+        assert_eq!(
+            s.max_us, 50_000.0,
+            "the overflowing maximum is kept exactly"
+        );
     }
 }

@@ -10,6 +10,7 @@ use clap::Parser;
 use sim_plant::io::{quiet_iceoryx2_logs, PlantIo};
 use sim_plant::run::{run_lockstep, run_realtime, RunLimits, RunStats};
 use sim_plant::{Plant, PlantConfig};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -39,7 +40,7 @@ struct Args {
     #[arg(long, value_name = "S")]
     duration_s: Option<f64>,
     /// Lockstep: exit once this much simulated time has passed, s.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", requires = "lockstep")]
     sim_duration_s: Option<f64>,
     /// Log filter (`error`, `warn`, `info`, `debug`, or a tracing directive).
     #[arg(long, default_value = "info")]
@@ -55,7 +56,9 @@ struct Args {
 /// The configuration file (or the default scene) with the flags applied.
 fn config(args: &Args) -> anyhow::Result<PlantConfig> {
     let mut cfg = match &args.config {
-        Some(path) => PlantConfig::load(path).with_context(|| format!("--config {}", path.display()))?,
+        Some(path) => {
+            PlantConfig::load(path).with_context(|| format!("--config {}", path.display()))?
+        }
         None => PlantConfig::default(),
     };
     if let Some(q0) = &args.q0 {
@@ -65,14 +68,19 @@ fn config(args: &Args) -> anyhow::Result<PlantConfig> {
         cfg.watchdog_s = ms * 1e-3;
     }
     cfg.start_stopped |= args.start_stopped;
-    cfg.validate().context("invalid configuration (check --q0 / --watchdog-ms)")?;
+    cfg.validate()
+        .context("invalid configuration (check --q0 / --watchdog-ms)")?;
     Ok(cfg)
 }
 
 fn init_logging(level: &str) -> anyhow::Result<()> {
     let filter = tracing_subscriber::EnvFilter::try_new(level)
         .with_context(|| format!("--log-level {level:?}: use error, warn, info or debug"))?;
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
     Ok(())
 }
 
@@ -102,10 +110,14 @@ fn report(plant: &Plant, io: &PlantIo, stats: &RunStats) {
 fn run(args: &Args, mut plant: Plant) -> anyhow::Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
-    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)).context("cannot install the Ctrl-C handler")?;
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+        .context("cannot install the Ctrl-C handler")?;
     quiet_iceoryx2_logs();
     let mut io = PlantIo::open(&args.namespace)?;
-    let limits = RunLimits { duration_s: args.duration_s, sim_duration_s: args.sim_duration_s };
+    let limits = RunLimits {
+        duration_s: args.duration_s,
+        sim_duration_s: args.sim_duration_s,
+    };
     tracing::info!(
         namespace = %args.namespace,
         robot = plant.robot().name(),
@@ -133,7 +145,7 @@ fn main() -> ExitCode {
         }
     };
     if args.print_config {
-        print!("{}", plant.config().to_toml());
+        print!("{}", plant.effective_config().to_toml());
         return ExitCode::SUCCESS;
     }
     if let Err(e) = init_logging(&args.log_level) {
@@ -162,9 +174,18 @@ mod tests {
     #[test]
     fn q0_accepts_negative_comma_separated_radians() {
         let a = Args::try_parse_from(["viper-sim", "--q0", "0,-1.2,2.7,0,1,0"]).expect("parses");
-        assert_eq!(a.q0, Some(vec![0.0, -1.2, 2.7, 0.0, 1.0, 0.0]), "six values in rad");
-        let b = Args::try_parse_from(["viper-sim", "--q0", "0", "-1.2", "--lockstep"]).expect("parses");
-        assert_eq!(b.q0, Some(vec![0.0, -1.2]), "space-separated values, negative included");
+        assert_eq!(
+            a.q0,
+            Some(vec![0.0, -1.2, 2.7, 0.0, 1.0, 0.0]),
+            "six values in rad"
+        );
+        let b =
+            Args::try_parse_from(["viper-sim", "--q0", "0", "-1.2", "--lockstep"]).expect("parses");
+        assert_eq!(
+            b.q0,
+            Some(vec![0.0, -1.2]),
+            "space-separated values, negative included"
+        );
         assert!(b.lockstep, "a flag after --q0 is still a flag");
     }
 }

@@ -56,7 +56,12 @@ pub enum PlantError {
     #[error("joint positions must be finite")]
     NonFinite,
     #[error("joint {joint}: {q} is outside [{q_min}, {q_max}]")]
-    OutOfLimits { joint: usize, q: f64, q_min: f64, q_max: f64 },
+    OutOfLimits {
+        joint: usize,
+        q: f64,
+        q_min: f64,
+        q_max: f64,
+    },
     #[error("teleport is only allowed while stopped or before the first command")]
     Refused,
 }
@@ -77,6 +82,7 @@ pub struct Plant {
     limits: JointLimits,
     scene: Scene,
     state: PlantState,
+    q0: [f64; MAX_DOF],
     q: [f64; MAX_DOF],
     /// Velocity applied in the last step (after saturation and limits).
     dq: [f64; MAX_DOF],
@@ -119,7 +125,11 @@ impl Plant {
             dq_max: r.dq_max(),
         };
         let scene = Scene::new(&cfg, &r.f_m_e(&setup.q0));
-        let state = if cfg.start_stopped { PlantState::Stopped } else { PlantState::VelocityControl };
+        let state = if cfg.start_stopped {
+            PlantState::Stopped
+        } else {
+            PlantState::VelocityControl
+        };
         let mut plant = Self {
             watchdog_ns: seconds_to_ns(cfg.watchdog_s),
             cfg,
@@ -127,6 +137,7 @@ impl Plant {
             limits,
             scene,
             state,
+            q0: setup.q0,
             q: setup.q0,
             dq: [0.0; MAX_DOF],
             dq_cmd: [0.0; MAX_DOF],
@@ -170,12 +181,22 @@ impl Plant {
         }
         self.take_pending();
         self.update_watchdog();
-        let mut dq = if self.state == PlantState::VelocityControl { self.dq_cmd } else { [0.0; MAX_DOF] };
+        let mut dq = if self.state == PlantState::VelocityControl {
+            self.dq_cmd
+        } else {
+            [0.0; MAX_DOF]
+        };
         if servo::saturate(&mut dq, &self.limits, &mut self.limit_flags) < 1.0 {
             self.counters.saturated_steps += 1;
         }
         let dt_ns = seconds_to_ns(dt_s);
-        let hit = servo::integrate(&mut self.q, &mut dq, dt_ns as f64 * 1e-9, &self.limits, &mut self.limit_flags);
+        let hit = servo::integrate(
+            &mut self.q,
+            &mut dq,
+            dt_ns as f64 * 1e-9,
+            &self.limits,
+            &mut self.limit_flags,
+        );
         self.limit_hit |= hit;
         self.dq = dq;
         self.time_ns = self.time_ns.saturating_add(dt_ns);
@@ -274,10 +295,14 @@ impl Plant {
         }
         if self.faults.active(PlantFault::SensorNan, now) {
             for p in sensor.points.iter_mut().take(sensor.n_points as usize) {
-                (p.x, p.y, p.u_px, p.v_px, p.z_m) = (f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN);
+                (p.x, p.y, p.u_px, p.v_px, p.z_m) =
+                    (f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN);
             }
         }
-        match (self.faults.active(PlantFault::SensorFrozen, now), self.frozen) {
+        match (
+            self.faults.active(PlantFault::SensorFrozen, now),
+            self.frozen,
+        ) {
             (true, Some(old)) => sensor = old,
             _ => {
                 self.frozen = None;
@@ -308,13 +333,24 @@ impl Plant {
         RequestOutcome { response, resample }
     }
 
-    fn apply_request(&mut self, req: &PlantRequest, resample: &mut bool) -> Result<String, (ResponseCode, String)> {
+    fn apply_request(
+        &mut self,
+        req: &PlantRequest,
+        resample: &mut bool,
+    ) -> Result<String, (ResponseCode, String)> {
         if req.format_version != FORMAT_VERSION {
-            let m = format!("format version {}, expected {FORMAT_VERSION}", req.format_version);
+            let m = format!(
+                "format version {}, expected {FORMAT_VERSION}",
+                req.format_version
+            );
             return Err((ResponseCode::Malformed, m));
         }
-        let code = PlantRequestCode::try_from(req.code)
-            .map_err(|e| (ResponseCode::Malformed, format!("{e}: use 0..=5 (status, enable, stop, e-stop, teleport, fault)")))?;
+        let code = PlantRequestCode::try_from(req.code).map_err(|e| {
+            (
+                ResponseCode::Malformed,
+                format!("{e}: use 0..=5 (status, enable, stop, e-stop, teleport, fault)"),
+            )
+        })?;
         match code {
             PlantRequestCode::Status => Ok(format!("{:?}", self.state)),
             PlantRequestCode::Enable => {
@@ -330,7 +366,8 @@ impl Plant {
                 Ok("emergency stop: send enable to resume".into())
             }
             PlantRequestCode::Teleport => {
-                self.teleport(req.q).map_err(|e| (teleport_code(&e), e.to_string()))?;
+                self.teleport(req.q)
+                    .map_err(|e| (teleport_code(&e), e.to_string()))?;
                 *resample = true;
                 Ok("teleported".into())
             }
@@ -375,7 +412,12 @@ impl Plant {
         for (i, &qi) in q.iter().enumerate().take(n) {
             let (q_min, q_max) = (self.limits.q_min[i], self.limits.q_max[i]);
             if qi < q_min || qi > q_max {
-                return Err(PlantError::OutOfLimits { joint: i + 1, q: qi, q_min, q_max });
+                return Err(PlantError::OutOfLimits {
+                    joint: i + 1,
+                    q: qi,
+                    q_min,
+                    q_max,
+                });
             }
         }
         self.q = [0.0; MAX_DOF];
@@ -393,7 +435,9 @@ impl Plant {
 
     /// Injects a fault for `duration_s` of plant time (0 clears it).
     pub fn inject_fault(&mut self, fault: PlantFault, duration_s: f64) -> Result<(), FaultError> {
-        self.inject(fault.code(), duration_s).map(|_| ()).map_err(|_| FaultError::Duration)
+        self.inject(fault.code(), duration_s)
+            .map(|_| ())
+            .map_err(|_| FaultError::Duration)
     }
 
     /// Marks the samples as produced in lockstep (`plant_flag::LOCKSTEP`).
@@ -426,6 +470,18 @@ impl Plant {
 
     pub fn config(&self) -> &PlantConfig {
         &self.cfg
+    }
+
+    /// The configuration with the model's defaults written out (q0, limits,
+    /// speeds), as `viper-sim --print-config` shows it.
+    pub fn effective_config(&self) -> PlantConfig {
+        let n = self.limits.dof;
+        let mut cfg = self.cfg.clone();
+        cfg.q0 = Some(self.q0[..n].to_vec());
+        cfg.limits.q_min = Some(self.limits.q_min[..n].to_vec());
+        cfg.limits.q_max = Some(self.limits.q_max[..n].to_vec());
+        cfg.limits.dq_max = Some(self.limits.dq_max[..n].to_vec());
+        cfg
     }
 
     pub fn robot(&self) -> &dyn Robot {

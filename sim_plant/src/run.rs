@@ -8,6 +8,9 @@
 //!   waiting, republish sample k every 5 ms and serve requests; simulated
 //!   time stops, so the watchdog (simulated time) never trips.
 //!
+//! During a joint dropout the lockstep plant cannot be answered, so it steps
+//! without a command once per period of wall time (see `dropout_step_due`).
+//!
 //! Seqs start at 1 (0 means "no sample" in a command). In lockstep seq
 //! k = 1 + steps + teleports: a teleport publishes a fresh sample under a new
 //! seq, so a command computed from the old joints is never applied.
@@ -74,8 +77,14 @@ struct Clock {
 impl Clock {
     fn new(limits: &RunLimits) -> Self {
         let start_ns = monotonic_ns();
-        let end_ns = limits.duration_s.map(|d| start_ns.saturating_add((d.max(0.0) * 1e9) as u64));
-        Self { start_ns, end_ns, next_report_ns: start_ns + REPORT_NS }
+        let end_ns = limits
+            .duration_s
+            .map(|d| start_ns.saturating_add((d.max(0.0) * 1e9) as u64));
+        Self {
+            start_ns,
+            end_ns,
+            next_report_ns: start_ns + REPORT_NS,
+        }
     }
 
     fn expired(&self, now: u64) -> bool {
@@ -99,7 +108,12 @@ impl Clock {
 }
 
 /// Real-time loop until `stop` or the wall-clock limit.
-pub fn run_realtime(plant: &mut Plant, io: &mut PlantIo, limits: &RunLimits, stop: &AtomicBool) -> RunStats {
+pub fn run_realtime(
+    plant: &mut Plant,
+    io: &mut PlantIo,
+    limits: &RunLimits,
+    stop: &AtomicBool,
+) -> RunStats {
     let mut stats = RunStats::new();
     let mut clock = Clock::new(limits);
     let period_ns = (plant.period_s() * 1e9).round().max(1.0) as u64;
@@ -140,6 +154,7 @@ pub fn run_realtime(plant: &mut Plant, io: &mut PlantIo, limits: &RunLimits, sto
 struct Pending {
     seq: u64,
     out: Outputs,
+    created_ns: u64,
     published_ns: u64,
 }
 
@@ -148,15 +163,26 @@ impl Pending {
         let now = monotonic_ns();
         let out = plant.sample(Stamp { seq, stamp_ns: now });
         io.publish(&out);
-        Self { seq, out, published_ns: now }
+        Self {
+            seq,
+            out,
+            created_ns: now,
+            published_ns: now,
+        }
     }
 }
 
 /// Lockstep loop until `stop`, the wall-clock or the simulated-time limit.
-pub fn run_lockstep(plant: &mut Plant, io: &mut PlantIo, limits: &RunLimits, stop: &AtomicBool) -> RunStats {
+pub fn run_lockstep(
+    plant: &mut Plant,
+    io: &mut PlantIo,
+    limits: &RunLimits,
+    stop: &AtomicBool,
+) -> RunStats {
     plant.set_lockstep(true);
     let mut stats = RunStats::new();
     let mut clock = Clock::new(limits);
+    let period_ns = (plant.period_s() * 1e9).round() as u64;
     let sim_end_ns = limits.sim_duration_s.map(|d| (d.max(0.0) * 1e9) as u64);
     let mut pending = Pending::publish(plant, io, 1);
     while !stop.load(Ordering::Relaxed) {
@@ -167,7 +193,11 @@ pub fn run_lockstep(plant: &mut Plant, io: &mut PlantIo, limits: &RunLimits, sto
         if io.serve_requests(plant) {
             pending = Pending::publish(plant, io, pending.seq + 1);
         }
-        if answered(plant, io, pending.seq, &mut stats) {
+        let step = match pending.out.joint {
+            Some(_) => answered(plant, io, pending.seq, &mut stats),
+            None => dropout_step_due(io, &pending, now, period_ns, &mut stats),
+        };
+        if step {
             plant.step(None, plant.period_s());
             stats.ticks += 1;
             pending = Pending::publish(plant, io, pending.seq + 1);
@@ -182,6 +212,21 @@ pub fn run_lockstep(plant: &mut Plant, io: &mut PlantIo, limits: &RunLimits, sto
         io.wait_for_command_event(LOCKSTEP_POLL);
     }
     stats
+}
+
+/// Joint dropout in lockstep: no joint state was published, so no command
+/// can answer it. The plant then steps without a command once per period of
+/// wall time, ignoring every command (counted stale), which keeps the run
+/// deterministic and lets the fault expire in simulated time.
+fn dropout_step_due(
+    io: &mut PlantIo,
+    pending: &Pending,
+    now: u64,
+    period_ns: u64,
+    stats: &mut RunStats,
+) -> bool {
+    io.drain_commands(|_| stats.stale_commands += 1);
+    now.saturating_sub(pending.created_ns) >= period_ns
 }
 
 /// Drains the commands; true when one answered sample `seq`. A valid answer

@@ -74,13 +74,19 @@ pub fn target_points(t: &TargetConfig) -> Vec<[f64; 3]> {
     let half = t.size_m / 2.0;
     match t.layout {
         TargetLayout::Square => {
-            vec![[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]]
+            vec![
+                [-half, -half, 0.0],
+                [half, -half, 0.0],
+                [half, half, 0.0],
+                [-half, half, 0.0],
+            ]
         }
         TargetLayout::Grid => {
             let step = t.size_m / (t.cols - 1) as f64;
             let y0 = (t.rows - 1) as f64 / 2.0;
             let grid = (0..t.rows).flat_map(|r| (0..t.cols).map(move |c| (r, c)));
-            grid.map(|(r, c)| [-half + c as f64 * step, (r as f64 - y0) * step, 0.0]).collect()
+            grid.map(|(r, c)| [-half + c as f64 * step, (r as f64 - y0) * step, 0.0])
+                .collect()
         }
         TargetLayout::Ring => (0..t.n_points)
             .map(|k| {
@@ -106,7 +112,10 @@ impl Scene {
         let pts = target_points(&cfg.target);
         let n_points = pts.len().min(MAX_POINTS);
         o_points[..n_points].copy_from_slice(&pts[..n_points]);
-        let occluder = cfg.occluder.enabled.then(|| OccluderMotion::from_config(&cfg.occluder));
+        let occluder = cfg
+            .occluder
+            .enabled
+            .then(|| OccluderMotion::from_config(&cfg.occluder));
         let fixed = cfg.fixed_camera.enabled.then(|| {
             let fc = &cfg.fixed_camera;
             let markers = fc.e_p_markers_m.clone().unwrap_or_else(default_markers);
@@ -234,5 +243,13 @@ pub fn image_point(p: &ProjectedPoint) -> ImagePoint {
     if !shm_types::all_finite(&[p.x, p.y, p.u, p.v, p.z]) {
         return ImagePoint::default();
     }
-    ImagePoint { x: p.x, y: p.y, u_px: p.u, v_px: p.v, z_m: p.z, visible: u32::from(p.visible), _pad: 0 }
+    ImagePoint {
+        x: p.x,
+        y: p.y,
+        u_px: p.u,
+        v_px: p.v,
+        z_m: p.z,
+        visible: u32::from(p.visible),
+        _pad: 0,
+    }
 }

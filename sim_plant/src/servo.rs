@@ -28,10 +28,9 @@ const AT_MAX_TOLERANCE: f64 = 1e-9;
 pub fn saturate(dq: &mut [f64; MAX_DOF], lim: &JointLimits, flags: &mut [u8; MAX_DOF]) -> f64 {
     let n = lim.dof.min(MAX_DOF);
     let mut scale: f64 = 1.0;
-    for i in 0..n {
-        let a = dq[i].abs();
-        if a > lim.dq_max[i] {
-            scale = scale.min(lim.dq_max[i] / a);
+    for (v, max) in dq.iter().zip(&lim.dq_max).take(n) {
+        if v.abs() > *max {
+            scale = scale.min(max / v.abs());
         }
     }
     for f in flags.iter_mut() {
@@ -106,13 +105,30 @@ mod tests {
         let before = dq;
         let mut flags = [0; MAX_DOF];
         let s = saturate(&mut dq, &lim, &mut flags);
-        assert!((s - 0.25).abs() < 1e-12, "joint 1 (4 > 1) sets the scale 1/4, got {s}");
+        assert!(
+            (s - 0.25).abs() < 1e-12,
+            "joint 1 (4 > 1) sets the scale 1/4, got {s}"
+        );
         for i in 0..3 {
-            assert!(dq[i].abs() <= lim.dq_max[i] + 1e-12, "joint {i} within its maximum");
-            assert!((dq[i] - s * before[i]).abs() < 1e-12, "joint {i} scaled uniformly");
+            assert!(
+                dq[i].abs() <= lim.dq_max[i] + 1e-12,
+                "joint {i} within its maximum"
+            );
+            assert!(
+                (dq[i] - s * before[i]).abs() < 1e-12,
+                "joint {i} scaled uniformly"
+            );
         }
-        assert_eq!(flags[0] & limit::SATURATED, limit::SATURATED, "joint 1 is at its maximum");
-        assert_eq!(flags[1] & limit::SATURATED, 0, "joint 2 is below its maximum");
+        assert_eq!(
+            flags[0] & limit::SATURATED,
+            limit::SATURATED,
+            "joint 1 is at its maximum"
+        );
+        assert_eq!(
+            flags[1] & limit::SATURATED,
+            0,
+            "joint 2 is below its maximum"
+        );
         assert_eq!(flags[3], 0, "unused joints carry no flag");
     }
 
@@ -124,7 +140,10 @@ mod tests {
         let s = saturate(&mut dq, &lim, &mut flags);
         assert_eq!(s, 1.0, "no saturation below the maxima");
         assert_eq!(dq, [0.5, -1.0, 0.5, 0.0, 0.0, 0.0], "command unchanged");
-        assert!(flags.iter().all(|f| f & limit::SATURATED == 0), "old SATURATED flags cleared");
+        assert!(
+            flags.iter().all(|f| f & limit::SATURATED == 0),
+            "old SATURATED flags cleared"
+        );
     }
 
     #[test]
@@ -137,7 +156,11 @@ mod tests {
         assert!(hit, "two joints reach a limit");
         assert_eq!(q[0], 1.0, "joint 1 stops on q_max");
         assert_eq!(q[1], -1.0, "joint 2 stops on q_min");
-        assert_eq!((dq[0], dq[1]), (0.0, 0.0), "stopped joints report zero velocity");
+        assert_eq!(
+            (dq[0], dq[1]),
+            (0.0, 0.0),
+            "stopped joints report zero velocity"
+        );
         assert_eq!(flags[0], limit::AT_UPPER, "joint 1 flagged at upper");
         assert_eq!(flags[1], limit::AT_LOWER, "joint 2 flagged at lower");
         assert!((q[2] - 0.01).abs() < 1e-12, "joint 3 integrates freely");

@@ -138,7 +138,9 @@ impl ControlLaw for ClassicLaw {
             *d = -lambda * e;
         }
         // q̇ = J⁺ (−λ e), computed as V Σ⁺ Uᵀ (−λ e) without forming J⁺.
-        let rank = self.svd.solve(self.params.get(RCOND), &self.de[..m], &mut dq[..n]);
+        let rank = self
+            .svd
+            .solve(self.params.get(RCOND), &self.de[..m], &mut dq[..n]);
         dq[n..].fill(0.0);
         Ok(TickReport {
             error_norm: norm(t.e),
@@ -165,8 +167,18 @@ mod tests {
         TickInput {
             time_s: 0.0,
             dt_s: 1e-3,
-            task: Task { e, j, j_desired: j, px_per_unit: f64::NAN },
-            robot: RobotState { q, q_min: &NEG, q_max: &LIMIT, e_j_e: j },
+            task: Task {
+                e,
+                j,
+                j_desired: j,
+                px_per_unit: f64::NAN,
+            },
+            robot: RobotState {
+                q,
+                q_min: &NEG,
+                q_max: &LIMIT,
+                e_j_e: j,
+            },
             constraints: Constraints {
                 s: &[],
                 lower: &[],
@@ -192,7 +204,9 @@ mod tests {
         let q = [0.0; 6];
         let mut law = ClassicLaw::new(Dims::default_6dof());
         let mut dq = [0.0; 6];
-        let rep = law.compute(&input(&e, j.as_ref(), &q), &mut dq).expect("valid input");
+        let rep = law
+            .compute(&input(&e, j.as_ref(), &q), &mut dq)
+            .expect("valid input");
         let expected = [-0.25, -0.125, 0.0, 0.0, 0.0, 1.0];
         for (a, b) in dq.iter().zip(expected) {
             assert!((a - b).abs() < 1e-12, "q̇ = {dq:?}, expected {expected:?}");

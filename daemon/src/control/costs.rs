@@ -186,10 +186,12 @@ fn det_of(n: usize, get: impl Fn(usize, usize) -> f64) -> f64 {
         }
         let akk = a[k][k];
         det *= akk;
-        for r in (k + 1)..n {
-            let f = a[r][k] / akk;
-            for c in (k + 1)..n {
-                a[r][c] -= f * a[k][c];
+        let (top, bottom) = a.split_at_mut(k + 1);
+        let pivot_row = &top[k];
+        for row in bottom.iter_mut().take(n - k - 1) {
+            let f = row[k] / akk;
+            for (x, p) in row[k + 1..n].iter_mut().zip(&pivot_row[k + 1..n]) {
+                *x -= f * p;
             }
         }
     }

@@ -728,8 +728,8 @@ mod tests {
         );
     }
 
-    /// Random m × 6 Jacobian of rank ≤ k, from a seed.
-    fn random_jacobian(m: usize, k: usize, seed: u64) -> Mat<f64> {
+    /// Random factors B (m × k) and C (k × 6) of a Jacobian of rank ≤ k.
+    fn random_factors(m: usize, k: usize, seed: u64) -> (Mat<f64>, Mat<f64>) {
         let mut state = seed | 1;
         let mut next = || {
             state = state
@@ -739,6 +739,12 @@ mod tests {
         };
         let b = Mat::<f64>::from_fn(m, k, |_, _| next());
         let c = Mat::<f64>::from_fn(k, 6, |_, _| next());
+        (b, c)
+    }
+
+    /// Random m × 6 Jacobian J = B C of rank ≤ k, from a seed.
+    fn random_jacobian(m: usize, k: usize, seed: u64) -> Mat<f64> {
+        let (b, c) = random_factors(m, k, seed);
         &b * &c
     }
 
@@ -746,23 +752,24 @@ mod tests {
         DMatrix::from_fn(a.nrows(), a.ncols(), |r, c| a[(r, c)])
     }
 
-    /// Reference SVD triplets (σ_i, v_i, u_i = J v_i / σ_i) above rcond = 1e-6,
-    /// from the symmetric eigen-decomposition of JᵀJ (independent of faer, and
-    /// robust for rank-deficient J).
-    fn reference_triplets(j: MatRef<'_, f64>) -> Vec<(f64, DVector<f64>, DVector<f64>)> {
-        let jn = to_na(j);
-        let eig = (jn.transpose() * &jn).symmetric_eigen();
-        let l_max = eig.eigenvalues.max();
-        let mut out = Vec::new();
-        for (i, &l) in eig.eigenvalues.iter().enumerate() {
-            if l > 1e-12 * l_max {
-                let sigma = l.sqrt();
-                let v = eig.eigenvectors.column(i).into_owned();
-                let u = &jn * &v / sigma;
-                out.push((sigma, v, u));
-            }
-        }
-        out
+    /// Reference SVD triplets (σ_i, v_i, u_i) of J = B C above rcond = 1e-6,
+    /// independent of faer and accurate for rank-deficient J: B = Q R, then
+    /// the SVD of the small full-row-rank R C = U' Σ Vᵀ gives U = Q U'.
+    fn reference_triplets(m: usize, k: usize, seed: u64) -> Vec<(f64, DVector<f64>, DVector<f64>)> {
+        let (b, c) = random_factors(m, k, seed);
+        let qr = to_na(b.as_ref()).qr();
+        let small = qr.r() * to_na(c.as_ref());
+        let svd = small.svd(true, true);
+        let (u, v_t) = (svd.u.expect("U"), svd.v_t.expect("Vᵀ"));
+        let s_max = svd.singular_values.max();
+        let q = qr.q();
+        (0..svd.singular_values.len())
+            .filter(|&i| svd.singular_values[i] > 1e-6 * s_max)
+            .map(|i| {
+                let v = v_t.row(i).transpose();
+                (svd.singular_values[i], v, &q * u.column(i))
+            })
+            .collect()
     }
 
     /// (m, rank bound): m in 1..6 full rank, and m ≥ 6 rank-deficient.
@@ -819,7 +826,7 @@ mod tests {
             // Independent SVD: per-component condition (18) on a_i + T σ_i v_iᵀ dq2.
             let e_na = DVector::from_column_slice(&e[..m]);
             let dq2_na = DVector::from_column_slice(&dq2);
-            let triplets = reference_triplets(j.as_ref());
+            let triplets = reference_triplets(m, k.min(m), seed);
             let rank = triplets.len();
             for (i, (sigma, v, u)) in triplets.iter().enumerate() {
                 let a = (1.0 - lambda * horizon) * u.dot(&e_na);
@@ -841,10 +848,10 @@ mod tests {
             seed in any::<u64>(),
             z in prop::collection::vec(-5.0f64..5.0, 6),
         ) {
-            let (j, proj, _, dq2, step) = project_random(m, k, seed, &[0.0; 12], &z, 0.5, 0.5);
+            let (_, proj, _, dq2, step) = project_random(m, k, seed, &[0.0; 12], &z, 0.5, 0.5);
             // I − J⁺J = I − Σ v_i v_iᵀ over the row space of J.
             let mut classic = DMatrix::<f64>::identity(6, 6);
-            for (_, v, _) in reference_triplets(j.as_ref()) {
+            for (_, v, _) in reference_triplets(m, k.min(m), seed) {
                 classic -= &v * v.transpose();
             }
             let p = proj.projector();

@@ -34,8 +34,9 @@ use faer::Mat;
 use super::linalg::DEFAULT_RCOND;
 use super::params::{ParamSpec, ParamTable};
 use super::weights::{
-    activation, adjugate, check_constraints, h_infinity, h_min_fusion, progress, task_jacobian_into,
-    ConstraintRows, Escape, EscapeGains, Side, StackedSolver, TaskRows, Zones, INTERACTION_CHOICES,
+    activation, adjugate, check_constraints, h_infinity, h_min_fusion, progress,
+    task_jacobian_into, ConstraintRows, Escape, EscapeGains, Side, StackedSolver, TaskRows, Zones,
+    INTERACTION_CHOICES,
 };
 use super::{check_input, mat_finite, norm, ControlLaw, Dims, LawError, TickInput, TickReport};
 
@@ -88,21 +89,118 @@ pub mod param {
 
 /// The parameters of `fusion`, in the order of [`param`].
 pub const SPECS: &[ParamSpec] = &[
-    ParamSpec::real("lambda", "1/s", "control gain λ of eq. (8)", DEFAULT_LAMBDA, 0.0, 10.0),
-    ParamSpec::choice("interaction", "interaction matrix in J_s: current, desired or mean", 0, INTERACTION_CHOICES),
-    ParamSpec::real("rho", "", "safe margin ρ of eq. (5), fraction of the joint range", DEFAULT_RHO, 0.0, 0.5),
-    ParamSpec::real("rho_a", "", "activation margin ρ_a < ρ of eq. (11); ρ/2 when not below ρ", DEFAULT_RHO_A, 0.0, 0.5),
-    ParamSpec::choice("strategy", "scale factor: close-to avoidance (24) or strict avoidance (25)", 1, STRATEGY_CHOICES),
-    ParamSpec::real("epsilon", "", "ε of close-to avoidance, eq. (24)", DEFAULT_EPSILON, 0.0, 100.0),
-    ParamSpec::real("h_max", "", "saturation of every joint weight", DEFAULT_H_MAX, 1.0, 1e6),
-    ParamSpec::choice("progress", "fade the weights near completion with ξ(‖e_s‖), eq. (27)", 1, SWITCH_CHOICES),
-    ParamSpec::real("e_0", "task units", "‖e_s‖ below which the joint weights are 0, eq. (27)", DEFAULT_E_0, 0.0, 1e3),
-    ParamSpec::real("e_1", "task units", "‖e_s‖ above which the joint weights are whole, eq. (27)", DEFAULT_E_1, 0.0, 1e3),
-    ParamSpec::choice("escape", "local-minimum escape of Algorithm 1", 1, SWITCH_CHOICES),
-    ParamSpec::real("alpha_plus", "", "α⁺ > 1 of Algorithm 1", DEFAULT_ALPHA_PLUS, 1.0, 10.0),
-    ParamSpec::real("alpha_minus", "", "α⁻ < 1 of Algorithm 1", DEFAULT_ALPHA_MINUS, 0.0, 1.0),
-    ParamSpec::real("v_0", "m/s", "end-effector speed v_0 of Algorithm 1", DEFAULT_V_0, 0.0, 10.0),
-    ParamSpec::real("alpha_max", "", "saturation of α", DEFAULT_ALPHA_MAX, 1.0, 1e9),
+    ParamSpec::real(
+        "lambda",
+        "1/s",
+        "control gain λ of eq. (8)",
+        DEFAULT_LAMBDA,
+        0.0,
+        10.0,
+    ),
+    ParamSpec::choice(
+        "interaction",
+        "interaction matrix in J_s: current, desired or mean",
+        0,
+        INTERACTION_CHOICES,
+    ),
+    ParamSpec::real(
+        "rho",
+        "",
+        "safe margin ρ of eq. (5), fraction of the joint range",
+        DEFAULT_RHO,
+        0.0,
+        0.5,
+    ),
+    ParamSpec::real(
+        "rho_a",
+        "",
+        "activation margin ρ_a < ρ of eq. (11); ρ/2 when not below ρ",
+        DEFAULT_RHO_A,
+        0.0,
+        0.5,
+    ),
+    ParamSpec::choice(
+        "strategy",
+        "scale factor: close-to avoidance (24) or strict avoidance (25)",
+        1,
+        STRATEGY_CHOICES,
+    ),
+    ParamSpec::real(
+        "epsilon",
+        "",
+        "ε of close-to avoidance, eq. (24)",
+        DEFAULT_EPSILON,
+        0.0,
+        100.0,
+    ),
+    ParamSpec::real(
+        "h_max",
+        "",
+        "saturation of every joint weight",
+        DEFAULT_H_MAX,
+        1.0,
+        1e6,
+    ),
+    ParamSpec::choice(
+        "progress",
+        "fade the weights near completion with ξ(‖e_s‖), eq. (27)",
+        1,
+        SWITCH_CHOICES,
+    ),
+    ParamSpec::real(
+        "e_0",
+        "task units",
+        "‖e_s‖ below which the joint weights are 0, eq. (27)",
+        DEFAULT_E_0,
+        0.0,
+        1e3,
+    ),
+    ParamSpec::real(
+        "e_1",
+        "task units",
+        "‖e_s‖ above which the joint weights are whole, eq. (27)",
+        DEFAULT_E_1,
+        0.0,
+        1e3,
+    ),
+    ParamSpec::choice(
+        "escape",
+        "local-minimum escape of Algorithm 1",
+        1,
+        SWITCH_CHOICES,
+    ),
+    ParamSpec::real(
+        "alpha_plus",
+        "",
+        "α⁺ > 1 of Algorithm 1",
+        DEFAULT_ALPHA_PLUS,
+        1.0,
+        10.0,
+    ),
+    ParamSpec::real(
+        "alpha_minus",
+        "",
+        "α⁻ < 1 of Algorithm 1",
+        DEFAULT_ALPHA_MINUS,
+        0.0,
+        1.0,
+    ),
+    ParamSpec::real(
+        "v_0",
+        "m/s",
+        "end-effector speed v_0 of Algorithm 1",
+        DEFAULT_V_0,
+        0.0,
+        10.0,
+    ),
+    ParamSpec::real(
+        "alpha_max",
+        "",
+        "saturation of α",
+        DEFAULT_ALPHA_MAX,
+        1.0,
+        1e9,
+    ),
 ];
 
 /// How the weight of one joint was made at the last step.
@@ -179,7 +277,12 @@ impl FusionLaw {
         if dq.len() < n {
             return Err(LawError::Dimensions);
         }
-        if robot.q_min.iter().chain(robot.q_max).any(|v| !v.is_finite()) {
+        if robot
+            .q_min
+            .iter()
+            .chain(robot.q_max)
+            .any(|v| !v.is_finite())
+        {
             return Err(LawError::NonFinite);
         }
         if robot.q_min.iter().zip(robot.q_max).any(|(lo, up)| lo >= up) {
@@ -210,7 +313,11 @@ impl FusionLaw {
             1.0
         };
 
-        task_jacobian_into(&input.task, p.choice(param::INTERACTION), self.j_s.as_mut().submatrix_mut(0, 0, m, n));
+        task_jacobian_into(
+            &input.task,
+            p.choice(param::INTERACTION),
+            self.j_s.as_mut().submatrix_mut(0, 0, m, n),
+        );
         let j_s = self.j_s.as_ref().submatrix(0, 0, m, n);
         // N_s = adj(J_sᵀ J_s) (eq. 14 at g = 0), c = J_sᵀ e_s, q̇_s = −N_s c (eq. 16).
         for a in 0..n {
@@ -219,7 +326,10 @@ impl FusionLaw {
             }
             self.c[a] = (0..m).map(|r| j_s[(r, a)] * e[r]).sum();
         }
-        if !adjugate(self.jtj.as_ref().submatrix(0, 0, n, n), self.n_s.as_mut().submatrix_mut(0, 0, n, n)) {
+        if !adjugate(
+            self.jtj.as_ref().submatrix(0, 0, n, n),
+            self.n_s.as_mut().submatrix_mut(0, 0, n, n),
+        ) {
             return Err(LawError::Dimensions);
         }
         for i in 0..n {
@@ -233,7 +343,14 @@ impl FusionLaw {
             // q* and q^a of the bound the joint is beyond (eq. 6, 11).
             let (q_star, q_a) = match z.side(q) {
                 Side::Safe => {
-                    self.terms[i] = JointTerm { mu: 0.0, h_min: 0.0, h_opt: 0.0, xi, h_base: 0.0, q_star: q };
+                    self.terms[i] = JointTerm {
+                        mu: 0.0,
+                        h_min: 0.0,
+                        h_opt: 0.0,
+                        xi,
+                        h_base: 0.0,
+                        q_star: q,
+                    };
                     self.e_q[i] = 0.0;
                     continue;
                 }
@@ -260,7 +377,14 @@ impl FusionLaw {
             // h_i = ξ μ_i h_i^opt, eq. (10) and (27).
             let h_base = (xi * mu * h_opt).min(h_max);
             any_active |= h_base > 0.0;
-            self.terms[i] = JointTerm { mu, h_min, h_opt, xi, h_base, q_star };
+            self.terms[i] = JointTerm {
+                mu,
+                h_min,
+                h_opt,
+                xi,
+                h_base,
+                q_star,
+            };
         }
 
         // Algorithm 1: stalled when ‖v_e‖ < v_0 while H̃ ≠ 0.
@@ -268,7 +392,12 @@ impl FusionLaw {
             let stalled = self.has_last && any_active && {
                 let e_j_e = robot.e_j_e;
                 let v_sq: f64 = (0..e_j_e.nrows())
-                    .map(|r| (0..n).map(|k| e_j_e[(r, k)] * self.last_dq[k]).sum::<f64>().powi(2))
+                    .map(|r| {
+                        (0..n)
+                            .map(|k| e_j_e[(r, k)] * self.last_dq[k])
+                            .sum::<f64>()
+                            .powi(2)
+                    })
                     .sum();
                 v_sq.sqrt() < p.get(param::V_0)
             };
@@ -392,8 +521,18 @@ mod tests {
             TickInput {
                 time_s: 0.0,
                 dt_s: 1e-3,
-                task: Task { e: &self.e, j: self.j.as_ref(), j_desired: self.j_desired.as_ref(), px_per_unit: f64::NAN },
-                robot: RobotState { q: &self.q, q_min: &self.q_min, q_max: &self.q_max, e_j_e: self.e_j_e.as_ref() },
+                task: Task {
+                    e: &self.e,
+                    j: self.j.as_ref(),
+                    j_desired: self.j_desired.as_ref(),
+                    px_per_unit: f64::NAN,
+                },
+                robot: RobotState {
+                    q: &self.q,
+                    q_min: &self.q_min,
+                    q_max: &self.q_max,
+                    e_j_e: self.e_j_e.as_ref(),
+                },
                 constraints: Constraints {
                     s: &self.q,
                     lower: &self.q_min,
@@ -409,7 +548,11 @@ mod tests {
     /// ρ = 0.2, ρ_a = 0.1 on [−1, 1]: q^{s+} = 0.6, q^{a+} = 0.8; λ = 0.5,
     /// no progress parameter, no escape.
     fn law(strategy: &str) -> FusionLaw {
-        let mut law = FusionLaw::new(Dims { max_task: 8, max_constraints: 8, dof: 2 });
+        let mut law = FusionLaw::new(Dims {
+            max_task: 8,
+            max_constraints: 8,
+            dof: 2,
+        });
         let p = law.params_mut();
         p.set("rho", 0.2).expect("in range");
         p.set("rho_a", 0.1).expect("in range");
@@ -434,9 +577,20 @@ mod tests {
         let rep = law.compute(&sc.input(), &mut dq).expect("valid input");
         let t = law.joint_terms()[0];
         assert!(close(t.mu, 0.5, 1e-12), "μ(0.7) = ½, got {}", t.mu);
-        assert!(close(t.h_min, 0.5f64.sqrt(), 1e-12), "h_min = √0.5, got {}", t.h_min);
-        assert!(close(t.h_opt, 1.2 * 0.5f64.sqrt(), 1e-12), "h_opt = (1 + ε) h_min, got {}", t.h_opt);
-        assert!(close(law.weights()[0], 0.6 * 0.5f64.sqrt(), 1e-12), "h = μ h_opt");
+        assert!(
+            close(t.h_min, 0.5f64.sqrt(), 1e-12),
+            "h_min = √0.5, got {}",
+            t.h_min
+        );
+        assert!(
+            close(t.h_opt, 1.2 * 0.5f64.sqrt(), 1e-12),
+            "h_opt = (1 + ε) h_min, got {}",
+            t.h_opt
+        );
+        assert!(
+            close(law.weights()[0], 0.6 * 0.5f64.sqrt(), 1e-12),
+            "h = μ h_opt"
+        );
         assert_eq!(law.weights()[1], 0.0, "safe joint 2 has no weight");
         let want = -0.5 * (-0.1 + 0.18 * 0.1) / 1.18;
         assert!(close(dq[0], want, 1e-12), "q̇_1 = {want}, got {}", dq[0]);
@@ -455,9 +609,16 @@ mod tests {
         let sc = Planar::new([-0.1, 0.3], [0.8, 0.0]);
         let mut dq = [0.0; 2];
         law.compute(&sc.input(), &mut dq).expect("valid input");
-        assert!(close(law.weights()[0], 0.5f64.sqrt(), 1e-12), "h = h_min = √0.5 at q^a");
+        assert!(
+            close(law.weights()[0], 0.5f64.sqrt(), 1e-12),
+            "h = h_min = √0.5 at q^a"
+        );
         assert!(dq[0].abs() < 1e-15, "joint 1 stops at q^a, q̇_1 = {}", dq[0]);
-        assert!(close(dq[1], -0.15, 1e-15), "joint 2 follows the task: −λ e_2 = −0.15, got {}", dq[1]);
+        assert!(
+            close(dq[1], -0.15, 1e-15),
+            "joint 2 follows the task: −λ e_2 = −0.15, got {}",
+            dq[1]
+        );
     }
 
     #[test]
@@ -468,7 +629,10 @@ mod tests {
         let sc = Planar::new([-0.1, 0.0], [0.9, 0.0]);
         let mut dq = [0.0; 2];
         law.compute(&sc.input(), &mut dq).expect("valid input");
-        assert!(close(law.joint_terms()[0].h_opt, 2.0 * 0.5f64.sqrt(), 1e-12), "h_opt = (1 + h∞) h_min");
+        assert!(
+            close(law.joint_terms()[0].h_opt, 2.0 * 0.5f64.sqrt(), 1e-12),
+            "h_opt = (1 + h∞) h_min"
+        );
         let want = -0.5 * (-0.1 + 2.0 * 0.3) / 3.0;
         assert!(close(dq[0], want, 1e-12), "q̇_1 = {want}, got {}", dq[0]);
         assert!(dq[0] < 0.0, "the joint moves back from its upper limit");
@@ -481,14 +645,29 @@ mod tests {
         let mut strict_law = law("strict");
         let sc = Planar::new([0.2, 0.0], [0.7, 0.0]);
         let mut dq = [0.0; 2];
-        close_law.compute(&sc.input(), &mut dq).expect("valid input");
+        close_law
+            .compute(&sc.input(), &mut dq)
+            .expect("valid input");
         assert_eq!(close_law.joint_terms()[0].h_min, 0.0, "C2: h_min = 0");
-        assert!(close(close_law.weights()[0], 0.1, 1e-12), "h = μ ε = 0.5 · 0.2");
+        assert!(
+            close(close_law.weights()[0], 0.1, 1e-12),
+            "h = μ ε = 0.5 · 0.2"
+        );
         let want = -0.5 * (0.2 + 0.01 * 0.1) / 1.01;
         assert!(close(dq[0], want, 1e-12), "q̇_1 = {want}, got {}", dq[0]);
-        strict_law.compute(&sc.input(), &mut dq).expect("valid input");
-        assert_eq!(strict_law.weights()[0], 0.0, "strict C2 before q^a: h = h∞ = 0");
-        assert!(close(dq[0], -0.1, 1e-15), "plain main task: −λ e_1, got {}", dq[0]);
+        strict_law
+            .compute(&sc.input(), &mut dq)
+            .expect("valid input");
+        assert_eq!(
+            strict_law.weights()[0],
+            0.0,
+            "strict C2 before q^a: h = h∞ = 0"
+        );
+        assert!(
+            close(dq[0], -0.1, 1e-15),
+            "plain main task: −λ e_1, got {}",
+            dq[0]
+        );
     }
 
     #[test]
@@ -498,39 +677,73 @@ mod tests {
         let mut dq = [0.0; 2];
         law.compute(&sc.input(), &mut dq).expect("valid input");
         let want = -(-0.5 * (-0.1 + 0.18 * 0.1) / 1.18);
-        assert!(close(dq[0], want, 1e-12), "mirror of the eq. 13 step: {want}, got {}", dq[0]);
-        assert!(close(law.joint_terms()[0].q_star, -0.6, 1e-15), "q* = q^{{s−}} (eq. 6)");
+        assert!(
+            close(dq[0], want, 1e-12),
+            "mirror of the eq. 13 step: {want}, got {}",
+            dq[0]
+        );
+        assert!(
+            close(law.joint_terms()[0].q_star, -0.6, 1e-15),
+            "q* = q^{{s−}} (eq. 6)"
+        );
     }
 
     #[test]
     fn equation_27_progress_parameter_drops_the_joints_near_completion() {
         let mut law = law("strict");
-        law.params_mut().set_choice("progress", "on").expect("switch");
+        law.params_mut()
+            .set_choice("progress", "on")
+            .expect("switch");
         law.params_mut().set("e_0", 0.2).expect("in range");
         law.params_mut().set("e_1", 0.4).expect("in range");
         let sc = Planar::new([-0.1, 0.0], [0.9, 0.0]);
         let mut dq = [0.0; 2];
         let rep = law.compute(&sc.input(), &mut dq).expect("valid input");
-        assert_eq!(law.weights()[0], 0.0, "‖e_s‖ ≤ e_0: ξ = 0, the unsafe joint is ignored");
+        assert_eq!(
+            law.weights()[0],
+            0.0,
+            "‖e_s‖ ≤ e_0: ξ = 0, the unsafe joint is ignored"
+        );
         assert_eq!(rep.active_constraints, 0, "nothing active");
-        assert!(close(dq[0], 0.05, 1e-15), "plain main task −λ e_1, got {}", dq[0]);
+        assert!(
+            close(dq[0], 0.05, 1e-15),
+            "plain main task −λ e_1, got {}",
+            dq[0]
+        );
         let far = Planar::new([-0.3, 0.0], [0.9, 0.0]);
         law.compute(&far.input(), &mut dq).expect("valid input");
         let t = law.joint_terms()[0];
-        assert!(close(t.xi, 0.5, 1e-12), "ξ = ½ halfway between e_0 and e_1, got {}", t.xi);
-        assert!(close(t.h_base, 0.5 * t.mu * t.h_opt, 1e-12), "h = ξ μ h_opt");
+        assert!(
+            close(t.xi, 0.5, 1e-12),
+            "ξ = ½ halfway between e_0 and e_1, got {}",
+            t.xi
+        );
+        assert!(
+            close(t.h_base, 0.5 * t.mu * t.h_opt, 1e-12),
+            "h = ξ μ h_opt"
+        );
     }
 
     #[test]
     fn the_mean_interaction_choice_uses_half_the_sum_of_both_jacobians() {
         let mut law = law("strict");
-        law.params_mut().set_choice("interaction", "mean").expect("known choice");
+        law.params_mut()
+            .set_choice("interaction", "mean")
+            .expect("known choice");
         let mut sc = Planar::new([0.2, 0.4], [0.0, 0.0]);
         sc.j_desired = Mat::from_fn(2, 2, |i, j| if i == j { 3.0 } else { 0.0 });
         let mut dq = [0.0; 2];
         law.compute(&sc.input(), &mut dq).expect("valid input");
-        assert!(close(dq[0], -0.5 * 0.2 / 2.0, 1e-15), "J = ½(I + 3I) = 2I: q̇ = −λ e/2, got {}", dq[0]);
-        assert!(close(dq[1], -0.5 * 0.4 / 2.0, 1e-15), "second joint, got {}", dq[1]);
+        assert!(
+            close(dq[0], -0.5 * 0.2 / 2.0, 1e-15),
+            "J = ½(I + 3I) = 2I: q̇ = −λ e/2, got {}",
+            dq[0]
+        );
+        assert!(
+            close(dq[1], -0.5 * 0.4 / 2.0, 1e-15),
+            "second joint, got {}",
+            dq[1]
+        );
     }
 
     /// q in (q^{s+}, q^{a+}) where close-to avoidance balances the main task
@@ -560,25 +773,49 @@ mod tests {
         let stuck = Planar::new([-2e-5, 0.0], [q_rest, 0.0]);
         let mut dq = [0.0; 2];
         let first = law.compute(&stuck.input(), &mut dq).expect("valid input");
-        assert_eq!(first.alpha, 1.0, "no measured velocity yet on the first tick");
-        assert!(dq[0].abs() < 1e-16 && dq[1] == 0.0, "the scheme is at rest with e ≠ 0: {dq:?}");
+        assert_eq!(
+            first.alpha, 1.0,
+            "no measured velocity yet on the first tick"
+        );
+        assert!(
+            dq[0].abs() < 1e-16 && dq[1] == 0.0,
+            "the scheme is at rest with e ≠ 0: {dq:?}"
+        );
         assert!(first.active_constraints == 1, "and H̃ ≠ 0");
         let mut alpha = 1.0;
         for k in 1..=8 {
             let rep = law.compute(&stuck.input(), &mut dq).expect("valid input");
             alpha *= DEFAULT_ALPHA_PLUS;
-            assert!(close(rep.alpha, alpha, 1e-12), "tick {k}: α = α⁺^k = {alpha}, got {}", rep.alpha);
-            assert!(dq[0] < 0.0, "α H̃ pushes the joint away from its limit, q̇_1 = {}", dq[0]);
-            assert!(dq[0].abs() < DEFAULT_V_0, "still under v_0, so still stalled");
+            assert!(
+                close(rep.alpha, alpha, 1e-12),
+                "tick {k}: α = α⁺^k = {alpha}, got {}",
+                rep.alpha
+            );
+            assert!(
+                dq[0] < 0.0,
+                "α H̃ pushes the joint away from its limit, q̇_1 = {}",
+                dq[0]
+            );
+            assert!(
+                dq[0].abs() < DEFAULT_V_0,
+                "still under v_0, so still stalled"
+            );
         }
-        assert!(close(law.weights()[0], alpha * law.joint_terms()[0].h_base, 1e-15), "weights are α h");
+        assert!(
+            close(law.weights()[0], alpha * law.joint_terms()[0].h_base, 1e-15),
+            "weights are α h"
+        );
         // Motion resumes: joints safe, large error.
         let free = Planar::new([0.3, 0.3], [0.0, 0.0]);
         let mut last = alpha;
         for k in 1..=5 {
             let rep = law.compute(&free.input(), &mut dq).expect("valid input");
             let want = 1.0 + DEFAULT_ALPHA_MINUS * (last - 1.0);
-            assert!(close(rep.alpha, want, 1e-12), "tick {k}: α ← 1 + α⁻(α − 1) = {want}, got {}", rep.alpha);
+            assert!(
+                close(rep.alpha, want, 1e-12),
+                "tick {k}: α ← 1 + α⁻(α − 1) = {want}, got {}",
+                rep.alpha
+            );
             assert!(rep.alpha < last, "α decreases back towards 1");
             last = rep.alpha;
         }
@@ -593,17 +830,37 @@ mod tests {
         let mut dq = [7.0; 2];
         let mut sc = Planar::new([0.1, 0.1], [0.0, 0.0]);
         sc.q_min[0] = f64::NAN;
-        assert_eq!(law.compute(&sc.input(), &mut dq), Err(LawError::NonFinite), "non-finite limits");
+        assert_eq!(
+            law.compute(&sc.input(), &mut dq),
+            Err(LawError::NonFinite),
+            "non-finite limits"
+        );
         let mut sc = Planar::new([0.1, 0.1], [0.0, 0.0]);
         sc.q_min[1] = 1.0;
-        assert_eq!(law.compute(&sc.input(), &mut dq), Err(LawError::Dimensions), "q_min ≥ q_max");
+        assert_eq!(
+            law.compute(&sc.input(), &mut dq),
+            Err(LawError::Dimensions),
+            "q_min ≥ q_max"
+        );
         let mut sc = Planar::new([0.1, 0.1], [0.0, 0.0]);
         sc.j_c[(0, 1)] = f64::INFINITY;
-        assert_eq!(law.compute(&sc.input(), &mut dq), Err(LawError::NonFinite), "non-finite constraint Jacobian");
+        assert_eq!(
+            law.compute(&sc.input(), &mut dq),
+            Err(LawError::NonFinite),
+            "non-finite constraint Jacobian"
+        );
         let sc = Planar::new([0.1, f64::NAN], [0.0, 0.0]);
-        assert_eq!(law.compute(&sc.input(), &mut dq), Err(LawError::NonFinite), "non-finite task error");
+        assert_eq!(
+            law.compute(&sc.input(), &mut dq),
+            Err(LawError::NonFinite),
+            "non-finite task error"
+        );
         let sc = Planar::new([0.1, 0.1], [0.0, 0.0]);
-        assert_eq!(law.compute(&sc.input(), &mut dq[..1]), Err(LawError::Dimensions), "dq too short");
+        assert_eq!(
+            law.compute(&sc.input(), &mut dq[..1]),
+            Err(LawError::Dimensions),
+            "dq too short"
+        );
         assert_eq!(dq, [7.0; 2], "nothing written on refusal");
         assert!(law.weights().is_empty(), "no weights after a refused step");
     }

@@ -112,6 +112,10 @@ const FD_STEP: usize = 10;
 pub const DEFAULT_BETA: f64 = 0.4;
 /// K of the paper's experiment (§4.1).
 pub const DEFAULT_K: f64 = 0.0005;
+/// Saturation of |det eJe| (eq. 21), m³. The Viper's |det| is about
+/// 0.02–0.05 |sin q5| m³, so the band |det| < ε spans q5 within ~6–15° of
+/// the wrist singularity, and K/ε² bounds the gradient's scale near it.
+pub const DEFAULT_EPSILON: f64 = 5e-3;
 /// ρ of the paper's experiment (10 % of each range).
 pub const DEFAULT_RHO: f64 = 0.1;
 
@@ -186,8 +190,8 @@ const SPECS: &[ParamSpec] = &[
     ParamSpec::real(
         "epsilon",
         "m³",
-        "saturation ε of |det eJe| (eq. 21); the Viper's det is about 0.03 sin q5 m³",
-        1e-3,
+        "saturation ε of |det eJe| (eq. 21); the Viper's |det| is 0.02–0.05·|sin q5| m³",
+        DEFAULT_EPSILON,
         1e-9,
         1.0,
     ),
@@ -612,7 +616,7 @@ mod tests {
             &mut dq,
         )
         .expect("valid input");
-        let q_star = [0.6 * (-1.0f64).exp(), -1.0 * (-0.5f64).exp()];
+        let q_star = [0.6 * (-1.0f64).exp(), -(-0.5f64).exp()];
         let g = [0.4 * (0.6 - q_star[0]), 0.4 * (-1.0 - q_star[1])];
         assert_all_close(
             law.terms().gradient,
@@ -673,7 +677,7 @@ mod tests {
         let h = run(&mut law, &mut dq).secondary_cost;
         let det = costs::jacobian_det(e_j_e.as_ref()).abs();
         assert!(
-            (h_sing - DEFAULT_K / det.max(1e-3)).abs() < 1e-12,
+            (h_sing - DEFAULT_K / det.max(DEFAULT_EPSILON)).abs() < 1e-12,
             "K h_sing = K/|det|"
         );
         assert!(

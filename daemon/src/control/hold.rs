@@ -21,7 +21,9 @@ pub struct HoldLaw {
 
 impl HoldLaw {
     pub fn new() -> Self {
-        Self { params: ParamTable::new(SPECS) }
+        Self {
+            params: ParamTable::new(SPECS),
+        }
     }
 }
 
@@ -46,6 +48,9 @@ impl ControlLaw for HoldLaw {
 
     fn compute(&mut self, input: &TickInput, dq: &mut [f64]) -> Result<TickReport, LawError> {
         dq.fill(0.0);
-        Ok(TickReport { error_norm: norm(input.task.e), ..TickReport::empty() })
+        Ok(TickReport {
+            error_norm: norm(input.task.e),
+            ..TickReport::empty()
+        })
     }
 }

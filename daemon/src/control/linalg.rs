@@ -63,7 +63,9 @@ impl Svd {
     /// Runs one decomposition of a small matrix so that per-thread buffers
     /// are allocated now, not in the first tick.
     pub fn warm_up(&mut self) {
-        let a = Mat::<f64>::from_fn(self.max_m, self.n, |i, j| (i * 7 + j * 3) as f64 % 5.0 + 1.0);
+        let a = Mat::<f64>::from_fn(self.max_m, self.n, |i, j| {
+            (i * 7 + j * 3) as f64 % 5.0 + 1.0
+        });
         let _ = self.decompose(a.as_ref());
         let a = Mat::<f64>::from_fn(self.max_m.min(8), self.n, |i, j| ((i + 1) * (j + 2)) as f64);
         let _ = self.decompose(a.as_ref());
@@ -78,10 +80,23 @@ impl Svd {
         }
         let k = m.min(n);
         let mut stack = MemStack::new(&mut self.mem);
-        let s = self.s.as_mut().submatrix_mut(0, 0, k, 1).col_mut(0).as_diagonal_mut();
+        let s = self
+            .s
+            .as_mut()
+            .submatrix_mut(0, 0, k, 1)
+            .col_mut(0)
+            .as_diagonal_mut();
         let u = self.u.as_mut().submatrix_mut(0, 0, m, k);
         let v = self.v.as_mut().submatrix_mut(0, 0, n, k);
-        let out = svd::svd(a, s, Some(u), Some(v), Par::Seq, &mut stack, Default::default());
+        let out = svd::svd(
+            a,
+            s,
+            Some(u),
+            Some(v),
+            Par::Seq,
+            &mut stack,
+            Default::default(),
+        );
         if out.is_err() {
             self.m = 0;
             self.cols = 0;
@@ -180,7 +195,9 @@ mod tests {
     fn sample(m: usize, n: usize, seed: u64) -> Mat<f64> {
         let mut state = seed;
         Mat::from_fn(m, n, |_, _| {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         })
     }
@@ -199,8 +216,14 @@ mod tests {
             let mut x = vec![0.0; 6];
             let b: Vec<f64> = (0..m).map(|i| i as f64 - 1.5).collect();
             svd.solve(DEFAULT_RCOND, &b, &mut x);
-            let px: Vec<f64> = (0..6).map(|r| (0..m).map(|c| p[(r, c)] * b[c]).sum()).collect();
-            let diff: f64 = x.iter().zip(&px).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            let px: Vec<f64> = (0..6)
+                .map(|r| (0..m).map(|c| p[(r, c)] * b[c]).sum())
+                .collect();
+            let diff: f64 = x
+                .iter()
+                .zip(&px)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
             assert!(diff < 1e-12, "solve must equal A⁺ b, differs by {diff}");
         }
     }

@@ -36,7 +36,11 @@ pub struct Dims {
 impl Dims {
     /// Sizes for the Viper s850 (or any 6-joint robot): 96 task rows, 96 constraints.
     pub const fn default_6dof() -> Self {
-        Self { max_task: 96, max_constraints: 96, dof: 6 }
+        Self {
+            max_task: 96,
+            max_constraints: 96,
+            dof: 6,
+        }
     }
 }
 

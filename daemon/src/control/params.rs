@@ -24,7 +24,15 @@ impl ParamSpec {
         min: f64,
         max: f64,
     ) -> Self {
-        Self { name, unit, help, default, min, max, choices: &[] }
+        Self {
+            name,
+            unit,
+            help,
+            default,
+            min,
+            max,
+            choices: &[],
+        }
     }
 
     /// A choice among named values; `default` is an index into `choices`.
@@ -52,10 +60,17 @@ impl ParamSpec {
 pub enum ParamError {
     /// No parameter of that name in this scheme.
     Unknown,
-    NotFinite { value: f64 },
-    OutOfRange { value: f64, spec: &'static ParamSpec },
+    NotFinite {
+        value: f64,
+    },
+    OutOfRange {
+        value: f64,
+        spec: &'static ParamSpec,
+    },
     /// Not one of the choice names.
-    UnknownChoice { spec: &'static ParamSpec },
+    UnknownChoice {
+        spec: &'static ParamSpec,
+    },
 }
 
 impl ParamError {
@@ -183,19 +198,34 @@ mod tests {
 
     const SPECS: &[ParamSpec] = &[
         ParamSpec::real("lambda", "1/s", "gain", 0.5, 0.0, 10.0),
-        ParamSpec::choice("interaction", "L source", 0, &["current", "desired", "mean"]),
+        ParamSpec::choice(
+            "interaction",
+            "L source",
+            0,
+            &["current", "desired", "mean"],
+        ),
     ];
 
     #[test]
     fn out_of_range_and_non_finite_values_change_nothing() {
         let mut t = ParamTable::new(SPECS);
-        let err = t.set("lambda", 11.0).expect_err("above max must be rejected");
+        let err = t
+            .set("lambda", 11.0)
+            .expect_err("above max must be rejected");
         let mut msg = String::new();
-        err.describe("classic.lambda", &t, &mut msg).expect("formats");
+        err.describe("classic.lambda", &t, &mut msg)
+            .expect("formats");
         assert_eq!(msg, "classic.lambda = 11 is outside [0, 10] 1/s");
         assert!(t.set("lambda", f64::NAN).is_err(), "NaN must be rejected");
-        assert!(t.set("gamma", 1.0).is_err(), "unknown name must be rejected");
-        assert_eq!(t.value_of("lambda"), Some(0.5), "a rejected set changes nothing");
+        assert!(
+            t.set("gamma", 1.0).is_err(),
+            "unknown name must be rejected"
+        );
+        assert_eq!(
+            t.value_of("lambda"),
+            Some(0.5),
+            "a rejected set changes nothing"
+        );
         t.set("lambda", 2.0).expect("in range");
         assert_eq!(t.get(0), 2.0);
     }
@@ -205,7 +235,13 @@ mod tests {
         let mut t = ParamTable::new(SPECS);
         t.set_choice("interaction", "mean").expect("known choice");
         assert_eq!(t.choice(1), 2);
-        assert!(t.set("interaction", 1.5).is_err(), "a choice index must be whole");
-        assert!(t.set_choice("interaction", "median").is_err(), "unknown choice");
+        assert!(
+            t.set("interaction", 1.5).is_err(),
+            "a choice index must be whole"
+        );
+        assert!(
+            t.set_choice("interaction", "median").is_err(),
+            "unknown choice"
+        );
     }
 }

@@ -1,7 +1,7 @@
 //! Every scheme, built once at start-up with its workspace, so that a switch
 //! at run time is a choice of index and allocates nothing.
 
-use super::{classic, hold, ControlLaw, Dims};
+use super::{classic, directional, fusion, gpm, hold, weighted, ControlLaw, Dims};
 
 /// The schemes the daemon knows, in the order `servoctl` lists them.
 pub struct Registry {
@@ -14,6 +14,10 @@ impl Registry {
         let laws: Vec<Box<dyn ControlLaw>> = vec![
             Box::new(hold::HoldLaw::new()),
             Box::new(classic::ClassicLaw::new(dims)),
+            Box::new(gpm::GpmLaw::new(dims)),
+            Box::new(directional::DirectionalLaw::new(dims)),
+            Box::new(fusion::FusionLaw::new(dims)),
+            Box::new(weighted::WeightedLaw::new(dims)),
         ];
         Self { laws }
     }

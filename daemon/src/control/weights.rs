@@ -60,7 +60,12 @@ pub fn check_constraints(c: &Constraints) -> Result<(), LawError> {
     if c.lower.len() != p || c.upper.len() != p || c.kind.len() != p || c.j.nrows() != p {
         return Err(LawError::Dimensions);
     }
-    let finite = c.s.iter().chain(c.lower).chain(c.upper).all(|v| v.is_finite()) && mat_finite(c.j);
+    let finite =
+        c.s.iter()
+            .chain(c.lower)
+            .chain(c.upper)
+            .all(|v| v.is_finite())
+            && mat_finite(c.j);
     if !finite {
         return Err(LawError::NonFinite);
     }
@@ -169,7 +174,14 @@ pub fn activation(s: f64, z: &Zones) -> f64 {
 /// (2014 eq. 12); with the activation interval it is h∞ (2011 eq. 26).
 /// The value is saturated at `h_max`, which is also the value at and beyond
 /// a limit, so the weight stays finite.
-pub fn barrier_weight(s: f64, lower: f64, upper: f64, inner_lower: f64, inner_upper: f64, h_max: f64) -> f64 {
+pub fn barrier_weight(
+    s: f64,
+    lower: f64,
+    upper: f64,
+    inner_lower: f64,
+    inner_upper: f64,
+    h_max: f64,
+) -> f64 {
     let h = if s > inner_upper {
         if s >= upper {
             return h_max;
@@ -309,7 +321,11 @@ impl Escape {
         } else {
             1.0 + g.alpha_minus * (self.alpha - 1.0)
         };
-        self.alpha = if !next.is_finite() || next - 1.0 < Self::SNAP { 1.0 } else { next };
+        self.alpha = if !next.is_finite() || next - 1.0 < Self::SNAP {
+            1.0
+        } else {
+            next
+        };
         self.alpha
     }
 }
@@ -437,7 +453,12 @@ impl StackedSolver {
 
     /// Computes x = (HJ)⁺ H e; returns the rank of HJ (singular values above
     /// `rcond` σ_max). With no row of non-zero weight, x = 0 and the rank is 0.
-    pub fn solve(&mut self, task: TaskRows, cons: ConstraintRows, rcond: f64) -> Result<usize, SvdFailure> {
+    pub fn solve(
+        &mut self,
+        task: TaskRows,
+        cons: ConstraintRows,
+        rcond: f64,
+    ) -> Result<usize, SvdFailure> {
         let (m, n) = task.j.shape();
         let p = cons.h.len();
         let shapes_ok = n <= self.n_max
@@ -477,7 +498,8 @@ impl StackedSolver {
                 r += 1;
             }
         }
-        self.svd.decompose(self.hj.as_ref().submatrix(0, 0, rows, n))?;
+        self.svd
+            .decompose(self.hj.as_ref().submatrix(0, 0, rows, n))?;
         Ok(self.svd.solve(rcond, &self.he[..rows], &mut self.x[..n]))
     }
 
@@ -501,12 +523,31 @@ mod tests {
     #[test]
     fn zones_follow_equations_5_and_11() {
         let z = zones();
-        assert!((z.safe_upper - 0.6).abs() < 1e-15, "q^{{s+}} = q⁺ − ρ (q⁺ − q⁻), got {}", z.safe_upper);
-        assert!((z.safe_lower + 0.6).abs() < 1e-15, "q^{{s−}} = q⁻ + ρ (q⁺ − q⁻), got {}", z.safe_lower);
-        assert!((z.act_upper - 0.8).abs() < 1e-15, "q^{{a+}} uses ρ_a, got {}", z.act_upper);
-        assert!((z.act_lower + 0.8).abs() < 1e-15, "q^{{a−}} uses ρ_a, got {}", z.act_lower);
+        assert!(
+            (z.safe_upper - 0.6).abs() < 1e-15,
+            "q^{{s+}} = q⁺ − ρ (q⁺ − q⁻), got {}",
+            z.safe_upper
+        );
+        assert!(
+            (z.safe_lower + 0.6).abs() < 1e-15,
+            "q^{{s−}} = q⁻ + ρ (q⁺ − q⁻), got {}",
+            z.safe_lower
+        );
+        assert!(
+            (z.act_upper - 0.8).abs() < 1e-15,
+            "q^{{a+}} uses ρ_a, got {}",
+            z.act_upper
+        );
+        assert!(
+            (z.act_lower + 0.8).abs() < 1e-15,
+            "q^{{a−}} uses ρ_a, got {}",
+            z.act_lower
+        );
         let clamped = Zones::new(-1.0, 1.0, 0.2, 0.3);
-        assert!((clamped.act_upper - 0.8).abs() < 1e-15, "ρ_a ≥ ρ is taken as ρ/2");
+        assert!(
+            (clamped.act_upper - 0.8).abs() < 1e-15,
+            "ρ_a ≥ ρ is taken as ρ/2"
+        );
     }
 
     #[test]
@@ -514,34 +555,79 @@ mod tests {
         let z = zones();
         let h_max = 100.0;
         for s in [-0.6, -0.3, 0.0, 0.45, 0.6] {
-            assert_eq!(generic_weight(s, &z, h_max), 0.0, "h^c must be 0 in the safe interval (s = {s})");
+            assert_eq!(
+                generic_weight(s, &z, h_max),
+                0.0,
+                "h^c must be 0 in the safe interval (s = {s})"
+            );
         }
         let eps = 1e-9;
-        assert!(generic_weight(0.6 + eps, &z, h_max) < 1e-8, "h^c continuous at the upper safe bound");
-        assert!(generic_weight(-0.6 - eps, &z, h_max) < 1e-8, "h^c continuous at the lower safe bound");
+        assert!(
+            generic_weight(0.6 + eps, &z, h_max) < 1e-8,
+            "h^c continuous at the upper safe bound"
+        );
+        assert!(
+            generic_weight(-0.6 - eps, &z, h_max) < 1e-8,
+            "h^c continuous at the lower safe bound"
+        );
         // Eq. (12) by hand: s = 0.8 → (0.8 − 0.6)/(1 − 0.8) = 1; s = −0.9 → 0.3/0.1 = 3.
-        assert!((generic_weight(0.8, &z, h_max) - 1.0).abs() < 1e-12, "upper branch of eq. 12");
-        assert!((generic_weight(-0.9, &z, h_max) - 3.0).abs() < 1e-12, "lower branch of eq. 12");
+        assert!(
+            (generic_weight(0.8, &z, h_max) - 1.0).abs() < 1e-12,
+            "upper branch of eq. 12"
+        );
+        assert!(
+            (generic_weight(-0.9, &z, h_max) - 3.0).abs() < 1e-12,
+            "lower branch of eq. 12"
+        );
         let mut last = 0.0;
         for k in 1..200 {
             let s = 0.6 + 0.4 * k as f64 / 200.0;
             let h = generic_weight(s, &z, h_max);
-            assert!(h > last || h == h_max, "h^c must increase towards the limit: h({s}) = {h} after {last}");
+            assert!(
+                h > last || h == h_max,
+                "h^c must increase towards the limit: h({s}) = {h} after {last}"
+            );
             last = h;
         }
-        assert_eq!(generic_weight(1.0, &z, h_max), h_max, "saturated at h_max at the upper limit");
-        assert_eq!(generic_weight(-1.0, &z, h_max), h_max, "saturated at h_max at the lower limit");
-        assert_eq!(generic_weight(1.5, &z, h_max), h_max, "saturated beyond the limit");
-        assert_eq!(generic_weight(1.0 - 1e-9, &z, h_max), h_max, "huge values saturate before the limit");
+        assert_eq!(
+            generic_weight(1.0, &z, h_max),
+            h_max,
+            "saturated at h_max at the upper limit"
+        );
+        assert_eq!(
+            generic_weight(-1.0, &z, h_max),
+            h_max,
+            "saturated at h_max at the lower limit"
+        );
+        assert_eq!(
+            generic_weight(1.5, &z, h_max),
+            h_max,
+            "saturated beyond the limit"
+        );
+        assert_eq!(
+            generic_weight(1.0 - 1e-9, &z, h_max),
+            h_max,
+            "huge values saturate before the limit"
+        );
     }
 
     #[test]
     fn h_infinity_starts_at_the_activation_bound() {
         let z = zones();
-        assert_eq!(h_infinity(0.7, &z, 100.0), 0.0, "h∞ is 0 between the safe and activation bounds");
+        assert_eq!(
+            h_infinity(0.7, &z, 100.0),
+            0.0,
+            "h∞ is 0 between the safe and activation bounds"
+        );
         assert_eq!(h_infinity(0.8, &z, 100.0), 0.0, "h∞(q^a) = 0 (eq. 26)");
-        assert!((h_infinity(0.9, &z, 100.0) - 1.0).abs() < 1e-12, "(0.9 − 0.8)/(1 − 0.9) = 1");
-        assert!((h_infinity(-0.95, &z, 100.0) - 3.0).abs() < 1e-12, "(−0.8 + 0.95)/(−0.95 + 1) = 3");
+        assert!(
+            (h_infinity(0.9, &z, 100.0) - 1.0).abs() < 1e-12,
+            "(0.9 − 0.8)/(1 − 0.9) = 1"
+        );
+        assert!(
+            (h_infinity(-0.95, &z, 100.0) - 3.0).abs() < 1e-12,
+            "(−0.8 + 0.95)/(−0.95 + 1) = 3"
+        );
     }
 
     #[test]
@@ -552,19 +638,44 @@ mod tests {
         assert_eq!(activation(0.0, &z), 0.0, "μ = 0 in the safe interval");
         assert_eq!(activation(0.8, &z), 1.0, "μ(q^{{a+}}) = 1");
         assert_eq!(activation(-0.8, &z), 1.0, "μ(q^{{a−}}) = 1");
-        assert_eq!(activation(0.95, &z), 1.0, "μ = 1 beyond the activation bound");
-        assert!((activation(0.7, &z) - 0.5).abs() < 1e-12, "μ = ½ halfway (symmetric sigmoid)");
-        assert!((activation(-0.7, &z) - 0.5).abs() < 1e-12, "μ = ½ halfway on the lower side");
+        assert_eq!(
+            activation(0.95, &z),
+            1.0,
+            "μ = 1 beyond the activation bound"
+        );
+        assert!(
+            (activation(0.7, &z) - 0.5).abs() < 1e-12,
+            "μ = ½ halfway (symmetric sigmoid)"
+        );
+        assert!(
+            (activation(-0.7, &z) - 0.5).abs() < 1e-12,
+            "μ = ½ halfway on the lower side"
+        );
         let eps = 1e-7;
-        assert!(activation(0.6 + eps, &z) < 1e-6, "continuous at the safe bound");
-        assert!(activation(0.8 - eps, &z) > 1.0 - 1e-6, "continuous at the activation bound");
-        assert!(activation(-0.6 - eps, &z) < 1e-6, "continuous at the lower safe bound");
-        assert!(activation(-0.8 + eps, &z) > 1.0 - 1e-6, "continuous at the lower activation bound");
+        assert!(
+            activation(0.6 + eps, &z) < 1e-6,
+            "continuous at the safe bound"
+        );
+        assert!(
+            activation(0.8 - eps, &z) > 1.0 - 1e-6,
+            "continuous at the activation bound"
+        );
+        assert!(
+            activation(-0.6 - eps, &z) < 1e-6,
+            "continuous at the lower safe bound"
+        );
+        assert!(
+            activation(-0.8 + eps, &z) > 1.0 - 1e-6,
+            "continuous at the lower activation bound"
+        );
         let mut last = 0.0;
         for k in 1..100 {
             let s = 0.6 + 0.2 * k as f64 / 100.0;
             let mu = activation(s, &z);
-            assert!(mu >= last, "μ non-decreasing towards the limit: μ({s}) = {mu} < {last}");
+            assert!(
+                mu >= last,
+                "μ non-decreasing towards the limit: μ({s}) = {mu} < {last}"
+            );
             last = mu;
         }
     }
@@ -575,24 +686,47 @@ mod tests {
         assert_eq!(progress(0.01, 0.01, 0.1), 0.0, "ξ(e_0) = 0");
         assert_eq!(progress(0.1, 0.01, 0.1), 1.0, "ξ(e_1) = 1");
         assert_eq!(progress(3.0, 0.01, 0.1), 1.0, "ξ = 1 far from completion");
-        assert!((progress(0.055, 0.01, 0.1) - 0.5).abs() < 1e-12, "ξ = ½ halfway");
+        assert!(
+            (progress(0.055, 0.01, 0.1) - 0.5).abs() < 1e-12,
+            "ξ = ½ halfway"
+        );
         assert!(progress(0.01 + 1e-7, 0.01, 0.1) < 1e-6, "continuous at e_0");
-        assert!(progress(0.1 - 1e-7, 0.01, 0.1) > 1.0 - 1e-6, "continuous at e_1");
+        assert!(
+            progress(0.1 - 1e-7, 0.01, 0.1) > 1.0 - 1e-6,
+            "continuous at e_1"
+        );
     }
 
     #[test]
-    fn adaptive_gain_of_equation_50_starts_at_lambda_0_slopes_at_minus_lambda_0_prime_and_tends_to_lambda_inf() {
+    fn adaptive_gain_of_equation_50_starts_at_lambda_0_slopes_at_minus_lambda_0_prime_and_tends_to_lambda_inf(
+    ) {
         let (l0, linf, l0p) = (1.0, 0.1, 0.5);
-        assert!((adaptive_gain(0.0, l0, linf, l0p) - l0).abs() < 1e-15, "λ(0) = λ₀");
+        assert!(
+            (adaptive_gain(0.0, l0, linf, l0p) - l0).abs() < 1e-15,
+            "λ(0) = λ₀"
+        );
         let d = 1e-6;
         let slope = (adaptive_gain(d, l0, linf, l0p) - adaptive_gain(0.0, l0, linf, l0p)) / d;
         assert!((slope + l0p).abs() < 1e-5, "λ′(0) = −λ₀′, got {slope}");
-        assert!((adaptive_gain(1e3, l0, linf, l0p) - linf).abs() < 1e-12, "λ → λ∞ for huge weights");
-        // By hand: ‖H‖ = 0.5 → 0.9 exp(−0.25/0.9) + 0.1 = 0.781714…
+        assert!(
+            (adaptive_gain(1e3, l0, linf, l0p) - linf).abs() < 1e-12,
+            "λ → λ∞ for huge weights"
+        );
+        // By hand: ‖H‖ = 0.5 → 0.9 exp(−0.25/0.9) + 0.1 = 0.781719…
         let hand = 0.9 * (-0.25f64 / 0.9).exp() + 0.1;
-        assert!((adaptive_gain(0.5, l0, linf, l0p) - hand).abs() < 1e-15, "eq. 50 at ‖H‖ = 0.5");
-        assert!((hand - 0.781_714).abs() < 1e-6, "hand value 0.781714, got {hand}");
-        assert_eq!(adaptive_gain(2.0, 0.05, 0.1, 0.5), 0.05, "λ₀ ≤ λ∞: constant λ₀");
+        assert!(
+            (adaptive_gain(0.5, l0, linf, l0p) - hand).abs() < 1e-15,
+            "eq. 50 at ‖H‖ = 0.5"
+        );
+        assert!(
+            (hand - 0.781_719).abs() < 1e-6,
+            "hand value 0.781719, got {hand}"
+        );
+        assert_eq!(
+            adaptive_gain(2.0, 0.05, 0.1, 0.5),
+            0.05,
+            "λ₀ ≤ λ∞: constant λ₀"
+        );
     }
 
     #[test]
@@ -606,17 +740,30 @@ mod tests {
         });
         let mut n = Mat::zeros(2, 2);
         assert!(adjugate(m.as_ref(), n.as_mut()), "2 × 2 fits");
-        let expected = [[b * b + d * d + g2, -a * b - c * d], [-a * b - c * d, a * a + c * c + g1]];
+        let expected = [
+            [b * b + d * d + g2, -a * b - c * d],
+            [-a * b - c * d, a * a + c * c + g1],
+        ];
         for (i, row) in expected.iter().enumerate() {
             for (j, &v) in row.iter().enumerate() {
-                assert!((n[(i, j)] - v).abs() < 1e-12, "N[{i},{j}] = {} but eq. 18 gives {v}", n[(i, j)]);
+                assert!(
+                    (n[(i, j)] - v).abs() < 1e-12,
+                    "N[{i},{j}] = {} but eq. 18 gives {v}",
+                    n[(i, j)]
+                );
             }
         }
     }
 
     #[test]
     fn adjugate_equals_determinant_times_inverse_and_survives_singular_matrices() {
-        let m = Mat::from_fn(4, 4, |i, j| if i == j { 4.0 + i as f64 } else { 1.0 / (1.0 + i as f64 + j as f64) });
+        let m = Mat::from_fn(4, 4, |i, j| {
+            if i == j {
+                4.0 + i as f64
+            } else {
+                1.0 / (1.0 + i as f64 + j as f64)
+            }
+        });
         let mut adj = Mat::zeros(6, 6);
         assert!(adjugate(m.as_ref(), adj.as_mut()), "4 × 4 fits");
         let prod = &m * adj.as_ref().submatrix(0, 0, 4, 4);
@@ -625,17 +772,27 @@ mod tests {
         for i in 0..4 {
             for j in 0..4 {
                 let want = if i == j { det } else { 0.0 };
-                assert!((prod[(i, j)] - want).abs() < 1e-9 * det.abs(), "M adj(M) = det(M) I at [{i},{j}]");
+                assert!(
+                    (prod[(i, j)] - want).abs() < 1e-9 * det.abs(),
+                    "M adj(M) = det(M) I at [{i},{j}]"
+                );
             }
         }
         // Rank n − 1: the adjugate has rank 1 and is not zero.
-        let s = Mat::from_fn(3, 3, |i, j| ((i + 1) * (j + 1)) as f64 + if i == j && i < 2 { 1.0 } else { 0.0 });
+        let rows = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [5.0, 7.0, 9.0]]; // r₃ = r₁ + r₂
+        let s = Mat::from_fn(3, 3, |i, j| rows[i][j]);
         let mut adj_s = Mat::zeros(3, 3);
         assert!(adjugate(s.as_ref(), adj_s.as_mut()), "3 × 3 fits");
         let prod_s = &s * &adj_s;
         assert!(prod_s.norm_max() < 1e-9, "M adj(M) = 0 for a singular M");
-        assert!(adj_s.norm_max() > 0.1, "a rank-2 3 × 3 matrix has a non-zero adjugate");
-        assert!(!adjugate(Mat::<f64>::zeros(2, 3).as_ref(), adj_s.as_mut()), "non-square refused");
+        assert!(
+            adj_s.norm_max() > 0.1,
+            "a rank-2 3 × 3 matrix has a non-zero adjugate"
+        );
+        assert!(
+            !adjugate(Mat::<f64>::zeros(2, 3).as_ref(), adj_s.as_mut()),
+            "non-square refused"
+        );
     }
 
     #[test]
@@ -649,47 +806,87 @@ mod tests {
         let jtj = j_x.transpose() * &j_x;
         let mut a = Mat::zeros(2, 2);
         assert!(adjugate(jtj.as_ref(), a.as_mut()), "2 × 2 fits");
-        let ja = [j_d[0] * a[(0, 0)] + j_d[1] * a[(1, 0)], j_d[0] * a[(0, 1)] + j_d[1] * a[(1, 1)]];
+        let ja = [
+            j_d[0] * a[(0, 0)] + j_d[1] * a[(1, 0)],
+            j_d[0] * a[(0, 1)] + j_d[1] * a[(1, 1)],
+        ];
         let w = [e_x[0], e_x[1]]; // J_xᵀ H_x² e_x with H_x = I
         let c = -(ja[0] * w[0] + ja[1] * w[1]);
         let a_d = (ja[0] * j_d[0] + ja[1] * j_d[1]) * e_d;
         assert!((c + 2.0).abs() < 1e-15, "c = [−1 0] e_x = −2, got {c}");
         assert!((a_d + 2.0).abs() < 1e-15, "a = −2, got {a_d}");
         let h_min = h_min_weighted(c, a_d);
-        assert!((h_min - 1.0).abs() < 1e-15, "h_min = 1 (eq. 42), got {h_min}");
+        assert!(
+            (h_min - 1.0).abs() < 1e-15,
+            "h_min = 1 (eq. 42), got {h_min}"
+        );
         // Interval [0, 8] with ρ = 0.375, ρ_a = 0.125 puts d^s = 3, d^a = 1, d* = middle = 4.
         let z = Zones::new(0.0, 8.0, 0.375, 0.125);
-        assert!((z.safe_lower - 3.0).abs() < 1e-15 && (z.act_lower - 1.0).abs() < 1e-15, "d^s = 3, d^a = 1");
+        assert!(
+            (z.safe_lower - 3.0).abs() < 1e-15 && (z.act_lower - 1.0).abs() < 1e-15,
+            "d^s = 3, d^a = 1"
+        );
         let h = activation(2.0, &z) * h_min;
-        assert!((h - 0.5).abs() < 1e-12, "h = μ(d) h_min = 0.5 (eq. 43), got {h}");
+        assert!(
+            (h - 0.5).abs() < 1e-12,
+            "h = μ(d) h_min = 0.5 (eq. 43), got {h}"
+        );
         // Desired x2 = (2, 0): c = 2, self-avoidance, h_min = 0.
         let c2 = -(ja[0] * -2.0 + ja[1] * 4.0);
-        assert_eq!(h_min_weighted(c2, a_d), 0.0, "C2 gives a null minimal weight");
+        assert_eq!(
+            h_min_weighted(c2, a_d),
+            0.0,
+            "C2 gives a null minimal weight"
+        );
     }
 
     #[test]
     fn equation_21_minimal_weight_is_zero_when_the_main_task_moves_the_joint_away() {
-        assert!((h_min_fusion(0.1, 1.0, 0.2) - 0.5f64.sqrt()).abs() < 1e-15, "√(0.1 / 0.2)");
-        assert_eq!(h_min_fusion(-0.1, 1.0, 0.2), 0.0, "C2: main task already avoids the limit");
+        assert!(
+            (h_min_fusion(0.1, 1.0, 0.2) - 0.5f64.sqrt()).abs() < 1e-15,
+            "√(0.1 / 0.2)"
+        );
+        assert_eq!(
+            h_min_fusion(-0.1, 1.0, 0.2),
+            0.0,
+            "C2: main task already avoids the limit"
+        );
         assert_eq!(h_min_fusion(0.1, 1.0, -0.2), 0.0, "C2 on the lower bound");
-        assert!((h_min_fusion(-0.1, 2.0, -0.2) - 0.5).abs() < 1e-15, "C1 on the lower bound: √(0.1/0.4)");
-        assert_eq!(h_min_fusion(0.1, 0.0, 0.2), 0.0, "degenerate N_ii gives no weight");
+        assert!(
+            (h_min_fusion(-0.1, 2.0, -0.2) - 0.5).abs() < 1e-15,
+            "C1 on the lower bound: √(0.1/0.4)"
+        );
+        assert_eq!(
+            h_min_fusion(0.1, 0.0, 0.2),
+            0.0,
+            "degenerate N_ii gives no weight"
+        );
     }
 
     #[test]
     fn algorithm_1_raises_alpha_while_stalled_and_relaxes_it_afterwards() {
-        let g = EscapeGains { alpha_plus: 1.05, alpha_minus: 0.99, alpha_max: 1e3 };
+        let g = EscapeGains {
+            alpha_plus: 1.05,
+            alpha_minus: 0.99,
+            alpha_max: 1e3,
+        };
         let mut esc = Escape::new();
         for k in 1..=20 {
             let a = esc.update(true, &g);
-            assert!((a - 1.05f64.powi(k)).abs() < 1e-12, "α = α⁺^k while stalled, step {k}: {a}");
+            assert!(
+                (a - 1.05f64.powi(k)).abs() < 1e-12,
+                "α = α⁺^k while stalled, step {k}: {a}"
+            );
         }
         let peak = esc.alpha();
         let mut last = peak;
         for k in 1..=50 {
             let a = esc.update(false, &g);
             let want = 1.0 + 0.99f64.powi(k) * (peak - 1.0);
-            assert!((a - want).abs() < 1e-12, "α − 1 decays by α⁻ per step: {a} vs {want}");
+            assert!(
+                (a - want).abs() < 1e-12,
+                "α − 1 decays by α⁻ per step: {a} vs {want}"
+            );
             assert!(a < last && a > 1.0, "α decreases towards 1");
             last = a;
         }
@@ -708,18 +905,49 @@ mod tests {
         let e_t = [0.3, -0.2, 0.1];
         let j_c = Mat::from_fn(2, 3, |i, j| (i + 2 * j) as f64);
         let e_c = [5.0, -7.0];
-        let task = TaskRows { j: j_t.as_ref(), e: &e_t, h: 1.0 };
-        let r0 = solver.solve(task, ConstraintRows { j: j_c.as_ref(), e: &e_c, h: &[0.0, 0.0] }, DEFAULT_RCOND);
+        let task = TaskRows {
+            j: j_t.as_ref(),
+            e: &e_t,
+            h: 1.0,
+        };
+        let r0 = solver.solve(
+            task,
+            ConstraintRows {
+                j: j_c.as_ref(),
+                e: &e_c,
+                h: &[0.0, 0.0],
+            },
+            DEFAULT_RCOND,
+        );
         assert_eq!(r0, Ok(3), "full rank main task");
         let x0: Vec<f64> = solver.x().to_vec();
-        let r1 = solver.solve(task, ConstraintRows { j: j_c.as_ref().submatrix(0, 0, 0, 3), e: &[], h: &[] }, DEFAULT_RCOND);
+        let r1 = solver.solve(
+            task,
+            ConstraintRows {
+                j: j_c.as_ref().submatrix(0, 0, 0, 3),
+                e: &[],
+                h: &[],
+            },
+            DEFAULT_RCOND,
+        );
         assert_eq!(r1, Ok(3), "same system without constraints");
         for (a, b) in x0.iter().zip(solver.x()) {
-            assert!((a - b).abs() < 1e-14, "zero-weight rows change nothing: {a} vs {b}");
+            assert!(
+                (a - b).abs() < 1e-14,
+                "zero-weight rows change nothing: {a} vs {b}"
+            );
         }
         let none = solver.solve(
-            TaskRows { j: j_t.as_ref(), e: &e_t, h: 0.0 },
-            ConstraintRows { j: j_c.as_ref(), e: &e_c, h: &[0.0, 0.0] },
+            TaskRows {
+                j: j_t.as_ref(),
+                e: &e_t,
+                h: 0.0,
+            },
+            ConstraintRows {
+                j: j_c.as_ref(),
+                e: &e_c,
+                h: &[0.0, 0.0],
+            },
             DEFAULT_RCOND,
         );
         assert_eq!(none, Ok(0), "no weighted row: rank 0");
@@ -747,8 +975,12 @@ mod tests {
         let jtj = j_t.transpose() * j_t;
         let mut a = Mat::zeros(n, n);
         assert!(adjugate(jtj.as_ref(), a.as_mut()), "fits");
-        let w: Vec<f64> = (0..n).map(|k| (0..j_t.nrows()).map(|r| j_t[(r, k)] * e_t[r]).sum()).collect();
-        let ja: Vec<f64> = (0..n).map(|k| (0..n).map(|l| j_i[l] * a[(l, k)]).sum()).collect();
+        let w: Vec<f64> = (0..n)
+            .map(|k| (0..j_t.nrows()).map(|r| j_t[(r, k)] * e_t[r]).sum())
+            .collect();
+        let ja: Vec<f64> = (0..n)
+            .map(|k| (0..n).map(|l| j_i[l] * a[(l, k)]).sum())
+            .collect();
         let c = -ja.iter().zip(&w).map(|(x, y)| x * y).sum::<f64>();
         let a_i = ja.iter().zip(j_i).map(|(x, y)| x * y).sum::<f64>() * e_i;
         (c, a_i)

@@ -37,7 +37,12 @@ struct Latest {
 }
 
 /// Runs until `stop` is set, then publishes zero velocity.
-pub fn run(ctl: &mut Controller, ports: &Ports, cfg: &LoopConfig, stop: &AtomicBool) -> LoopSummary {
+pub fn run(
+    ctl: &mut Controller,
+    ports: &Ports,
+    cfg: &LoopConfig,
+    stop: &AtomicBool,
+) -> LoopSummary {
     let mut latest = Latest::default();
     let mut resp = ControlResponse::default();
     let mut failed_sends = 0;
@@ -45,7 +50,15 @@ pub fn run(ctl: &mut Controller, ports: &Ports, cfg: &LoopConfig, stop: &AtomicB
     if cfg.lockstep {
         run_lockstep(ctl, ports, stop, &mut latest, &mut resp, &mut failed_sends);
     } else {
-        run_periodic(ctl, ports, cfg, stop, &mut latest, &mut resp, &mut failed_sends);
+        run_periodic(
+            ctl,
+            ports,
+            cfg,
+            stop,
+            &mut latest,
+            &mut resp,
+            &mut failed_sends,
+        );
     }
     publish_zero(ctl, ports, &latest);
     LoopSummary {
@@ -134,7 +147,10 @@ fn serve_requests(ctl: &mut Controller, ports: &Ports, resp: &mut ControlRespons
 /// Zero velocity, published a few times so a plant that drops one sample
 /// still sees it, before the daemon exits.
 fn publish_zero(ctl: &Controller, ports: &Ports, latest: &Latest) {
-    let mut cmd = JointVelocityCommand { dq: [0.0; 6], ..ctl.command };
+    let mut cmd = JointVelocityCommand {
+        dq: [0.0; 6],
+        ..ctl.command
+    };
     cmd.seq = ctl.command.seq + 1;
     if let Some(j) = &latest.joint {
         cmd.joint_seq = j.seq;

@@ -33,7 +33,9 @@ impl RtOptions {
             g.requested |= RT_AFFINITY;
             match pin_to_cpu(cpu) {
                 Ok(()) => g.granted |= RT_AFFINITY,
-                Err(e) => g.warnings.push(format!("--cpu {cpu} refused ({e}); running unpinned")),
+                Err(e) => g
+                    .warnings
+                    .push(format!("--cpu {cpu} refused ({e}); running unpinned")),
             }
         }
         if self.lock_memory {
@@ -101,7 +103,9 @@ fn set_fifo(priority: i32) -> Result<(), String> {
     if !(1..=99).contains(&priority) {
         return Err(format!("priority {priority} outside 1..=99"));
     }
-    let param = libc::sched_param { sched_priority: priority };
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
     // SAFETY: param is valid; 0 = the calling thread.
     if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
         return Err(last_os_error());

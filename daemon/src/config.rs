@@ -1,0 +1,328 @@
+//! The daemon's configuration file (TOML): every setting and every scheme
+//! parameter, one typed tree with `deny_unknown_fields`, validated once.
+//! Command-line flags override the file; the file overrides the defaults.
+
+use crate::control::registry::Registry;
+use crate::controller::{ControllerConfig, DIMS};
+use crate::task::{TaskConfig, TaskKind};
+use kinematics::twist;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+
+/// The whole file. Every key is optional; absent keys keep their default.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DaemonConfig {
+    /// Service namespace.
+    pub namespace: Option<String>,
+    /// Scheme active at start.
+    pub scheme: Option<String>,
+    /// Main task: "ibvs" or "pbvs".
+    pub task: Option<String>,
+    pub lockstep: Option<bool>,
+    pub period_us: Option<u64>,
+    pub max_sample_age_ms: Option<f64>,
+    pub blend_s: Option<f64>,
+    pub log_level: Option<String>,
+    #[serde(default)]
+    pub rt: RtConfig,
+    #[serde(default)]
+    pub camera: CameraMount,
+    #[serde(default)]
+    pub target: DesiredPose,
+    #[serde(default)]
+    pub constraints: ConstraintConfig,
+    /// `[schemes.<name>]` tables: parameter = number, or = "choice".
+    #[serde(default)]
+    pub schemes: BTreeMap<String, BTreeMap<String, ParamValue>>,
+}
+
+/// Real-time options.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RtConfig {
+    pub priority: Option<i32>,
+    pub cpu: Option<usize>,
+    pub lock_memory: Option<bool>,
+    pub spin_us: Option<u64>,
+}
+
+/// End-effector → camera transform eMc.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraMount {
+    pub e_t_c_m: Option<[f64; 3]>,
+    pub e_thetau_c_rad: Option<[f64; 3]>,
+}
+
+/// Desired pose of the target in the camera frame, c*Mo.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesiredPose {
+    pub cd_t_o_m: Option<[f64; 3]>,
+    pub cd_thetau_o_rad: Option<[f64; 3]>,
+}
+
+/// Which constrained features the fusion / weighted schemes see.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConstraintConfig {
+    pub visibility: Option<bool>,
+    pub eye_to_hand: Option<bool>,
+    pub min_visible_points: Option<usize>,
+}
+
+/// A scheme parameter's value in the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum ParamValue {
+    Number(f64),
+    Choice(String),
+}
+
+/// One problem found in a file, with the key it is about.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ConfigProblem {
+    pub key: String,
+    pub message: String,
+}
+
+impl core::fmt::Display for ConfigProblem {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{}: {}", self.key, self.message)
+    }
+}
+
+/// Reads and parses a file; syntax errors and unknown keys come back as
+/// problems that name the key (serde's message does).
+pub fn load(path: &std::path::Path) -> Result<DaemonConfig, Vec<ConfigProblem>> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        vec![ConfigProblem {
+            key: path.display().to_string(),
+            message: e.to_string(),
+        }]
+    })?;
+    parse(&text)
+}
+
+pub fn parse(text: &str) -> Result<DaemonConfig, Vec<ConfigProblem>> {
+    toml::from_str(text).map_err(|e| {
+        let key = e
+            .span()
+            .map(|s| format!("line {}", line_of(text, s.start)))
+            .unwrap_or_default();
+        vec![ConfigProblem {
+            key,
+            message: e.message().to_string(),
+        }]
+    })
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].lines().count().max(1)
+}
+
+/// Everything the daemon needs, resolved and checked.
+#[derive(Debug, Clone)]
+pub struct Resolved {
+    pub namespace: String,
+    pub controller: ControllerConfig,
+    pub task: TaskConfig,
+    pub rt: crate::rt::options::RtOptions,
+    pub spin_us: u64,
+    pub log_level: String,
+    /// (scheme, parameter, value) to apply after the registry is built.
+    pub params: Vec<(String, String, ParamValue)>,
+}
+
+impl DaemonConfig {
+    /// Checks every value and key; returns all problems at once.
+    pub fn resolve(&self) -> Result<Resolved, Vec<ConfigProblem>> {
+        let mut problems = Vec::new();
+        let mut bad = |key: &str, message: String| {
+            problems.push(ConfigProblem {
+                key: key.to_string(),
+                message,
+            })
+        };
+        let namespace = self
+            .namespace
+            .clone()
+            .unwrap_or_else(|| shm_types::services::DEFAULT_NAMESPACE.into());
+        if let Err(e) = shm_types::ServiceNames::new(&namespace) {
+            bad("namespace", e.to_string());
+        }
+        let period_us = self.period_us.unwrap_or(1000);
+        if !(100..=1_000_000).contains(&period_us) {
+            bad(
+                "period_us",
+                format!("{period_us} is outside [100, 1000000] µs"),
+            );
+        }
+        let age = self.max_sample_age_ms.unwrap_or(20.0);
+        if !(age.is_finite() && age > 0.0) {
+            bad(
+                "max_sample_age_ms",
+                format!("{age} must be a positive number of ms"),
+            );
+        }
+        let blend_s = self.blend_s.unwrap_or(0.1);
+        if !(blend_s.is_finite() && (0.0..=10.0).contains(&blend_s)) {
+            bad("blend_s", format!("{blend_s} is outside [0, 10] s"));
+        }
+        let task_name = self.task.clone().unwrap_or_else(|| "ibvs".into());
+        let kind = TaskKind::parse(&task_name).unwrap_or_else(|| {
+            bad(
+                "task",
+                format!("{task_name:?} is not one of {:?}", TaskKind::NAMES),
+            );
+            TaskKind::Ibvs
+        });
+        let mut task = TaskConfig {
+            kind,
+            ..TaskConfig::default()
+        };
+        if let Some(t) = self.camera.e_t_c_m {
+            let tu = self.camera.e_thetau_c_rad.unwrap_or([0.0; 3]);
+            task.e_m_c = twist::pose(t, tu);
+        }
+        let cd_t = self.target.cd_t_o_m.unwrap_or([0.0, 0.0, 0.5]);
+        if !(cd_t.iter().all(|v| v.is_finite()) && cd_t[2] > 0.0) {
+            bad(
+                "target.cd_t_o_m",
+                "must be finite with z > 0 (target in front of the camera)".into(),
+            );
+        }
+        task.cd_m_o = twist::pose(cd_t, self.target.cd_thetau_o_rad.unwrap_or([0.0; 3]));
+        task.visibility_constraints = self.constraints.visibility.unwrap_or(true);
+        task.eye_to_hand_constraints = self.constraints.eye_to_hand.unwrap_or(true);
+        task.min_visible_points = self.constraints.min_visible_points.unwrap_or(0);
+        if let Some(p) = self.rt.priority {
+            if !(1..=99).contains(&p) {
+                bad("rt.priority", format!("{p} is outside 1..=99"));
+            }
+        }
+        let scheme = self.scheme.clone().unwrap_or_else(|| "hold".into());
+        let params = check_schemes(&self.schemes, &scheme, &mut problems);
+        if !problems.is_empty() {
+            return Err(problems);
+        }
+        Ok(Resolved {
+            namespace,
+            controller: ControllerConfig {
+                period_ns: period_us * 1000,
+                max_sample_age_ns: (age * 1e6) as u64,
+                blend_s,
+                lockstep: self.lockstep.unwrap_or(false),
+                initial_scheme: scheme,
+            },
+            task,
+            rt: crate::rt::options::RtOptions {
+                priority: self.rt.priority,
+                cpu: self.rt.cpu,
+                lock_memory: self.rt.lock_memory.unwrap_or(false),
+            },
+            spin_us: self.rt.spin_us.unwrap_or(0),
+            log_level: self.log_level.clone().unwrap_or_else(|| "info".into()),
+            params,
+        })
+    }
+}
+
+/// Checks the scheme name and every `[schemes.*]` key against the laws'
+/// parameter tables (on a scratch registry, so nothing is half-applied).
+fn check_schemes(
+    schemes: &BTreeMap<String, BTreeMap<String, ParamValue>>,
+    initial: &str,
+    problems: &mut Vec<ConfigProblem>,
+) -> Vec<(String, String, ParamValue)> {
+    let mut registry = Registry::new(DIMS);
+    if registry.index_of(initial).is_none() {
+        problems.push(ConfigProblem {
+            key: "scheme".into(),
+            message: format!(
+                "unknown scheme {initial:?}; available: {}",
+                registry.names_joined()
+            ),
+        });
+    }
+    let mut out = Vec::new();
+    for (scheme, table) in schemes {
+        let Some(i) = registry.index_of(scheme) else {
+            problems.push(ConfigProblem {
+                key: format!("schemes.{scheme}"),
+                message: format!("unknown scheme; available: {}", registry.names_joined()),
+            });
+            continue;
+        };
+        for (name, value) in table {
+            let params = registry.get_mut(i).params_mut();
+            let result = match value {
+                ParamValue::Number(v) => params.set(name, *v),
+                ParamValue::Choice(c) => params.set_choice(name, c),
+            };
+            match result {
+                Ok(()) => out.push((scheme.clone(), name.clone(), value.clone())),
+                Err(e) => {
+                    let key = format!("schemes.{scheme}.{name}");
+                    let mut message = String::new();
+                    let _ = e.describe(&key, params, &mut message);
+                    problems.push(ConfigProblem { key, message });
+                }
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_keys_are_errors_naming_the_key() {
+        let err = parse("namespace = \"a\"\nperiod = 3\n").expect_err("unknown key");
+        assert!(
+            err[0].message.contains("period"),
+            "names the key: {:?}",
+            err
+        );
+        let err = parse("[rt]\npriotity = 3\n").expect_err("typo in a table");
+        assert!(
+            err[0].message.contains("priotity"),
+            "names the key: {:?}",
+            err
+        );
+    }
+
+    #[test]
+    fn every_bad_value_is_reported_with_its_key() {
+        let cfg = parse(
+            "period_us = 5\nscheme = \"warp\"\n[schemes.classic]\nlambda = -1\nzeta = 2\n\
+             [schemes.nosuch]\nx = 1\n",
+        )
+        .expect("parses");
+        let problems = cfg.resolve().expect_err("invalid values");
+        let keys: Vec<&str> = problems.iter().map(|p| p.key.as_str()).collect();
+        for k in [
+            "period_us",
+            "scheme",
+            "schemes.classic.lambda",
+            "schemes.classic.zeta",
+            "schemes.nosuch",
+        ] {
+            assert!(keys.contains(&k), "problem for {k} expected in {keys:?}");
+        }
+    }
+
+    #[test]
+    fn valid_scheme_parameters_resolve() {
+        let cfg = parse(
+            "scheme = \"classic\"\n[schemes.classic]\nlambda = 1.5\ninteraction = \"mean\"\n",
+        )
+        .expect("parses");
+        let r = cfg.resolve().expect("valid");
+        assert_eq!(r.params.len(), 2, "both parameters kept");
+        assert_eq!(r.controller.initial_scheme, "classic");
+    }
+}
