@@ -60,6 +60,50 @@ pub fn sibling_binary(name: &str) -> Result<PathBuf> {
     Ok(dir.join(name))
 }
 
+/// Under `cargo run` (cargo sets `CARGO` for the program it runs), builds
+/// `servod` and `viper-sim` in servoctl's own profile first, so the README's
+/// one command works on a fresh checkout and never runs stale binaries.
+pub fn build_siblings_under_cargo() -> Result<()> {
+    let Some(cargo) = std::env::var_os("CARGO") else {
+        return Ok(());
+    };
+    let exe = std::env::current_exe().context("cannot locate the servoctl executable")?;
+    let profile = exe
+        .parent()
+        .and_then(|d| d.file_name())
+        .and_then(|n| n.to_str())
+        .unwrap_or("debug");
+    let mut cmd = std::process::Command::new(cargo);
+    cmd.args([
+        "build",
+        "--quiet",
+        "-p",
+        "daemon",
+        "-p",
+        "sim_plant",
+        "--bins",
+    ]);
+    match profile {
+        "debug" => {}
+        "release" => {
+            cmd.arg("--release");
+        }
+        other => {
+            cmd.args(["--profile", other]);
+        }
+    }
+    eprintln!("demo: building servod and viper-sim ({profile})…");
+    let status = cmd
+        .status()
+        .context("cannot run cargo to build servod and viper-sim")?;
+    if !status.success() {
+        return Err(anyhow!(
+            "cargo build of servod and viper-sim failed ({status})"
+        ));
+    }
+    Ok(())
+}
+
 /// Checks that a binary exists, with a hint on how to get it.
 pub fn check_binary(path: &Path, flag: &str) -> Result<()> {
     if path.is_file() {
@@ -545,6 +589,9 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
                 return Err(Refused::local(format!("{flag} {}: no such file", f.display())).into());
             }
         }
+    }
+    if args.servod.is_none() && args.viper_sim.is_none() {
+        build_siblings_under_cargo()?;
     }
     let servod = match &args.servod {
         Some(p) => p.clone(),

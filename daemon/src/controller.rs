@@ -98,8 +98,10 @@ impl Controller {
                 available: registry.names_joined(),
             }
         })?;
-        let mut telemetry = Telemetry::default();
-        telemetry.scheme = FixedText::new(registry.get(active).name());
+        let telemetry = Telemetry {
+            scheme: FixedText::new(registry.get(active).name()),
+            ..Telemetry::default()
+        };
         Ok(Self {
             config,
             registry,
@@ -250,8 +252,8 @@ impl Controller {
     /// switch (or zero after a fault) to the law's output over `blend_s`.
     fn blend(&mut self, dq: &mut [f64; MAX_DOF]) {
         let b = self.blend_factor();
-        for i in 0..MAX_DOF {
-            dq[i] = (1.0 - b) * self.blend_from[i] + b * self.dq_law[i];
+        for ((d, from), law) in dq.iter_mut().zip(&self.blend_from).zip(&self.dq_law) {
+            *d = (1.0 - b) * from + b * law;
         }
     }
 
