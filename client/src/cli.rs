@@ -15,6 +15,7 @@ Examples:
   servoctl set fusion.h_min 0.05
   servoctl watch --rate 2
   servoctl demo --scheme weighted --json
+  servoctl --remote tcp/robot.lan:7447 status
 
 Exit codes:
   0  success (demo: converged)
@@ -34,6 +35,14 @@ pub struct Cli {
     /// Print machine-readable JSON on stdout instead of text.
     #[arg(long, global = true)]
     pub json: bool,
+
+    /// Talk to a servod-bridge over Zenoh at ENDPOINT (e.g. tcp/robot.lan:7447) instead of locally.
+    #[arg(long, global = true, value_name = "ENDPOINT")]
+    pub remote: Option<String>,
+
+    /// With --remote: send the access token in FILE with control requests.
+    #[arg(long, global = true, value_name = "FILE", requires = "remote")]
+    pub token_file: Option<PathBuf>,
 
     #[command(subcommand)]
     pub command: Command,
@@ -117,6 +126,9 @@ pub enum Command {
         after_help = "Examples:\n  servoctl demo\n  servoctl demo --scheme gpm --timeout-s 30\n  servoctl demo --target 0 0 0.6 0 0 20 --json\n\nExit codes: 0 converged, 3 not converged, 1 start-up or I/O error, 2 refused."
     )]
     Demo(DemoArgs),
+
+    /// Measure the real-time loop: end-to-end latency, tick times, jitter, rate, baselines.
+    Bench(crate::bench::BenchArgs),
 }
 
 /// Options of `watch`.

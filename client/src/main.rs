@@ -8,11 +8,12 @@
 //! 2 request refused (by servod, or invalid arguments), 3 demo not converged,
 //! 130 interrupted.
 
+mod bench;
 mod cli;
 mod demo;
-mod output;
-mod rpc;
-mod telemetry;
+mod remote;
+
+use client::{output, rpc, telemetry};
 
 use anyhow::Result;
 use clap::{CommandFactory, Parser};
@@ -111,6 +112,7 @@ enum Action {
     Joints,
     Completions(clap_complete::Shell),
     Demo(demo::DemoPlan),
+    Bench(bench::BenchPlan),
 }
 
 /// What a run produced, for `report`.
@@ -214,6 +216,7 @@ fn validate(command: Command) -> Result<Action> {
         Command::Joints => Action::Joints,
         Command::Completions { shell } => Action::Completions(shell),
         Command::Demo(args) => Action::Demo(demo::plan(&args)?),
+        Command::Bench(args) => Action::Bench(bench::plan(&args)?),
     })
 }
 
@@ -263,6 +266,11 @@ fn run(action: Action, ns: &str, json: bool) -> Result<Outcome> {
         Action::Demo(plan) => {
             install_stop_handler();
             Outcome::Demo(demo::run(&plan)?)
+        }
+        Action::Bench(plan) => {
+            install_stop_handler();
+            bench::run(&plan, ns, json)?;
+            Outcome::Printed
         }
     })
 }
@@ -403,7 +411,18 @@ fn main() -> ExitCode {
     init_logging();
     let json = cli.json;
     let result = validate(cli.command)
-        .and_then(|action| run(action, &cli.namespace, json))
+        .and_then(|action| match &cli.remote {
+            Some(endpoint) => remote::run(
+                action,
+                &remote::Remote {
+                    endpoint,
+                    token_file: cli.token_file.as_deref(),
+                    namespace: &cli.namespace,
+                },
+                json,
+            ),
+            None => run(action, &cli.namespace, json),
+        })
         .and_then(|outcome| report(outcome, json));
     match result {
         Ok(code) => ExitCode::from(code),

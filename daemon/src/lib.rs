@@ -11,5 +11,6 @@ pub mod control;
 pub mod controller;
 pub mod instance;
 pub mod io;
+pub mod record;
 pub mod rt;
 pub mod task;

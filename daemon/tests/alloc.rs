@@ -141,8 +141,9 @@ fn every_scheme_ticks_without_allocating_for_8_14_and_96_features() {
             ctl.warm_up();
             let mut plant = Plant::new(case.plant.clone()).expect("plant config");
             plant.set_lockstep(true);
-            count_ticks(&mut plant, &mut ctl, 1, 300);
-            let n = count_ticks(&mut plant, &mut ctl, 301, 3000);
+            // Counted from the very first tick: `warm_up` must have done
+            // every first-call allocation (faer's per-thread arena).
+            let n = count_ticks(&mut plant, &mut ctl, 1, 3000);
             let rows = ctl.telemetry.n_weights;
             report.push(format!(
                 "{:>22} {:>12}: {n} allocations in 3000 ticks (task rows {}, constraints {rows}, error {:.2} px)",

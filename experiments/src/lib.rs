@@ -7,3 +7,6 @@
 pub mod sim;
 
 pub use sim::{Outcome, Sim, SimConfig, StepRow};
+pub mod figures;
+pub mod report;
+pub mod scenarios;

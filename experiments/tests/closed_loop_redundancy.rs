@@ -10,7 +10,7 @@ fn run(scheme: &str, q_min: [f64; 6], q_max: [f64; 6], params: &[(&str, f64)]) {
     cfg.plant.limits.q_max = Some(q_max.to_vec());
     let mut sim = Sim::new(cfg).unwrap();
     let mut rows = Vec::new();
-    let o = sim.run(30000, 0.5, |r| rows.push(*r));
+    let t0=std::time::Instant::now(); let o = sim.run(30000, 0.5, |r| rows.push(*r)); println!("{:?} alpha={} w={}", t0.elapsed(), o.max_alpha, o.max_weight);
     let mut mind = [1.0f64; 6];
     for r in &rows {
         for i in 0..6 {
@@ -42,9 +42,6 @@ fn run(scheme: &str, q_min: [f64; 6], q_max: [f64; 6], params: &[(&str, f64)]) {
 fn explore() {
     let q_min = [-0.4, -1.22, 2.5, -0.3, 0.2, -0.3];
     let q_max = [0.3, -0.9, 3.4, 0.6, 1.2, 0.3];
-    run("classic", q_min, q_max, &[]);
-    run("gpm", q_min, q_max, &[]);
-    run("directional", q_min, q_max, &[]);
-    run("directional", q_min, q_max, &[("k_joint", 10.0)]);
-    run("directional", q_min, q_max, &[("k_joint", 100.0)]);
+    run("fusion", q_min, q_max, &[]);
+    run("weighted", q_min, q_max, &[]);
 }

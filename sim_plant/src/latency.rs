@@ -1,27 +1,45 @@
-//! A fixed-bucket latency histogram (1 µs buckets up to 20 ms, one overflow
-//! bucket): allocated once, `record` allocates nothing.
+//! Latency histograms of the plant (HDR histograms, `hdrhistogram` crate:
+//! 3 significant digits from 1 ns to 60 s) and their export as JSON.
+//!
+//! The histogram is allocated once; `record` allocates nothing (values past
+//! the highest trackable one are clamped, never resized). `export` turns it
+//! into a `HistogramExport` — the recorded buckets as (value, count) pairs —
+//! that a reader re-records into an identical HDR histogram
+//! (`HistogramExport::to_histogram`).
 
-/// Bucket width, ns.
-const BUCKET_NS: u64 = 1_000;
-/// Number of 1 µs buckets; larger values land in the overflow bucket.
-const N_BUCKETS: usize = 20_000;
+use hdrhistogram::Histogram;
+use serde::{Deserialize, Serialize};
 
-/// Summary of recorded latencies, µs.
+/// Highest latency tracked, ns (larger values are clamped to it).
+pub const HIGHEST_NS: u64 = 60_000_000_000;
+/// Significant decimal digits kept by the histogram.
+pub const SIGNIFICANT_DIGITS: u8 = 3;
+
+/// A new empty HDR histogram with the plant's bounds (1 ns .. 60 s, 3 digits).
+pub fn new_histogram() -> Histogram<u64> {
+    // The bounds are constants that satisfy hdrhistogram's preconditions
+    // (low ≥ 1, high ≥ 2·low, digits ≤ 5), so construction cannot fail.
+    match Histogram::new_with_bounds(1, HIGHEST_NS, SIGNIFICANT_DIGITS) {
+        Ok(h) => h,
+        Err(e) => unreachable!("constant histogram bounds rejected: {e:?}"),
+    }
+}
+
+/// Summary of recorded latencies, µs (NaN when empty).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LatencySummary {
     pub count: u64,
     pub p50_us: f64,
+    pub p90_us: f64,
     pub p99_us: f64,
+    pub p999_us: f64,
     pub max_us: f64,
 }
 
-/// Latency histogram.
+/// Latency histogram (ns values).
 #[derive(Debug, Clone)]
 pub struct LatencyHistogram {
-    buckets: Vec<u64>,
-    overflow: u64,
-    count: u64,
-    max_ns: u64,
+    hist: Histogram<u64>,
 }
 
 impl Default for LatencyHistogram {
@@ -33,57 +51,95 @@ impl Default for LatencyHistogram {
 impl LatencyHistogram {
     pub fn new() -> Self {
         Self {
-            buckets: vec![0; N_BUCKETS],
-            overflow: 0,
-            count: 0,
-            max_ns: 0,
+            hist: new_histogram(),
         }
     }
 
-    /// Records one latency, ns.
+    /// Records one latency, ns (clamped to `HIGHEST_NS`). Allocates nothing.
     pub fn record(&mut self, latency_ns: u64) {
-        let i = (latency_ns / BUCKET_NS) as usize;
-        match self.buckets.get_mut(i) {
-            Some(b) => *b += 1,
-            None => self.overflow += 1,
-        }
-        self.count += 1;
-        self.max_ns = self.max_ns.max(latency_ns);
+        self.hist.saturating_record(latency_ns);
+    }
+
+    /// Forgets every recorded value (keeps the buckets; allocates nothing).
+    pub fn reset(&mut self) {
+        self.hist.reset();
     }
 
     pub fn count(&self) -> u64 {
-        self.count
+        self.hist.len()
     }
 
-    /// Upper edge of the bucket holding quantile `p` (0..1), µs; the
-    /// maximum when it falls in the overflow bucket.
+    /// The underlying HDR histogram.
+    pub fn histogram(&self) -> &Histogram<u64> {
+        &self.hist
+    }
+
+    /// Value at quantile `p` (0..1), µs; NaN when empty.
     pub fn quantile_us(&self, p: f64) -> f64 {
-        if self.count == 0 {
+        if self.hist.is_empty() {
             return f64::NAN;
         }
-        let rank = ((p.clamp(0.0, 1.0) * self.count as f64).ceil() as u64).max(1);
-        let mut seen = 0;
-        for (i, b) in self.buckets.iter().enumerate() {
-            seen += b;
-            if seen >= rank {
-                let edge = ((i as u64 + 1) * BUCKET_NS).min(self.max_ns);
-                return edge as f64 / 1e3;
-            }
-        }
-        self.max_ns as f64 / 1e3
+        self.hist.value_at_quantile(p.clamp(0.0, 1.0)) as f64 / 1e3
     }
 
     pub fn summary(&self) -> LatencySummary {
+        let max_us = if self.hist.is_empty() {
+            f64::NAN
+        } else {
+            self.hist.max() as f64 / 1e3
+        };
         LatencySummary {
-            count: self.count,
+            count: self.count(),
             p50_us: self.quantile_us(0.5),
+            p90_us: self.quantile_us(0.9),
             p99_us: self.quantile_us(0.99),
-            max_us: if self.count == 0 {
-                f64::NAN
-            } else {
-                self.max_ns as f64 / 1e3
-            },
+            p999_us: self.quantile_us(0.999),
+            max_us,
         }
+    }
+
+    /// The recorded buckets, for a file or a message.
+    pub fn export(&self) -> HistogramExport {
+        HistogramExport::from_histogram(&self.hist)
+    }
+}
+
+/// An HDR histogram as JSON: every non-empty bucket as `[value_ns, count]`
+/// (the bucket's highest equivalent value), plus the exact min, max and count.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct HistogramExport {
+    pub count: u64,
+    pub min_ns: u64,
+    pub max_ns: u64,
+    pub significant_digits: u8,
+    /// `[value_ns, count]` pairs in increasing value.
+    pub buckets: Vec<[u64; 2]>,
+}
+
+impl HistogramExport {
+    pub fn from_histogram(h: &Histogram<u64>) -> Self {
+        let empty = h.is_empty();
+        Self {
+            count: h.len(),
+            min_ns: if empty { 0 } else { h.min() },
+            max_ns: if empty { 0 } else { h.max() },
+            significant_digits: h.sigfig(),
+            buckets: h
+                .iter_recorded()
+                .map(|v| [v.value_iterated_to(), v.count_at_value()])
+                .collect(),
+        }
+    }
+
+    /// Re-records the buckets into a histogram with the plant's bounds. The
+    /// bucket values are the highest equivalent values, so every count lands
+    /// in the bucket it came from (HDR's `max()` is reported the same way).
+    pub fn to_histogram(&self) -> Histogram<u64> {
+        let mut h = new_histogram();
+        for &[value, count] in &self.buckets {
+            h.saturating_record_n(value, count);
+        }
+        h
     }
 }
 
@@ -101,18 +157,64 @@ mod tests {
         let s = h.summary();
         assert_eq!(s.count, 101, "every value counted");
         assert!(
-            (s.p50_us - 51.0).abs() < 1e-9,
-            "median bucket edge 51 µs, got {}",
+            (s.p50_us - 50.5).abs() < 0.05,
+            "median 50.5 µs to 3 digits, got {}",
             s.p50_us
         );
         assert!(
-            (s.p99_us - 100.0).abs() < 1e-9,
-            "p99 in the last bucket, got {}",
+            (s.p99_us - 99.5).abs() < 0.1,
+            "p99 is the largest regular value, got {}",
             s.p99_us
         );
-        assert_eq!(
-            s.max_us, 50_000.0,
-            "the overflowing maximum is kept exactly"
+        assert!(
+            s.p50_us <= s.p90_us && s.p90_us <= s.p99_us && s.p99_us <= s.p999_us,
+            "quantiles are ordered: {s:?}"
+        );
+        assert!(
+            (s.max_us - 50_000.0).abs() < 50.0,
+            "the outlier is kept to 3 digits, got {}",
+            s.max_us
+        );
+    }
+
+    #[test]
+    fn an_exported_histogram_reads_back_with_the_same_quantiles() {
+        let mut h = LatencyHistogram::new();
+        for k in 1..=5_000u64 {
+            h.record(k * 373 % 2_000_000 + 7);
+        }
+        h.record(123_456_789);
+        let json = serde_json::to_string(&h.export()).expect("serializes");
+        let back: HistogramExport = serde_json::from_str(&json).expect("parses");
+        let r = back.to_histogram();
+        assert_eq!(r.len(), h.count(), "same count");
+        assert_eq!(r.max(), h.histogram().max(), "same max");
+        for q in [0.5, 0.9, 0.99, 0.999] {
+            assert_eq!(
+                r.value_at_quantile(q),
+                h.histogram().value_at_quantile(q),
+                "same value at quantile {q}"
+            );
+        }
+    }
+
+    #[test]
+    fn reset_forgets_the_recorded_values() {
+        let mut h = LatencyHistogram::new();
+        h.record(1_000);
+        h.reset();
+        assert_eq!(h.count(), 0, "empty after reset");
+        assert!(h.summary().p50_us.is_nan(), "no median without values");
+    }
+
+    #[test]
+    fn values_beyond_the_range_are_clamped_not_lost() {
+        let mut h = LatencyHistogram::new();
+        h.record(u64::MAX);
+        assert_eq!(h.count(), 1, "the value is counted");
+        assert!(
+            h.histogram().max() >= HIGHEST_NS,
+            "clamped to the highest trackable value"
         );
     }
 }

@@ -14,7 +14,8 @@
 //! - `plant`: `Plant`, tying them together; requests.
 //! - `io`: the iceoryx2 ports and their QoS (`io::qos`).
 //! - `run`: real-time and lockstep loops.
-//! - `clock`, `latency`: monotonic time, absolute sleeps, latency histogram.
+//! - `clock`, `latency`: monotonic time, absolute sleeps, HDR latency histograms.
+//! - `rt`: real-time options of the plant process (SCHED_FIFO, affinity, mlockall).
 
 pub mod clock;
 pub mod config;
@@ -22,6 +23,7 @@ pub mod faults;
 pub mod io;
 pub mod latency;
 pub mod plant;
+pub mod rt;
 pub mod run;
 pub mod scene;
 pub mod servo;

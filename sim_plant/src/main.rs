@@ -3,12 +3,20 @@
 //! (1 kHz, absolute deadlines) or in lockstep with the daemon.
 //!
 //! Exit codes: 0 after a clean stop (Ctrl-C, SIGTERM, `--duration-s`),
-//! 1 on an IPC set-up error, 2 on a usage or configuration error.
+//! 1 on an IPC set-up error (or `--latency-out` not writable), 2 on a usage
+//! or configuration error.
+//!
+//! Real-time options (`--rt-priority`, `--cpu`, `--lock-memory`, `--spin-us`)
+//! are those of `servod`; a refused one is a warning. With `--latency-out
+//! FILE` the run's statistics (end-to-end latency histogram, wake-up
+//! lateness, deadlines, RT grant) are written as JSON on exit; SIGUSR1
+//! restarts the measurement (`servoctl bench` sends it when its window opens).
 
 use anyhow::Context;
 use clap::Parser;
 use sim_plant::io::{quiet_iceoryx2_logs, PlantIo};
-use sim_plant::run::{run_lockstep, run_realtime, RunLimits, RunStats};
+use sim_plant::rt::{describe, RtGrant, RtOptions};
+use sim_plant::run::{run_lockstep, run_realtime, PlantRunReport, RunLimits, RunStats};
 use sim_plant::{Plant, PlantConfig};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -51,6 +59,60 @@ struct Args {
     /// Print the effective configuration as TOML and exit.
     #[arg(long)]
     print_config: bool,
+    /// SCHED_FIFO priority of the plant loop (1..=99); refused → warning.
+    #[arg(long, value_name = "N")]
+    rt_priority: Option<i32>,
+    /// Pin the plant loop to this CPU; refused → warning.
+    #[arg(long, value_name = "N")]
+    cpu: Option<usize>,
+    /// mlockall and pre-fault memory before the loop starts; refused → warning.
+    #[arg(long)]
+    lock_memory: bool,
+    /// Sleep until this many µs before each deadline, then spin (0 = sleep only).
+    #[arg(long, value_name = "US", default_value_t = 0)]
+    spin_us: u64,
+    /// On exit, write the run's statistics as JSON to FILE (end-to-end
+    /// latency histogram, wake-up lateness, deadlines, RT grant). SIGUSR1
+    /// restarts the measurement.
+    #[arg(long, value_name = "FILE")]
+    latency_out: Option<PathBuf>,
+}
+
+/// Set by SIGUSR1: the loop restarts its statistics at the next tick.
+static RESTART_MEASUREMENT: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_sigusr1(_: libc::c_int) {
+    RESTART_MEASUREMENT.store(true, Ordering::Relaxed);
+}
+
+/// Installs the SIGUSR1 handler (SA_RESTART, so sleeps and polls resume).
+fn install_restart_handler() -> anyhow::Result<()> {
+    // SAFETY: the handler only stores to an atomic (async-signal-safe); the
+    // sigaction struct is zero-initialised and then filled in.
+    let rc = unsafe {
+        let mut sa: libc::sigaction = core::mem::zeroed();
+        sa.sa_sigaction = on_sigusr1 as extern "C" fn(libc::c_int) as libc::sighandler_t;
+        sa.sa_flags = libc::SA_RESTART;
+        libc::sigemptyset(&mut sa.sa_mask);
+        libc::sigaction(libc::SIGUSR1, &sa, core::ptr::null_mut())
+    };
+    if rc != 0 {
+        anyhow::bail!(
+            "cannot install the SIGUSR1 handler: {}",
+            std::io::Error::last_os_error()
+        );
+    }
+    Ok(())
+}
+
+impl Args {
+    fn rt_options(&self) -> RtOptions {
+        RtOptions {
+            priority: self.rt_priority,
+            cpu: self.cpu,
+            lock_memory: self.lock_memory,
+        }
+    }
 }
 
 /// The configuration file (or the default scene) with the flags applied.
@@ -107,31 +169,51 @@ fn report(plant: &Plant, io: &PlantIo, stats: &RunStats) {
     );
 }
 
+/// Writes the run report to `path` (through a temporary file and a rename,
+/// so a reader never sees half a file).
+fn write_report(path: &std::path::Path, report: &PlantRunReport) -> anyhow::Result<()> {
+    let text = serde_json::to_string(report).context("cannot serialize the run report")?;
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .with_context(|| format!("--latency-out {}: cannot write", path.display()))
+}
+
 fn run(args: &Args, mut plant: Plant) -> anyhow::Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .context("cannot install the Ctrl-C handler")?;
+    install_restart_handler()?;
     quiet_iceoryx2_logs();
     let mut io = PlantIo::open(&args.namespace)?;
     let limits = RunLimits {
         duration_s: args.duration_s,
         sim_duration_s: args.sim_duration_s,
+        spin_ns: args.spin_us.saturating_mul(1_000),
     };
+    let grant: RtGrant = args.rt_options().apply();
+    for w in &grant.warnings {
+        tracing::warn!("{w}");
+    }
     tracing::info!(
         namespace = %args.namespace,
         robot = plant.robot().name(),
         lockstep = args.lockstep,
         state = ?plant.state(),
+        rt = %describe(grant.granted),
         "viper-sim started"
     );
     let stats = if args.lockstep {
         run_lockstep(&mut plant, &mut io, &limits, &stop)
     } else {
-        run_realtime(&mut plant, &mut io, &limits, &stop)
+        run_realtime(&mut plant, &mut io, &limits, &stop, &RESTART_MEASUREMENT)
     };
     tracing::info!("viper-sim stopped");
     report(&plant, &io, &stats);
+    if let Some(path) = &args.latency_out {
+        write_report(path, &PlantRunReport::new(&stats, &plant, &grant, args.lockstep))?;
+    }
     Ok(())
 }
 

@@ -14,11 +14,18 @@
 //! Seqs start at 1 (0 means "no sample" in a command). In lockstep seq
 //! k = 1 + steps + teleports: a teleport publishes a fresh sample under a new
 //! seq, so a command computed from the old joints is never applied.
+//!
+//! The real-time loop waits by sleeping to the deadline, or by sleeping until
+//! `spin_ns` before it and spinning (`RunLimits::spin_ns`). A benchmark may
+//! restart the measurement (`RunStats::reset`) through a flag checked once
+//! per tick, so the statistics cover only its window.
 
 use crate::clock::{monotonic_ns, sleep_until};
 use crate::io::{record_latency, PlantIo};
-use crate::latency::LatencyHistogram;
+use crate::latency::{HistogramExport, LatencyHistogram};
 use crate::plant::{Outputs, Plant, Stamp};
+use crate::rt::RtGrant;
+use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -29,13 +36,16 @@ pub const LOCKSTEP_POLL: Duration = Duration::from_micros(50);
 /// Reporter period (counters logged at debug level), ns.
 const REPORT_NS: u64 = 1_000_000_000;
 
-/// When to stop.
+/// When to stop, and how the real-time loop waits.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RunLimits {
     /// Wall-clock run time, s.
     pub duration_s: Option<f64>,
     /// Lockstep only: simulated run time, s.
     pub sim_duration_s: Option<f64>,
+    /// Real time: sleep until this long before each deadline, then spin on
+    /// the clock (0 = sleep to the deadline), ns.
+    pub spin_ns: u64,
 }
 
 /// What a run measured.
@@ -53,6 +63,8 @@ pub struct RunStats {
     pub republished: u64,
     /// Command latency: arrival − `joint_stamp_ns` of its sample.
     pub latency: LatencyHistogram,
+    /// Real time: wake-up time − deadline of every tick.
+    pub wake_late: LatencyHistogram,
 }
 
 impl RunStats {
@@ -64,6 +76,77 @@ impl RunStats {
             stale_commands: 0,
             republished: 0,
             latency: LatencyHistogram::new(),
+            wake_late: LatencyHistogram::new(),
+        }
+    }
+
+    /// Starts the measurement anew (counters and histograms); allocates nothing.
+    pub fn reset(&mut self) {
+        self.ticks = 0;
+        self.missed_deadlines = 0;
+        self.worst_wake_late_ns = 0;
+        self.stale_commands = 0;
+        self.republished = 0;
+        self.latency.reset();
+        self.wake_late.reset();
+    }
+}
+
+/// Waits until `deadline_ns`: sleeps, then spins the last `spin_ns`.
+fn wait_until(deadline_ns: u64, spin_ns: u64) {
+    if spin_ns == 0 {
+        sleep_until(deadline_ns);
+        return;
+    }
+    sleep_until(deadline_ns.saturating_sub(spin_ns));
+    while monotonic_ns() < deadline_ns {
+        core::hint::spin_loop();
+    }
+}
+
+/// Format tag of `PlantRunReport`.
+pub const RUN_REPORT_FORMAT: &str = "viper-sim-run/1";
+
+/// What `viper-sim --latency-out FILE` writes on exit (JSON): the run's
+/// statistics since start or since the last measurement restart (SIGUSR1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlantRunReport {
+    /// `RUN_REPORT_FORMAT`.
+    pub format: String,
+    pub lockstep: bool,
+    pub ticks: u64,
+    pub missed_deadlines: u64,
+    pub worst_wake_late_ns: u64,
+    pub stale_commands: u64,
+    /// End-to-end latency: command arrival in the plant − `joint_stamp_ns`
+    /// of the sample it was computed from.
+    pub end_to_end_ns: HistogramExport,
+    /// Real time: the plant's own wake-up time − deadline.
+    pub wake_late_ns: HistogramExport,
+    /// Real-time options of the plant.
+    pub rt: RtGrant,
+    /// Plant counters since start (not restarted by SIGUSR1).
+    pub commands_applied: u64,
+    pub commands_rejected: u64,
+    pub watchdog_trips: u64,
+}
+
+impl PlantRunReport {
+    pub fn new(stats: &RunStats, plant: &Plant, rt: &RtGrant, lockstep: bool) -> Self {
+        let c = plant.counters();
+        Self {
+            format: RUN_REPORT_FORMAT.into(),
+            lockstep,
+            ticks: stats.ticks,
+            missed_deadlines: stats.missed_deadlines,
+            worst_wake_late_ns: stats.worst_wake_late_ns,
+            stale_commands: stats.stale_commands,
+            end_to_end_ns: stats.latency.export(),
+            wake_late_ns: stats.wake_late.export(),
+            rt: rt.clone(),
+            commands_applied: c.commands_applied,
+            commands_rejected: c.commands_rejected,
+            watchdog_trips: c.watchdog_trips,
         }
     }
 }
@@ -107,12 +190,14 @@ impl Clock {
     }
 }
 
-/// Real-time loop until `stop` or the wall-clock limit.
+/// Real-time loop until `stop` or the wall-clock limit. When `restart` is
+/// found set (it is cleared), the statistics start anew from that tick.
 pub fn run_realtime(
     plant: &mut Plant,
     io: &mut PlantIo,
     limits: &RunLimits,
     stop: &AtomicBool,
+    restart: &AtomicBool,
 ) -> RunStats {
     let mut stats = RunStats::new();
     let mut clock = Clock::new(limits);
@@ -122,12 +207,17 @@ pub fn run_realtime(
     let mut last_step = clock.start_ns;
     let mut seq = 0;
     while !stop.load(Ordering::Relaxed) {
-        sleep_until(next);
+        wait_until(next, limits.spin_ns);
         let now = monotonic_ns();
         if clock.expired(now) {
             break;
         }
-        stats.worst_wake_late_ns = stats.worst_wake_late_ns.max(now.saturating_sub(next));
+        if restart.swap(false, Ordering::Relaxed) {
+            stats.reset();
+        }
+        let late = now.saturating_sub(next);
+        stats.worst_wake_late_ns = stats.worst_wake_late_ns.max(late);
+        stats.wake_late.record(late);
         io.drain_commands(|cmd| {
             record_latency(&mut stats.latency, cmd, now);
             let _ = plant.receive_command(cmd);

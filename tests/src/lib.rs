@@ -360,3 +360,465 @@ pub fn temp_file(name: &str, contents: &str) -> PathBuf {
     std::fs::write(&path, contents).expect("write temp file");
     path
 }
+
+// ------------------------------------------------------------------ streams
+
+/// A payload with a sequence number and a monotonic stamp.
+pub trait Stamped {
+    fn seq(&self) -> u64;
+    fn stamp_ns(&self) -> u64;
+}
+
+impl Stamped for shm_types::JointVelocityCommand {
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+    fn stamp_ns(&self) -> u64 {
+        self.stamp_ns
+    }
+}
+
+impl Stamped for shm_types::Telemetry {
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+    fn stamp_ns(&self) -> u64 {
+        self.stamp_ns
+    }
+}
+
+impl Stamped for shm_types::SensorSample {
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+    fn stamp_ns(&self) -> u64 {
+        self.stamp_ns
+    }
+}
+
+impl Stamped for shm_types::JointState {
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+    fn stamp_ns(&self) -> u64 {
+        self.stamp_ns
+    }
+}
+
+/// One sample of a stream and when the test received it (`now_ns`).
+#[derive(Debug, Clone, Copy)]
+pub struct Seen<T> {
+    pub received_ns: u64,
+    pub value: T,
+}
+
+/// Subscribes to one publish-subscribe service of a namespace on its own
+/// thread (polling every 100 µs) and keeps every sample it receives.
+/// Samples lost to the subscriber buffer show as gaps in `seq` (`gaps`).
+pub struct StreamWatcher<T: Copy + Send + 'static> {
+    samples: Arc<Mutex<Vec<Seen<T>>>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl<T> StreamWatcher<T>
+where
+    T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + Send + Stamped + 'static,
+{
+    /// Watches the service `pick(names)` of namespace `ns`; returns once
+    /// subscribed (the service may appear up to 20 s later).
+    pub fn start(ns: &str, pick: fn(&shm_types::ServiceNames) -> &str) -> Self {
+        use iceoryx2::prelude::*;
+        let names = shm_types::ServiceNames::new(ns).expect("namespace");
+        let name = pick(&names).to_string();
+        let samples = Arc::new(Mutex::new(Vec::new()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (s2, st2) = (samples.clone(), stop.clone());
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let thread = std::thread::spawn(move || {
+            set_log_level_from_env_or(LogLevel::Error);
+            let node = NodeBuilder::new()
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<ipc::Service>()
+                .expect("node");
+            let service_name: ServiceName = name.as_str().try_into().expect("name");
+            let start = Instant::now();
+            let (_service, sub) = loop {
+                let opened = node
+                    .service_builder(&service_name)
+                    .publish_subscribe::<T>()
+                    .open()
+                    .ok()
+                    .and_then(|s| {
+                        let max = s.static_config().subscriber_max_buffer_size();
+                        let sub = s.subscriber_builder().buffer_size(max).create().ok()?;
+                        Some((s, sub))
+                    });
+                if let Some(pair) = opened {
+                    break pair;
+                }
+                if start.elapsed() > Duration::from_secs(20) || st2.load(Ordering::Relaxed) {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            };
+            let _ = ready_tx.send(());
+            while !st2.load(Ordering::Relaxed) {
+                while let Ok(Some(s)) = sub.receive() {
+                    let seen = Seen {
+                        received_ns: now_ns(),
+                        value: *s.payload(),
+                    };
+                    s2.lock().expect("lock").push(seen);
+                }
+                std::thread::sleep(Duration::from_micros(100));
+            }
+        });
+        let subscribed = ready_rx.recv_timeout(Duration::from_secs(20)).is_ok();
+        assert!(subscribed, "service {} never appeared on {ns}", pick(&names));
+        Self {
+            samples,
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    /// Every sample so far.
+    pub fn snapshot(&self) -> Vec<Seen<T>> {
+        self.samples.lock().expect("lock").clone()
+    }
+
+    /// The values received after `since_ns` (test clock).
+    pub fn since(&self, since_ns: u64) -> Vec<T> {
+        self.samples
+            .lock()
+            .expect("lock")
+            .iter()
+            .filter(|s| s.received_ns >= since_ns)
+            .map(|s| s.value)
+            .collect()
+    }
+
+    pub fn latest(&self) -> Option<T> {
+        self.samples.lock().expect("lock").last().map(|s| s.value)
+    }
+
+    /// Waits until a sample received after `since_ns` satisfies `pred`.
+    pub fn wait_for(
+        &self,
+        since_ns: u64,
+        timeout: Duration,
+        what: &str,
+        pred: impl Fn(&T) -> bool,
+    ) -> T {
+        let start = Instant::now();
+        loop {
+            if let Some(v) = self
+                .samples
+                .lock()
+                .expect("lock")
+                .iter()
+                .find(|s| s.received_ns >= since_ns && pred(&s.value))
+            {
+                return v.value;
+            }
+            assert!(
+                start.elapsed() < timeout,
+                "{what}: not seen within {timeout:?}"
+            );
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// Samples missed between consecutive received ones (gaps in `seq`).
+    pub fn gaps(&self) -> u64 {
+        let v = self.samples.lock().expect("lock");
+        v.windows(2)
+            .map(|w| {
+                let (a, b) = (w[0].value.seq(), w[1].value.seq());
+                b.saturating_sub(a).saturating_sub(1)
+            })
+            .sum()
+    }
+}
+
+impl<T: Copy + Send + 'static> Drop for StreamWatcher<T> {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Watches the daemon's commands (`<ns>/joint_velocity`).
+pub fn watch_commands(ns: &str) -> StreamWatcher<shm_types::JointVelocityCommand> {
+    StreamWatcher::start(ns, |n| &n.joint_velocity)
+}
+
+/// Watches the daemon's telemetry (`<ns>/telemetry`).
+pub fn watch_telemetry(ns: &str) -> StreamWatcher<shm_types::Telemetry> {
+    StreamWatcher::start(ns, |n| &n.telemetry)
+}
+
+/// Watches the plant's sensor samples (`<ns>/sensor`).
+pub fn watch_sensor(ns: &str) -> StreamWatcher<shm_types::SensorSample> {
+    StreamWatcher::start(ns, |n| &n.sensor)
+}
+
+/// Watches the plant's joint states (`<ns>/joint_state`).
+pub fn watch_joints(ns: &str) -> StreamWatcher<shm_types::JointState> {
+    StreamWatcher::start(ns, |n| &n.joint_state)
+}
+
+// ------------------------------------------------------------------ faults
+
+/// How the daemon reacted to a fault, measured on its command stream.
+#[derive(Debug, Clone, Copy)]
+pub struct Detection {
+    /// First command flagged with the fault.
+    pub first: shm_types::JointVelocityCommand,
+    /// Daemon ticks stamped at or after the moment the fault became
+    /// detectable that still went out unflagged (0: detected on the first
+    /// tick that could see it).
+    pub ticks_late: u64,
+}
+
+/// Finds the first command (stamped at or after `after_ns`) carrying any of
+/// `bits`, and counts the unflagged ticks between `detectable_ns(first)`
+/// and it. `detectable_ns` gets the first flagged command, so stale-input
+/// faults can date detectability from the sample stamps it echoes.
+pub fn detection(
+    commands: &[shm_types::JointVelocityCommand],
+    after_ns: u64,
+    bits: u32,
+    detectable_ns: impl Fn(&shm_types::JointVelocityCommand) -> u64,
+) -> Option<Detection> {
+    let first = *commands
+        .iter()
+        .find(|c| c.stamp_ns >= after_ns && c.fault & bits != 0)?;
+    let from = detectable_ns(&first);
+    let ticks_late = commands
+        .iter()
+        .filter(|c| c.stamp_ns >= from && c.tick < first.tick && c.fault & bits == 0)
+        .count() as u64;
+    Some(Detection { first, ticks_late })
+}
+
+// ------------------------------------------------------------------ clients
+
+impl Rig {
+    /// Starts another servod on this namespace without keeping it in the rig.
+    pub fn spawn_daemon(&self, extra: &[&str]) -> Proc {
+        Proc::spawn("servod", &self.with_ns(extra))
+    }
+
+    /// SIGKILLs a process of the rig and reaps it; returns its pid.
+    pub fn kill(slot: &mut Option<Proc>) -> i32 {
+        let mut p = slot.take().expect("process to kill");
+        let pid = p.pid();
+        p.signal(libc::SIGKILL);
+        let status = p.wait_exit(Duration::from_secs(5));
+        assert!(status.is_some(), "{} (pid {pid}) survived SIGKILL", p.name);
+        pid
+    }
+
+    /// `servoctl watch --json --count N`: the telemetry records it printed.
+    pub fn servoctl_watch_json(&self, count: u64) -> Vec<Value> {
+        let n = count.to_string();
+        let out = self.servoctl(&["watch", "--json", "--count", &n]);
+        assert!(
+            out.status.success(),
+            "servoctl watch failed: {}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .map(|l| {
+                serde_json::from_str(l).unwrap_or_else(|e| panic!("watch printed {l:?}: {e}"))
+            })
+            .collect()
+    }
+
+    /// Runs servoctl as another user and group (needs root; `None` if the
+    /// process could not be started as that user).
+    pub fn servoctl_as(&self, uid: u32, gid: u32, args: &[&str]) -> Option<Output> {
+        use std::os::unix::process::CommandExt;
+        let mut full = self.with_ns(&[]);
+        full.extend(args.iter().map(|s| s.to_string()));
+        Command::new(bin("servoctl"))
+            .args(&full)
+            .uid(uid)
+            .gid(gid)
+            .output()
+            .ok()
+    }
+}
+
+/// A request-response client of `<ns>/control` used as a misbehaving
+/// client would: raw payloads, garbage bytes, requests it never waits for.
+pub struct RawControlClient {
+    _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    _service: iceoryx2::service::port_factory::request_response::PortFactory<
+        iceoryx2::prelude::ipc::Service,
+        shm_types::ControlRequest,
+        (),
+        shm_types::ControlResponse,
+        (),
+    >,
+    client: iceoryx2::port::client::Client<
+        iceoryx2::prelude::ipc::Service,
+        shm_types::ControlRequest,
+        (),
+        shm_types::ControlResponse,
+        (),
+    >,
+}
+
+impl RawControlClient {
+    pub fn open(ns: &str) -> Self {
+        use iceoryx2::prelude::*;
+        set_log_level_from_env_or(LogLevel::Error);
+        let name = shm_types::ServiceNames::new(ns).expect("namespace").control;
+        let node = NodeBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .expect("node");
+        let service_name: ServiceName = name.as_str().try_into().expect("name");
+        let service = node
+            .service_builder(&service_name)
+            .request_response::<shm_types::ControlRequest, shm_types::ControlResponse>()
+            .open()
+            .expect("control service (is servod running?)");
+        let client = service.client_builder().create().expect("client");
+        Self {
+            _node: node,
+            _service: service,
+            client,
+        }
+    }
+
+    /// Sends `req` as is and waits up to `timeout` for its response.
+    pub fn call(
+        &self,
+        req: shm_types::ControlRequest,
+        timeout: Duration,
+    ) -> Option<shm_types::ControlResponse> {
+        let pending = self.client.send_copy(req).expect("send request");
+        let start = Instant::now();
+        while start.elapsed() < timeout {
+            if let Ok(Some(r)) = pending.receive() {
+                return Some(*r.payload());
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        None
+    }
+
+    /// Sends `req` and drops the pending response at once (never reads it).
+    pub fn send_and_forget(&self, req: shm_types::ControlRequest) {
+        let pending = self.client.send_copy(req).expect("send request");
+        drop(pending);
+    }
+}
+
+/// A `ControlRequest` whose every byte is `bytes` repeated (any bit pattern
+/// is a valid value of its integer and float fields).
+pub fn garbage_request(bytes: &[u8]) -> shm_types::ControlRequest {
+    let mut req = shm_types::ControlRequest::default();
+    let size = core::mem::size_of::<shm_types::ControlRequest>();
+    // SAFETY: ControlRequest is repr(C) plain data made only of integers,
+    // floats and byte arrays, for which every bit pattern is valid.
+    let raw = unsafe {
+        std::slice::from_raw_parts_mut(&mut req as *mut shm_types::ControlRequest as *mut u8, size)
+    };
+    for (i, b) in raw.iter_mut().enumerate() {
+        *b = bytes[i % bytes.len()];
+    }
+    req
+}
+
+// ------------------------------------------------------------------ load
+
+/// Busy-loop processes (`sh -c 'while :; do :; done'`), one per CPU asked,
+/// killed and reaped when dropped.
+pub struct CpuStress {
+    children: Vec<Child>,
+}
+
+impl CpuStress {
+    pub fn start(n: usize) -> Self {
+        let children = (0..n)
+            .map(|_| {
+                Command::new("sh")
+                    .args(["-c", "while :; do :; done"])
+                    .stdin(Stdio::null())
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::null())
+                    .spawn()
+                    .expect("start a busy loop")
+            })
+            .collect();
+        Self { children }
+    }
+
+    /// Process ids of the busy loops.
+    pub fn pids(&self) -> Vec<u32> {
+        self.children.iter().map(|c| c.id()).collect()
+    }
+}
+
+impl Drop for CpuStress {
+    fn drop(&mut self) {
+        for c in &mut self.children {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// CPU time (user + system) a process has used so far, s (from /proc).
+pub fn cpu_time_s(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // Fields after the command name (which is in parentheses).
+    let rest = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or("");
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<f64>().ok()).unwrap_or(0.0);
+    // SAFETY: sysconf has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    (ticks(11) + ticks(12)) / hz.max(1.0)
+}
+
+// ------------------------------------------------------------------ shm
+
+/// The `/dev/shm/iox2_*` files a process has mapped (from /proc/<pid>/maps).
+pub fn iox2_shm_files_of(pid: i32) -> Vec<PathBuf> {
+    let maps = std::fs::read_to_string(format!("/proc/{pid}/maps")).unwrap_or_default();
+    let mut files: Vec<PathBuf> = maps
+        .lines()
+        .filter_map(|l| l.split_whitespace().nth(5))
+        .filter(|p| p.starts_with("/dev/shm/iox2_"))
+        .map(PathBuf::from)
+        .collect();
+    files.sort();
+    files.dedup();
+    files
+}
+
+/// Process ids of the iceoryx2 nodes whose process died without cleaning up.
+pub fn dead_node_pids() -> Vec<i32> {
+    use iceoryx2::node::NodeView;
+    use iceoryx2::prelude::*;
+    set_log_level_from_env_or(LogLevel::Error);
+    let mut pids = Vec::new();
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = &state {
+            if let Some(d) = view.details() {
+                pids.push(d.process_id().value());
+            }
+        }
+        CallbackProgression::Continue
+    });
+    pids
+}

@@ -1,12 +1,21 @@
 //! Allocation-free SVD and pseudo-inverse of small task Jacobians (m × n,
-//! n ≤ 6), on faer's low-level SVD with a workspace sized at construction.
+//! min(m, n) ≤ 6), in a workspace sized at construction.
 //!
-//! `notes/faer.md`: the first call on a thread allocates a per-thread matmul
-//! buffer, so call `warm_up` on the real-time thread before the loop.
+//! Fast path (`small_svd`): one Householder QR with column pivoting reduces
+//! the tall J (or Jᵀ when m < n) to its 6 × 6 factor R, whose SVD comes from
+//! one-sided Jacobi rotations on fixed-size arrays. faer's SVD, the original
+//! engine, is the reference (`decompose_reference`, what the tests compare
+//! against) and the fallback should the fast path ever fail on finite input.
+//! The fast path is 3–6× faster than faer for 8×6 … 96×6 (BENCHMARKS.md,
+//! "Computation"): faer's generic SVD carries fixed overhead at these sizes.
+//!
+//! `notes/faer.md`: the first faer call on a thread allocates a per-thread
+//! matmul buffer, so call `warm_up` on the real-time thread before the loop.
 
+use super::small_svd::{self, SmallSvdError};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::svd::{self, ComputeSvdVectors};
-use faer::{Mat, MatMut, MatRef, Par};
+use faer::{ColMut, Mat, MatMut, MatRef, Par};
 
 /// Default relative threshold on singular values (σ_i < tol · σ_max → 0).
 pub const DEFAULT_RCOND: f64 = 1e-6;
@@ -19,10 +28,18 @@ pub struct Svd {
     /// Shape of the last successful decomposition (0 × 0 when none).
     m: usize,
     cols: usize,
-    u: Mat<f64>,
-    v: Mat<f64>,
-    s: Mat<f64>,
+    /// U, column-major, column stride `max_m` (max_m × k_max).
+    u: Vec<f64>,
+    /// V, column-major, column stride `n` (n × k_max).
+    v: Vec<f64>,
+    /// σ (k_max).
+    s: Vec<f64>,
+    /// A or Aᵀ, overwritten by its QR factors (column stride `ldw`).
+    work: Vec<f64>,
+    ldw: usize,
+    /// faer's workspace, for the reference path.
     mem: MemBuffer,
+    fallbacks: u64,
 }
 
 /// The SVD failed (non-finite input or no convergence); outputs are invalid.
@@ -48,46 +65,123 @@ impl Svd {
             }
         }
         let k = max_m.min(n);
+        let ldw = max_m.max(n);
         Self {
             max_m,
             n,
             m: 0,
             cols: 0,
-            u: Mat::zeros(max_m, k),
-            v: Mat::zeros(n, k),
-            s: Mat::zeros(k, 1),
+            u: vec![0.0; max_m * k],
+            v: vec![0.0; n * k],
+            s: vec![0.0; k],
+            work: vec![0.0; ldw * k],
+            ldw,
             mem: MemBuffer::new(StackReq::any_of(&reqs)),
+            fallbacks: 0,
         }
     }
 
-    /// Runs one decomposition of a small matrix so that per-thread buffers
-    /// are allocated now, not in the first tick.
+    /// Runs decompositions (fast path and faer's) so that per-thread
+    /// buffers are allocated now, not in the first tick.
     pub fn warm_up(&mut self) {
         let a = Mat::<f64>::from_fn(self.max_m, self.n, |i, j| {
             (i * 7 + j * 3) as f64 % 5.0 + 1.0
         });
         let _ = self.decompose(a.as_ref());
+        let _ = self.decompose_reference(a.as_ref());
         let a = Mat::<f64>::from_fn(self.max_m.min(8), self.n, |i, j| ((i + 1) * (j + 2)) as f64);
         let _ = self.decompose(a.as_ref());
+        let _ = self.decompose_reference(a.as_ref());
     }
 
-    /// Decomposes `a`. Rejects non-finite input before touching faer.
+    /// Decomposes `a`. Rejects non-finite input before any arithmetic.
     pub fn decompose(&mut self, a: MatRef<'_, f64>) -> Result<(), SvdFailure> {
         let (m, n) = a.shape();
+        self.m = 0;
+        self.cols = 0;
+        if m == 0 || m > self.max_m || n == 0 || n > self.n {
+            return Err(SvdFailure);
+        }
+        let k = m.min(n);
+        if k > small_svd::MAX_Q {
+            return self.decompose_reference(a);
+        }
+        // B = A (m ≥ n) or Aᵀ (m < n), p × k with p = max(m, n).
+        let ldw = self.ldw;
+        let tall = m >= n;
+        for j in 0..n {
+            let c = a.col(j);
+            if tall {
+                let dst = &mut self.work[j * ldw..j * ldw + m];
+                match c.try_as_col_major() {
+                    Some(c) => dst.copy_from_slice(c.as_slice()),
+                    None => {
+                        for (i, d) in dst.iter_mut().enumerate() {
+                            *d = c[i];
+                        }
+                    }
+                }
+            } else {
+                for i in 0..m {
+                    self.work[i * ldw + j] = c[i];
+                }
+            }
+        }
+        let (p, max_m) = (m.max(n), self.max_m);
+        let out = if tall {
+            small_svd::svd_tall(
+                &mut self.work,
+                ldw,
+                p,
+                k,
+                &mut self.s,
+                &mut self.u,
+                max_m,
+                &mut self.v,
+                n,
+            )
+        } else {
+            small_svd::svd_tall(
+                &mut self.work,
+                ldw,
+                p,
+                k,
+                &mut self.s,
+                &mut self.v,
+                n,
+                &mut self.u,
+                max_m,
+            )
+        };
+        match out {
+            Ok(()) => {
+                self.m = m;
+                self.cols = n;
+                Ok(())
+            }
+            Err(SmallSvdError::NonFinite) => Err(SvdFailure),
+            Err(_) => {
+                self.fallbacks += 1;
+                self.decompose_reference(a)
+            }
+        }
+    }
+
+    /// Decomposes `a` with faer's plain SVD (allocation-free after `new`
+    /// and `warm_up`): the reference the fast path is tested against, and
+    /// its fallback. Same outputs and accessors as `decompose`.
+    pub fn decompose_reference(&mut self, a: MatRef<'_, f64>) -> Result<(), SvdFailure> {
+        let (m, n) = a.shape();
+        self.m = 0;
+        self.cols = 0;
         if m == 0 || m > self.max_m || n == 0 || n > self.n || !super::mat_finite(a) {
-            self.m = 0;
             return Err(SvdFailure);
         }
         let k = m.min(n);
         let mut stack = MemStack::new(&mut self.mem);
-        let s = self
-            .s
-            .as_mut()
-            .submatrix_mut(0, 0, k, 1)
-            .col_mut(0)
-            .as_diagonal_mut();
-        let u = self.u.as_mut().submatrix_mut(0, 0, m, k);
-        let v = self.v.as_mut().submatrix_mut(0, 0, n, k);
+        let s = ColMut::from_slice_mut(&mut self.s[..k]).as_diagonal_mut();
+        let u = MatMut::from_column_major_slice_with_stride_mut(&mut self.u, m, k, self.max_m);
+        let v = MatMut::from_column_major_slice_with_stride_mut(&mut self.v, n, k, self.n);
         let out = svd::svd(
             a,
             s,
@@ -98,13 +192,16 @@ impl Svd {
             Default::default(),
         );
         if out.is_err() {
-            self.m = 0;
-            self.cols = 0;
             return Err(SvdFailure);
         }
         self.m = m;
         self.cols = n;
         Ok(())
+    }
+
+    /// How many decompositions fell back from the fast path to faer's SVD.
+    pub fn fallbacks(&self) -> u64 {
+        self.fallbacks
     }
 
     /// Number of singular triplets k = min(m, n) of the last decomposition.
@@ -114,17 +211,27 @@ impl Svd {
 
     /// Singular values, non-increasing (k).
     pub fn singular_values(&self) -> &[f64] {
-        &self.s.col_as_slice(0)[..self.k()]
+        &self.s[..self.k()]
     }
 
     /// Left singular vectors U (m × k).
     pub fn u(&self) -> MatRef<'_, f64> {
-        self.u.as_ref().submatrix(0, 0, self.m, self.k())
+        MatRef::from_column_major_slice_with_stride(&self.u, self.m, self.k(), self.max_m)
     }
 
     /// Right singular vectors V (n × k).
     pub fn v(&self) -> MatRef<'_, f64> {
-        self.v.as_ref().submatrix(0, 0, self.cols, self.k())
+        MatRef::from_column_major_slice_with_stride(&self.v, self.cols, self.k(), self.n)
+    }
+
+    /// Column i of U (m entries).
+    fn u_col(&self, i: usize) -> &[f64] {
+        &self.u[i * self.max_m..i * self.max_m + self.m]
+    }
+
+    /// Column i of V (n entries).
+    fn v_col(&self, i: usize) -> &[f64] {
+        &self.v[i * self.n..i * self.n + self.cols]
     }
 
     /// Numerical rank: singular values above `rcond · σ_max`.
@@ -137,49 +244,60 @@ impl Svd {
     }
 
     /// x = A⁺ b without forming A⁺: V Σ⁺ Uᵀ b over the first `rank` triplets.
-    /// `b` has m entries, `x` has n. Returns the rank used.
+    /// `b` has m entries, `x` has n. Returns the rank used (0, x untouched,
+    /// when `b` or `x` is shorter than that).
     pub fn solve(&self, rcond: f64, b: &[f64], x: &mut [f64]) -> usize {
+        let (Some(b), Some(x)) = (b.get(..self.m), x.get_mut(..self.cols)) else {
+            return 0;
+        };
         let r = self.rank(rcond);
-        let (u, v, s) = (self.u(), self.v(), self.singular_values());
-        x[..self.cols].fill(0.0);
-        for i in 0..r {
-            let mut c = 0.0;
-            for row in 0..self.m {
-                c += u[(row, i)] * b[row];
-            }
-            let c = c / s[i];
-            for (j, xj) in x[..self.cols].iter_mut().enumerate() {
-                *xj += v[(j, i)] * c;
-            }
+        x.fill(0.0);
+        for (i, &s) in self.s[..r].iter().enumerate() {
+            let c = small_svd::dot(self.u_col(i), b) / s;
+            small_svd::axpy(c, self.v_col(i), x);
         }
         r
     }
 
-    /// Writes A⁺ (n × m) into `out` over the first `rank` triplets; returns it.
+    /// Writes A⁺ (n × m) into `out` over the first `rank` triplets; returns
+    /// it (0, `out` untouched, when `out` is smaller than n × m).
     pub fn pinv_into(&self, rcond: f64, mut out: MatMut<'_, f64>) -> usize {
+        let (m, n) = (self.m, self.cols);
+        if out.nrows() < n || out.ncols() < m {
+            return 0;
+        }
         let r = self.rank(rcond);
-        let (u, v, s) = (self.u(), self.v(), self.singular_values());
-        for col in 0..self.m {
-            for row in 0..self.cols {
-                let mut acc = 0.0;
-                for i in 0..r {
-                    acc += v[(row, i)] * u[(col, i)] / s[i];
+        for col in 0..m {
+            for row in 0..n {
+                out[(row, col)] = 0.0;
+            }
+        }
+        for (i, &s) in self.s[..r].iter().enumerate() {
+            let (u, v) = (self.u_col(i), self.v_col(i));
+            for (col, &uc) in u.iter().enumerate() {
+                let c = uc / s;
+                for (row, &vr) in v.iter().enumerate() {
+                    out[(row, col)] += vr * c;
                 }
-                out[(row, col)] = acc;
             }
         }
         r
     }
 
-    /// Writes the null-space projector I − A⁺A = I − V_r V_rᵀ (n × n).
+    /// Writes the null-space projector I − A⁺A = I − V_r V_rᵀ (n × n);
+    /// returns the rank (0, `out` untouched, when `out` is smaller than n × n).
     pub fn null_projector_into(&self, rcond: f64, mut out: MatMut<'_, f64>) -> usize {
+        let n = self.cols;
+        if out.nrows() < n || out.ncols() < n {
+            return 0;
+        }
         let r = self.rank(rcond);
-        let v = self.v();
-        for a in 0..self.cols {
-            for b in 0..self.cols {
+        for a in 0..n {
+            for b in 0..n {
                 let mut acc = if a == b { 1.0 } else { 0.0 };
                 for i in 0..r {
-                    acc -= v[(a, i)] * v[(b, i)];
+                    let v = self.v_col(i);
+                    acc -= v[a] * v[b];
                 }
                 out[(a, b)] = acc;
             }

@@ -13,6 +13,7 @@ pub mod hold;
 pub mod linalg;
 pub mod params;
 pub mod registry;
+pub mod small_svd;
 pub mod weighted;
 pub mod weights;
 

@@ -1,12 +1,15 @@
 //! The loop: periodic on absolute deadlines (real-time mode), or answering
 //! each plant sample exactly once (lockstep mode). Its state is owned by the
-//! one thread that runs it; requests are served between ticks.
+//! one thread that runs it; requests are served between ticks. With a
+//! `Recorder`, each tick and request is copied into its lock-free ring
+//! (no allocation, no I/O: the writer thread does the file).
 
 pub mod clock;
 pub mod options;
 
 use crate::controller::Controller;
 use crate::io::{drain, publish, Ports};
+use crate::record::Recorder;
 use clock::{now_ns, WaitStrategy};
 use core::sync::atomic::{AtomicBool, Ordering};
 use shm_types::{ControlResponse, JointState, JointVelocityCommand, SensorSample};
@@ -26,6 +29,8 @@ pub struct LoopSummary {
     pub missed_deadlines: u64,
     pub worst_compute_ns: u64,
     pub failed_sends: u64,
+    /// Records the recorder dropped because its ring was full.
+    pub record_dropped: u64,
 }
 
 /// The samples the loop keeps between ticks.
@@ -36,6 +41,14 @@ struct Latest {
     answered_seq: Option<u64>,
 }
 
+/// What a tick needs besides the controller and the ports.
+struct TickState<'r> {
+    latest: Latest,
+    resp: ControlResponse,
+    failed_sends: u64,
+    recorder: Option<&'r mut Recorder>,
+}
+
 /// Runs until `stop` is set, then publishes zero velocity.
 pub fn run(
     ctl: &mut Controller,
@@ -43,29 +56,36 @@ pub fn run(
     cfg: &LoopConfig,
     stop: &AtomicBool,
 ) -> LoopSummary {
-    let mut latest = Latest::default();
-    let mut resp = ControlResponse::default();
-    let mut failed_sends = 0;
+    run_recording(ctl, ports, cfg, stop, None)
+}
+
+/// [`run`], handing every tick and request to `recorder` when given.
+pub fn run_recording(
+    ctl: &mut Controller,
+    ports: &Ports,
+    cfg: &LoopConfig,
+    stop: &AtomicBool,
+    recorder: Option<&mut Recorder>,
+) -> LoopSummary {
+    let mut st = TickState {
+        latest: Latest::default(),
+        resp: ControlResponse::default(),
+        failed_sends: 0,
+        recorder,
+    };
     ctl.start_ns = now_ns();
     if cfg.lockstep {
-        run_lockstep(ctl, ports, stop, &mut latest, &mut resp, &mut failed_sends);
+        run_lockstep(ctl, ports, stop, &mut st);
     } else {
-        run_periodic(
-            ctl,
-            ports,
-            cfg,
-            stop,
-            &mut latest,
-            &mut resp,
-            &mut failed_sends,
-        );
+        run_periodic(ctl, ports, cfg, stop, &mut st);
     }
-    publish_zero(ctl, ports, &latest);
+    publish_zero(ctl, ports, &st.latest);
     LoopSummary {
         ticks: ctl.counters.ticks,
         missed_deadlines: ctl.counters.missed_deadlines,
         worst_compute_ns: ctl.counters.worst_compute_ns,
-        failed_sends,
+        failed_sends: st.failed_sends,
+        record_dropped: st.recorder.as_ref().map_or(0, |r| r.dropped()),
     }
 }
 
@@ -74,25 +94,24 @@ fn run_periodic(
     ports: &Ports,
     cfg: &LoopConfig,
     stop: &AtomicBool,
-    latest: &mut Latest,
-    resp: &mut ControlResponse,
-    failed_sends: &mut u64,
+    st: &mut TickState,
 ) {
     let period = cfg.period_ns;
     let mut deadline = now_ns() + period;
     while !stop.load(Ordering::Relaxed) {
         let wake = cfg.wait.wait(deadline);
-        drain(&ports.joint, &mut latest.joint);
-        drain(&ports.sensor, &mut latest.sensor);
+        drain(&ports.joint, &mut st.latest.joint);
+        drain(&ports.sensor, &mut st.latest.sensor);
         let t0 = now_ns();
-        ctl.step(wake, latest.joint.as_ref(), latest.sensor.as_ref());
+        ctl.step(wake, st.latest.joint.as_ref(), st.latest.sensor.as_ref());
         let compute = now_ns() - t0;
-        *failed_sends += !publish(&ports.command, &ctl.command) as u64;
-        serve_requests(ctl, ports, resp);
+        st.failed_sends += !publish(&ports.command, &ctl.command) as u64;
+        serve_requests(ctl, ports, st);
         let end = now_ns();
         let missed = end > deadline + period;
         ctl.record_timing(compute, end - wake, wake as i64 - deadline as i64, missed);
-        *failed_sends += !publish(&ports.telemetry, &ctl.telemetry) as u64;
+        record_tick(ctl, st, wake);
+        st.failed_sends += !publish(&ports.telemetry, &ctl.telemetry) as u64;
         deadline += period;
         // A tick that overran keeps the grid: skip the deadlines already past.
         while deadline + period <= now_ns() {
@@ -102,29 +121,36 @@ fn run_periodic(
     }
 }
 
-fn run_lockstep(
-    ctl: &mut Controller,
-    ports: &Ports,
-    stop: &AtomicBool,
-    latest: &mut Latest,
-    resp: &mut ControlResponse,
-    failed_sends: &mut u64,
-) {
+fn run_lockstep(ctl: &mut Controller, ports: &Ports, stop: &AtomicBool, st: &mut TickState) {
     while !stop.load(Ordering::Relaxed) {
-        drain(&ports.joint, &mut latest.joint);
-        drain(&ports.sensor, &mut latest.sensor);
-        serve_requests(ctl, ports, resp);
-        let Some(seq) = matching_pair(latest) else {
+        drain(&ports.joint, &mut st.latest.joint);
+        drain(&ports.sensor, &mut st.latest.sensor);
+        serve_requests(ctl, ports, st);
+        let Some(seq) = matching_pair(&st.latest) else {
             std::thread::sleep(core::time::Duration::from_micros(20));
             continue;
         };
         let t0 = now_ns();
-        ctl.step(t0, latest.joint.as_ref(), latest.sensor.as_ref());
+        ctl.step(t0, st.latest.joint.as_ref(), st.latest.sensor.as_ref());
         let compute = now_ns() - t0;
-        *failed_sends += !publish(&ports.command, &ctl.command) as u64;
-        latest.answered_seq = Some(seq);
+        st.failed_sends += !publish(&ports.command, &ctl.command) as u64;
+        st.latest.answered_seq = Some(seq);
         ctl.record_timing(compute, now_ns() - t0, 0, false);
-        *failed_sends += !publish(&ports.telemetry, &ctl.telemetry) as u64;
+        record_tick(ctl, st, t0);
+        st.failed_sends += !publish(&ports.telemetry, &ctl.telemetry) as u64;
+    }
+}
+
+/// Hands the tick just computed at `now_ns` to the recorder (one copy into
+/// its ring; a full ring drops the record and counts it).
+fn record_tick(ctl: &Controller, st: &mut TickState, now_ns: u64) {
+    if let Some(rec) = st.recorder.as_deref_mut() {
+        rec.tick(
+            now_ns,
+            st.latest.joint.as_ref(),
+            st.latest.sensor.as_ref(),
+            ctl,
+        );
     }
 }
 
@@ -136,11 +162,16 @@ fn matching_pair(latest: &Latest) -> Option<u64> {
     (fresh && s.joint_seq == j.seq).then_some(j.seq)
 }
 
-/// Serves every pending request (non-blocking).
-fn serve_requests(ctl: &mut Controller, ports: &Ports, resp: &mut ControlResponse) {
+/// Serves every pending request (non-blocking); each is recorded with the
+/// tick it is applied before.
+fn serve_requests(ctl: &mut Controller, ports: &Ports, st: &mut TickState) {
     while let Ok(Some(active)) = ports.server.receive() {
-        ctl.handle(active.payload(), resp);
-        let _ = active.send_copy(*resp);
+        let applied_tick = ctl.tick_index();
+        ctl.handle(active.payload(), &mut st.resp);
+        if let Some(rec) = st.recorder.as_deref_mut() {
+            rec.request(applied_tick, now_ns(), active.payload());
+        }
+        let _ = active.send_copy(st.resp);
     }
 }
 

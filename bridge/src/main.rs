@@ -1,0 +1,93 @@
+//! `servod-bridge`: parse → validate → run the bridge (or the `remote`
+//! helper of `servoctl --remote`) → report. Errors are printed as
+//! `error: …` on stderr.
+//!
+//! Exit codes: 0 stopped by Ctrl-C / SIGTERM (remote: done), 1 start-up or
+//! transport error.
+
+use anyhow::{anyhow, Result};
+use bridge::access::{read_token, Access};
+use bridge::cli::{BridgeArgs, Cli, Command};
+use bridge::serve::{self, BridgeConfig};
+use bridge::zconfig::{self, Role};
+use clap::Parser;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+fn init_logging(default: &str) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+    client::rpc::quiet_iceoryx2_logs();
+}
+
+/// Arguments → the bridge's configuration, refusing bad values up front.
+fn validate(args: &BridgeArgs) -> Result<BridgeConfig> {
+    shm_types::ServiceNames::new(&args.namespace)?;
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        return Err(anyhow!(
+            "--rate must be a positive number of samples per second, got {}",
+            args.rate
+        ));
+    }
+    if let Some(addr) = &args.foxglove {
+        bridge::live::parse_addr(addr)?;
+    }
+    let token = args.token_file.as_deref().map(read_token).transpose()?;
+    Ok(BridgeConfig {
+        namespace: args.namespace.clone(),
+        rate_hz: args.rate,
+        access: Access {
+            allow_control: args.allow_control,
+            token,
+        },
+        foxglove: args.foxglove.clone(),
+    })
+}
+
+fn run_bridge(args: &BridgeArgs) -> Result<()> {
+    let config = validate(args)?;
+    let zenoh_config = zconfig::build(&args.zenoh, Role::Bridge)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .map_err(|e| anyhow!("cannot install the Ctrl-C handler: {e}"))?;
+    }
+    let c = serve::run(&config, zenoh_config, stop)?;
+    tracing::info!(
+        "stopped: {} telemetry samples read, {} missed, {} published, {} dropped at hand-off; {} control requests ({} refused)",
+        c.received,
+        c.missed,
+        c.published,
+        c.handoff_dropped,
+        c.control_requests,
+        c.control_refused
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Some(Command::Remote(args)) => {
+            // The helper's stderr is servoctl's: only real problems go there.
+            init_logging("error");
+            ExitCode::from(bridge::remote::run(&args))
+        }
+        None => {
+            init_logging("info,zenoh=warn");
+            match run_bridge(&cli.bridge) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,135 @@
+//! Per-call latency of the control step and of the SVD + pseudo-inverse,
+//! as median and p99 over individually timed calls (divan and criterion
+//! report central figures only; the 1 kHz loop cares about the tail).
+//!
+//! `cargo bench -p daemon --bench latency [-- FILTER]` prints a Markdown
+//! table (µs). Each case: 2 000 warm-up calls, then 20 000 timed calls.
+
+mod common;
+
+use common::{FaerPinv, Scene, DIMS, SCHEMES, SIZES};
+use daemon::control::linalg::{Svd, DEFAULT_RCOND};
+use daemon::control::registry::Registry;
+use faer::Mat;
+use std::hint::black_box;
+use std::time::Instant;
+
+const WARM_UP: usize = 2_000;
+const CALLS: usize = 20_000;
+
+/// Times `f` call by call; returns (median, p99) in µs.
+fn measure(mut f: impl FnMut()) -> (f64, f64) {
+    for _ in 0..WARM_UP {
+        f();
+    }
+    let mut t = Vec::with_capacity(CALLS);
+    for _ in 0..CALLS {
+        let t0 = Instant::now();
+        f();
+        t.push(t0.elapsed().as_nanos() as u64);
+    }
+    t.sort_unstable();
+    let at = |q: f64| t[((t.len() - 1) as f64 * q).round() as usize] as f64 / 1e3;
+    (at(0.5), at(0.99))
+}
+
+struct Table {
+    filter: Option<String>,
+    rows: Vec<String>,
+}
+
+impl Table {
+    fn case(&mut self, group: &str, name: &str, m: usize, f: impl FnMut()) {
+        let label = format!("{group} {name} {m}");
+        if let Some(flt) = &self.filter {
+            if !label.contains(flt.as_str()) {
+                return;
+            }
+        }
+        let (med, p99) = measure(f);
+        let row = format!("| {group} | {name} | {m}×6 | {med:.2} | {p99:.2} |");
+        println!("{row}");
+        self.rows.push(row);
+    }
+}
+
+fn main() {
+    let filter = std::env::args().skip(1).find(|a| !a.starts_with("--"));
+    let mut table = Table {
+        filter,
+        rows: Vec::new(),
+    };
+    println!("| group | case | J | median µs | p99 µs |");
+    println!("|---|---|---|---|---|");
+
+    let mut registry = Registry::new(DIMS);
+    for m in SIZES {
+        let scene = Scene::new(m);
+        let input = scene.input();
+        for name in SCHEMES {
+            let i = registry.index_of(name).expect("scheme is registered");
+            let law = registry.get_mut(i);
+            law.reset();
+            let mut dq = [0.0; 6];
+            law.compute(&input, &mut dq)
+                .unwrap_or_else(|e| panic!("{name} at m = {m} fails: {e}"));
+            table.case("ControlLaw::compute", name, m, || {
+                let _ = black_box(law.compute(black_box(&input), &mut dq));
+            });
+        }
+    }
+
+    for m in SIZES {
+        let scene = Scene::new(m);
+        let j = scene.j.as_ref();
+        let mut svd = Svd::new(DIMS.max_task, 6);
+        svd.warm_up();
+        let mut pinv = Mat::<f64>::zeros(6, m);
+        let e: Vec<f64> = (0..m).map(|i| 1e-2 * (i as f64).sin()).collect();
+        let mut x = [0.0; 6];
+        table.case("SVD + J⁺e", "daemon linalg::Svd decompose + solve", m, || {
+            let _ = black_box(svd.decompose(black_box(j)));
+            black_box(svd.solve(DEFAULT_RCOND, &e, &mut x));
+        });
+        table.case("SVD + J⁺", "daemon linalg::Svd decompose + pinv_into", m, || {
+            let _ = black_box(svd.decompose(black_box(j)));
+            black_box(svd.pinv_into(DEFAULT_RCOND, pinv.as_mut()));
+        });
+        let mut faer = FaerPinv::new(m, 6);
+        table.case("SVD + J⁺", "faer 0.24 no-alloc svd + pseudoinverse", m, || {
+            black_box(faer.run(black_box(j)));
+        });
+        let d = common::to_dmatrix(j);
+        table.case("SVD + J⁺", "nalgebra DMatrix svd + pseudo_inverse", m, || {
+            black_box(common::nalgebra_pinv_dyn(black_box(&d)));
+        });
+        macro_rules! fixed {
+            ($($m:literal),*) => {
+                match m {
+                    $($m => {
+                        let s = common::to_smatrix::<$m>(j);
+                        table.case("SVD + J⁺", "nalgebra SMatrix svd + pseudo_inverse", m, || {
+                            black_box(common::nalgebra_pinv_static::<$m>(black_box(&s)));
+                        });
+                    })*
+                    _ => {}
+                }
+            };
+        }
+        fixed!(8, 14, 24, 96);
+    }
+    // The 6×6 core alone: what an SVD of the QR factor R costs.
+    let scene = Scene::new(96);
+    let r6 = Mat::<f64>::from_fn(6, 6, |i, k| if i <= k { scene.j[(i, k)] } else { 0.0 });
+    let mut faer6 = FaerPinv::new(6, 6);
+    table.case("6×6 core", "faer 0.24 svd + pseudoinverse of a 6×6", 6, || {
+        black_box(faer6.run(black_box(r6.as_ref())));
+    });
+    let mut svd6 = Svd::new(6, 6);
+    svd6.warm_up();
+    let mut p6 = Mat::<f64>::zeros(6, 6);
+    table.case("6×6 core", "daemon linalg::Svd decompose + pinv_into of a 6×6", 6, || {
+        let _ = black_box(svd6.decompose(black_box(r6.as_ref())));
+        black_box(svd6.pinv_into(DEFAULT_RCOND, p6.as_mut()));
+    });
+}

@@ -1,0 +1,422 @@
+//! Allocation-free thin SVD of a tall matrix with at most six columns, the
+//! fast path of `linalg::Svd` (faer's SVD stays the reference and fallback).
+//!
+//! B (p × q, p ≥ q, q ≤ 6) is reduced to a q × q problem by one Householder
+//! QR with column pivoting, B P = Q R (Golub & Van Loan, Matrix Computations,
+//! Alg. 5.4.1), then Rᵀ is diagonalized by one-sided Jacobi rotations
+//! (Hestenes 1958; on Rᵀ after a pivoted QR, as Drmač & Veselić 2008
+//! recommend, it converges in a few sweeps): Rᵀ W = U' Σ, hence
+//! B = (Q W) Σ (P U')ᵀ. All q × q work is on fixed-size arrays, so the
+//! compiler unrolls it; the only m-sized work is the QR and forming Q W.
+//!
+//! Never panics for any input: shapes are checked first, non-finite input and
+//! (never seen) non-convergence are returned as errors.
+
+/// Largest number of columns.
+pub const MAX_Q: usize = 6;
+
+/// Sweeps of Jacobi rotations before giving up (2–6 are typical).
+const MAX_SWEEPS: usize = 40;
+
+/// Why the fast SVD produced nothing (outputs are then unspecified).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SmallSvdError {
+    /// Buffer lengths or strides do not fit p × q, or q ∉ 1..=6, or p < q.
+    Shape,
+    /// A non-finite entry in B (or produced by overflow).
+    NonFinite,
+    /// The Jacobi sweeps did not converge.
+    NoConvergence,
+    /// Finite input whose singular values overflowed.
+    Overflow,
+}
+
+/// Column `j` (rows 0..p) of a column-major buffer with stride `ld`.
+#[inline(always)]
+fn col(a: &[f64], ld: usize, p: usize, j: usize) -> &[f64] {
+    &a[j * ld..j * ld + p]
+}
+
+#[inline(always)]
+fn col_mut(a: &mut [f64], ld: usize, p: usize, j: usize) -> &mut [f64] {
+    &mut a[j * ld..j * ld + p]
+}
+
+/// aᵀ b over the shorter of the two.
+#[inline(always)]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    // Four partial sums: lets the compiler vectorize without reassociating.
+    let len = a.len().min(b.len());
+    let (a, b) = (&a[..len], &b[..len]);
+    let mut acc = [0.0; 4];
+    let (ca, ra) = a.split_at(len - len % 4);
+    let (cb, rb) = b.split_at(len - len % 4);
+    for (x, y) in ca.chunks_exact(4).zip(cb.chunks_exact(4)) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+/// y ← y + α x.
+#[inline(always)]
+pub(crate) fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+#[inline(always)]
+fn dot_q<const Q: usize>(a: &[f64; Q], b: &[f64; Q]) -> f64 {
+    let mut s = 0.0;
+    for k in 0..Q {
+        s += a[k] * b[k];
+    }
+    s
+}
+
+/// Thin SVD B = L Σ Rᵀ of the p × q matrix B, stored column-major in `b`
+/// with column stride `ldb` (overwritten by the QR factors).
+///
+/// On success `sigma[..q]` holds σ non-increasing, `left` the p × q factor L
+/// (column stride `ldl`) and `right` the q × q factor R (column stride
+/// `ldr`), both with orthonormal columns (completed to a basis where σ = 0).
+#[allow(clippy::too_many_arguments)]
+pub fn svd_tall(
+    b: &mut [f64],
+    ldb: usize,
+    p: usize,
+    q: usize,
+    sigma: &mut [f64],
+    left: &mut [f64],
+    ldl: usize,
+    right: &mut [f64],
+    ldr: usize,
+) -> Result<(), SmallSvdError> {
+    let fits = |len: usize, ld: usize, rows: usize| {
+        ld >= rows
+            && (q - 1)
+                .checked_mul(ld)
+                .and_then(|x| x.checked_add(rows))
+                .is_some_and(|x| x <= len)
+    };
+    if q == 0
+        || q > MAX_Q
+        || p < q
+        || !fits(b.len(), ldb, p)
+        || !fits(left.len(), ldl, p)
+        || !fits(right.len(), ldr, q)
+        || sigma.len() < q
+    {
+        return Err(SmallSvdError::Shape);
+    }
+
+    // Scale by a power of two when |B| is far from 1, so that no square
+    // below over- or underflows.
+    let mut amax = 0.0_f64;
+    let mut finite = true;
+    for j in 0..q {
+        for &x in col(b, ldb, p, j) {
+            finite &= x.is_finite();
+            amax = amax.max(x.abs());
+        }
+    }
+    if !finite {
+        return Err(SmallSvdError::NonFinite);
+    }
+    if amax == 0.0 {
+        zero_matrix(p, q, sigma, left, ldl, right, ldr);
+        return Ok(());
+    }
+    let mut unscale = 1.0;
+    if !(2f64.powi(-300)..=2f64.powi(300)).contains(&amax) {
+        let e = amax.log2().floor() as i32;
+        let scale = 2f64.powi(-e);
+        unscale = 2f64.powi(e);
+        for j in 0..q {
+            for x in col_mut(b, ldb, p, j) {
+                *x *= scale;
+            }
+        }
+    }
+
+    let (tau, perm) = householder_qr(b, ldb, p, q);
+
+    // Rᵀ as q fixed-size columns: column c of Rᵀ is row c of R.
+    let mut rt = [[0.0; MAX_Q]; MAX_Q];
+    for (c, row) in rt.iter_mut().enumerate().take(q) {
+        for (r, x) in row.iter_mut().enumerate().take(q).skip(c) {
+            *x = b[r * ldb + c];
+        }
+    }
+    let mut w = [[0.0; MAX_Q]; MAX_Q];
+    let mut u = [[0.0; MAX_Q]; MAX_Q];
+    let mut s = [0.0; MAX_Q];
+    let ok = match q {
+        1 => jacobi::<1>(&rt, &mut w, &mut u, &mut s),
+        2 => jacobi::<2>(&rt, &mut w, &mut u, &mut s),
+        3 => jacobi::<3>(&rt, &mut w, &mut u, &mut s),
+        4 => jacobi::<4>(&rt, &mut w, &mut u, &mut s),
+        5 => jacobi::<5>(&rt, &mut w, &mut u, &mut s),
+        _ => jacobi::<6>(&rt, &mut w, &mut u, &mut s),
+    };
+    if !ok {
+        return Err(SmallSvdError::NoConvergence);
+    }
+
+    // σ, and the right factor P U'.
+    for t in 0..q {
+        sigma[t] = s[t] * unscale;
+        let rc = col_mut(right, ldr, q, t);
+        for r in 0..q {
+            rc[perm[r]] = u[t][r];
+        }
+    }
+    // The left factor Q [W; 0]: H_0 ⋯ H_{q−1} applied to [W; 0].
+    for (t, wt) in w.iter().enumerate().take(q) {
+        let lc = col_mut(left, ldl, p, t);
+        lc[..q].copy_from_slice(&wt[..q]);
+        lc[q..].fill(0.0);
+    }
+    for k in (0..q).rev() {
+        let t_k = tau[k];
+        if t_k == 0.0 {
+            continue;
+        }
+        let v = &b[k * ldb + k + 1..k * ldb + p];
+        for t in 0..q {
+            let lc = &mut left[t * ldl + k..t * ldl + p];
+            let (head, tail) = lc.split_at_mut(1);
+            let wdot = head[0] + dot(v, tail);
+            let tw = t_k * wdot;
+            head[0] -= tw;
+            axpy(-tw, v, tail);
+        }
+    }
+    if !sigma[..q].iter().all(|x| x.is_finite()) {
+        return Err(SmallSvdError::Overflow);
+    }
+    Ok(())
+}
+
+/// B = 0: σ = 0, L the first q columns of I_p, R = I_q.
+fn zero_matrix(
+    p: usize,
+    q: usize,
+    sigma: &mut [f64],
+    left: &mut [f64],
+    ldl: usize,
+    right: &mut [f64],
+    ldr: usize,
+) {
+    sigma[..q].fill(0.0);
+    for t in 0..q {
+        let lc = col_mut(left, ldl, p, t);
+        lc.fill(0.0);
+        lc[t] = 1.0;
+        let rc = col_mut(right, ldr, q, t);
+        rc.fill(0.0);
+        rc[t] = 1.0;
+    }
+}
+
+/// Householder QR with column pivoting in place (LAPACK dgeqp2/dlaqp2):
+/// R on and above the diagonal, the reflectors' vectors below it (implicit
+/// leading 1), H_k = I − τ_k v_k v_kᵀ. Returns τ and the permutation
+/// (column k of B P is column perm[k] of B).
+fn householder_qr(
+    b: &mut [f64],
+    ldb: usize,
+    p: usize,
+    q: usize,
+) -> ([f64; MAX_Q], [usize; MAX_Q]) {
+    let tol3z = f64::EPSILON.sqrt();
+    let mut tau = [0.0; MAX_Q];
+    let mut perm = [0, 1, 2, 3, 4, 5];
+    let mut nrm = [0.0; MAX_Q];
+    let mut nrm0 = [0.0; MAX_Q];
+    for j in 0..q {
+        let c = col(b, ldb, p, j);
+        nrm[j] = dot(c, c).sqrt();
+        nrm0[j] = nrm[j];
+    }
+    for k in 0..q {
+        let mut piv = k;
+        for j in k + 1..q {
+            if nrm[j] > nrm[piv] {
+                piv = j;
+            }
+        }
+        if piv != k {
+            let (lo, hi) = b.split_at_mut(piv * ldb);
+            lo[k * ldb..k * ldb + p].swap_with_slice(&mut hi[..p]);
+            perm.swap(k, piv);
+            nrm.swap(k, piv);
+            nrm0.swap(k, piv);
+        }
+        let (done, rest) = b.split_at_mut((k + 1) * ldb);
+        let ck = &mut done[k * ldb + k..k * ldb + p];
+        let (head, v) = ck.split_at_mut(1);
+        let alpha = head[0];
+        let xnorm2 = dot(v, v);
+        if xnorm2 == 0.0 {
+            tau[k] = 0.0;
+        } else {
+            let beta = -alpha.signum() * (alpha * alpha + xnorm2).sqrt();
+            tau[k] = (beta - alpha) / beta;
+            let inv = 1.0 / (alpha - beta);
+            for x in v.iter_mut() {
+                *x *= inv;
+            }
+            head[0] = beta;
+        }
+        let t_k = tau[k];
+        for j in k + 1..q {
+            let cj = &mut rest[(j - k - 1) * ldb + k..(j - k - 1) * ldb + p];
+            let (hj, tj) = cj.split_at_mut(1);
+            if t_k != 0.0 {
+                let wdot = hj[0] + dot(v, tj);
+                let tw = t_k * wdot;
+                hj[0] -= tw;
+                axpy(-tw, v, tj);
+            }
+            // Downdate the partial column norm; recompute on cancellation.
+            if nrm[j] != 0.0 {
+                let ratio = hj[0].abs() / nrm[j];
+                let temp = (1.0 - ratio * ratio).max(0.0);
+                let rel = nrm[j] / nrm0[j];
+                if temp * rel * rel <= tol3z {
+                    nrm[j] = dot(tj, tj).sqrt();
+                    nrm0[j] = nrm[j];
+                } else {
+                    nrm[j] *= temp.sqrt();
+                }
+            }
+        }
+    }
+    (tau, perm)
+}
+
+/// One-sided Jacobi on X = Rᵀ (Q × Q, columns `rt[c][..Q]`): rotations on
+/// column pairs until every pair is orthogonal to working precision. Writes
+/// W (accumulated rotations), U' (orthonormal, X W = U' Σ) and σ, sorted
+/// non-increasing. False when the sweeps do not converge.
+fn jacobi<const Q: usize>(
+    rt: &[[f64; MAX_Q]; MAX_Q],
+    w_out: &mut [[f64; MAX_Q]; MAX_Q],
+    u_out: &mut [[f64; MAX_Q]; MAX_Q],
+    s_out: &mut [f64; MAX_Q],
+) -> bool {
+    let mut x = [[0.0; Q]; Q];
+    let mut w = [[0.0; Q]; Q];
+    for c in 0..Q {
+        x[c].copy_from_slice(&rt[c][..Q]);
+        w[c][c] = 1.0;
+    }
+    let tol = 2.0 * Q as f64 * f64::EPSILON;
+    let mut converged = Q == 1;
+    for _ in 0..MAX_SWEEPS {
+        if converged {
+            break;
+        }
+        let mut rotated = false;
+        for i in 0..Q {
+            for j in i + 1..Q {
+                let a = dot_q(&x[i], &x[i]);
+                let bb = dot_q(&x[j], &x[j]);
+                let g = dot_q(&x[i], &x[j]);
+                if g.abs() <= tol * a.sqrt() * bb.sqrt() {
+                    continue;
+                }
+                rotated = true;
+                // tan θ of the rotation that zeroes x_iᵀ x_j (Rutishauser).
+                let zeta = (bb - a) / (2.0 * g);
+                let t = if zeta.abs() > 1e150 {
+                    0.5 / zeta
+                } else {
+                    zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt())
+                };
+                let c = 1.0 / (1.0 + t * t).sqrt();
+                let s = c * t;
+                for r in 0..Q {
+                    let (xi, xj) = (x[i][r], x[j][r]);
+                    x[i][r] = c * xi - s * xj;
+                    x[j][r] = s * xi + c * xj;
+                    let (wi, wj) = (w[i][r], w[j][r]);
+                    w[i][r] = c * wi - s * wj;
+                    w[j][r] = s * wi + c * wj;
+                }
+            }
+        }
+        converged = !rotated;
+    }
+    if !converged {
+        return false;
+    }
+    let mut sig = [0.0; Q];
+    let mut order = [0; Q];
+    for c in 0..Q {
+        sig[c] = dot_q(&x[c], &x[c]).sqrt();
+        order[c] = c;
+    }
+    // Insertion sort, σ non-increasing (stable).
+    for i in 1..Q {
+        let mut k = i;
+        while k > 0 && sig[order[k - 1]] < sig[order[k]] {
+            order.swap(k - 1, k);
+            k -= 1;
+        }
+    }
+    // U' = X Σ⁻¹ in sorted order, re-orthogonalized (modified Gram–Schmidt),
+    // with a standard basis vector where σ = 0 or the column is dependent.
+    let mut u = [[0.0; Q]; Q];
+    for t in 0..Q {
+        let c = order[t];
+        let mut v = x[c];
+        let mut good = sig[c] > 0.0;
+        if good {
+            for e in v.iter_mut() {
+                *e /= sig[c];
+            }
+            orthogonalize(&mut v, &u[..t]);
+            good = dot_q(&v, &v) > 0.25;
+        }
+        if !good {
+            for e in 0..Q {
+                v = [0.0; Q];
+                v[e] = 1.0;
+                orthogonalize(&mut v, &u[..t]);
+                orthogonalize(&mut v, &u[..t]);
+                if dot_q(&v, &v) > 0.25 {
+                    break;
+                }
+            }
+        }
+        let nv = dot_q(&v, &v).sqrt();
+        for (dst, e) in u[t].iter_mut().zip(v) {
+            *dst = e / nv;
+        }
+        s_out[t] = sig[c];
+        w_out[t][..Q].copy_from_slice(&w[c]);
+    }
+    for t in 0..Q {
+        u_out[t][..Q].copy_from_slice(&u[t]);
+    }
+    true
+}
+
+/// v ← v − Σ (u_sᵀ v) u_s over orthonormal `basis`.
+#[inline(always)]
+fn orthogonalize<const Q: usize>(v: &mut [f64; Q], basis: &[[f64; Q]]) {
+    for b in basis {
+        let d = dot_q(b, v);
+        for k in 0..Q {
+            v[k] -= d * b[k];
+        }
+    }
+}

@@ -1,0 +1,309 @@
+//! The recording's header: everything needed to rebuild the controller
+//! (`ControllerConfig`, `TaskConfig`, the start-up parameters), plus the
+//! scheme, git revision and formats, stored as the MCAP metadata record
+//! `servod` (string keys; structured values as JSON). Floats are written by
+//! serde_json with `float_roundtrip`, so they parse back bit for bit.
+
+use crate::config::ParamValue;
+use crate::controller::ControllerConfig;
+use crate::task::{TaskConfig, TaskKind};
+use kinematics::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Name of the header metadata record.
+pub const METADATA_NAME: &str = "servod";
+/// Version of the recording layout (channels, tick stamps, header keys).
+pub const RECORD_FORMAT: &str = "servod-record/1";
+/// The git revision servod was built from (build.rs), or "unknown".
+pub const GIT_REVISION: &str = env!("SERVOD_GIT_REVISION");
+
+/// Header metadata keys.
+pub mod key {
+    pub const RECORD_FORMAT: &str = "record_format";
+    pub const PAYLOAD_FORMAT: &str = "payload_format_version";
+    pub const SCHEME: &str = "scheme";
+    pub const PARAMETERS: &str = "parameters";
+    pub const GIT_REVISION: &str = "git_revision";
+    pub const SERVOD_VERSION: &str = "servod_version";
+    pub const MODE: &str = "mode";
+    pub const CONTROLLER: &str = "controller";
+    pub const TASK: &str = "task";
+}
+
+/// A start-up parameter `schemes.<scheme>.<name>`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Param {
+    pub scheme: String,
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub choice: Option<String>,
+}
+
+impl Param {
+    pub fn from_config(scheme: &str, name: &str, v: &ParamValue) -> Self {
+        let (value, choice) = match v {
+            ParamValue::Number(x) => (Some(*x), None),
+            ParamValue::Choice(c) => (None, Some(c.clone())),
+        };
+        Self {
+            scheme: scheme.into(),
+            name: name.into(),
+            value,
+            choice,
+        }
+    }
+
+    pub fn to_config(&self) -> Option<ParamValue> {
+        match (&self.value, &self.choice) {
+            (Some(x), None) => Some(ParamValue::Number(*x)),
+            (None, Some(c)) => Some(ParamValue::Choice(c.clone())),
+            _ => None,
+        }
+    }
+}
+
+/// `ControllerConfig` as stored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ControllerSettings {
+    pub period_ns: u64,
+    pub max_sample_age_ns: u64,
+    pub blend_s: f64,
+    pub lockstep: bool,
+    pub initial_scheme: String,
+}
+
+/// A rigid transform: translation (m) and unit quaternion (i, j, k, w).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    pub t_m: [f64; 3],
+    pub q_ijkw: [f64; 4],
+}
+
+/// `TaskConfig` as stored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskSettings {
+    pub kind: String,
+    pub e_m_c: Pose,
+    pub cd_m_o: Pose,
+    pub min_visible_points: usize,
+    pub visibility_constraints: bool,
+    pub eye_to_hand_constraints: bool,
+}
+
+/// Everything the header holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Header {
+    pub controller: ControllerConfig,
+    pub task: TaskConfig,
+    pub params: Vec<Param>,
+    pub git_revision: String,
+    pub servod_version: String,
+}
+
+/// Why a header could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum HeaderError {
+    #[error("header key {0:?} is missing")]
+    Missing(&'static str),
+    #[error("header key {key:?} is invalid: {message}")]
+    Invalid { key: &'static str, message: String },
+    #[error(
+        "recorded with {what} {found:?}; this servod reads {expected:?} (replay with the servod \
+         of git revision in the header)"
+    )]
+    Version {
+        what: &'static str,
+        found: String,
+        expected: String,
+    },
+}
+
+fn pose_of(m: &Isometry3<f64>) -> Pose {
+    let t = m.translation.vector;
+    let q = m.rotation.quaternion().coords;
+    Pose {
+        t_m: [t.x, t.y, t.z],
+        q_ijkw: [q.x, q.y, q.z, q.w],
+    }
+}
+
+fn isometry_of(p: &Pose) -> Isometry3<f64> {
+    let [i, j, k, w] = p.q_ijkw;
+    Isometry3::from_parts(
+        Translation3::new(p.t_m[0], p.t_m[1], p.t_m[2]),
+        UnitQuaternion::new_unchecked(Quaternion::new(w, i, j, k)),
+    )
+}
+
+fn kind_name(k: TaskKind) -> &'static str {
+    match k {
+        TaskKind::Ibvs => "ibvs",
+        TaskKind::Pbvs => "pbvs",
+    }
+}
+
+impl Header {
+    pub fn new(controller: ControllerConfig, task: TaskConfig, params: Vec<Param>) -> Self {
+        Self {
+            controller,
+            task,
+            params,
+            git_revision: GIT_REVISION.into(),
+            servod_version: env!("CARGO_PKG_VERSION").into(),
+        }
+    }
+
+    /// The metadata map written into the file.
+    pub fn to_metadata(&self) -> BTreeMap<String, String> {
+        let c = &self.controller;
+        let controller = ControllerSettings {
+            period_ns: c.period_ns,
+            max_sample_age_ns: c.max_sample_age_ns,
+            blend_s: c.blend_s,
+            lockstep: c.lockstep,
+            initial_scheme: c.initial_scheme.clone(),
+        };
+        let t = &self.task;
+        let task = TaskSettings {
+            kind: kind_name(t.kind).into(),
+            e_m_c: pose_of(&t.e_m_c),
+            cd_m_o: pose_of(&t.cd_m_o),
+            min_visible_points: t.min_visible_points,
+            visibility_constraints: t.visibility_constraints,
+            eye_to_hand_constraints: t.eye_to_hand_constraints,
+        };
+        let mode = if c.lockstep { "lockstep" } else { "realtime" };
+        [
+            (key::RECORD_FORMAT, RECORD_FORMAT.to_string()),
+            (
+                key::PAYLOAD_FORMAT,
+                shm_types::FORMAT_VERSION.to_string(),
+            ),
+            (key::SCHEME, c.initial_scheme.clone()),
+            (key::PARAMETERS, json(&self.params)),
+            (key::GIT_REVISION, self.git_revision.clone()),
+            (key::SERVOD_VERSION, self.servod_version.clone()),
+            (key::MODE, mode.to_string()),
+            (key::CONTROLLER, json(&controller)),
+            (key::TASK, json(&task)),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+
+    /// Reads the metadata map back, checking the format versions.
+    pub fn from_metadata(m: &BTreeMap<String, String>) -> Result<Self, HeaderError> {
+        let get = |k: &'static str| m.get(k).ok_or(HeaderError::Missing(k));
+        let version = |k: &'static str, expected: String| -> Result<(), HeaderError> {
+            let found = get(k)?;
+            if *found != expected {
+                return Err(HeaderError::Version {
+                    what: k,
+                    found: found.clone(),
+                    expected,
+                });
+            }
+            Ok(())
+        };
+        version(key::RECORD_FORMAT, RECORD_FORMAT.into())?;
+        version(key::PAYLOAD_FORMAT, shm_types::FORMAT_VERSION.to_string())?;
+        fn parse<T: serde::de::DeserializeOwned>(k: &'static str, s: &str) -> Result<T, HeaderError> {
+            serde_json::from_str(s).map_err(|e| HeaderError::Invalid {
+                key: k,
+                message: e.to_string(),
+            })
+        }
+        let c: ControllerSettings = parse(key::CONTROLLER, get(key::CONTROLLER)?)?;
+        let t: TaskSettings = parse(key::TASK, get(key::TASK)?)?;
+        let params: Vec<Param> = parse(key::PARAMETERS, get(key::PARAMETERS)?)?;
+        let kind = TaskKind::parse(&t.kind).ok_or_else(|| HeaderError::Invalid {
+            key: key::TASK,
+            message: format!("task kind {:?} is not one of {:?}", t.kind, TaskKind::NAMES),
+        })?;
+        Ok(Self {
+            controller: ControllerConfig {
+                period_ns: c.period_ns,
+                max_sample_age_ns: c.max_sample_age_ns,
+                blend_s: c.blend_s,
+                lockstep: c.lockstep,
+                initial_scheme: c.initial_scheme,
+            },
+            task: TaskConfig {
+                kind,
+                e_m_c: isometry_of(&t.e_m_c),
+                cd_m_o: isometry_of(&t.cd_m_o),
+                min_visible_points: t.min_visible_points,
+                visibility_constraints: t.visibility_constraints,
+                eye_to_hand_constraints: t.eye_to_hand_constraints,
+            },
+            params,
+            git_revision: get(key::GIT_REVISION)?.clone(),
+            servod_version: get(key::SERVOD_VERSION)?.clone(),
+        })
+    }
+}
+
+/// JSON text of a header value (plain structs: serializing cannot fail).
+fn json<T: Serialize>(v: &T) -> String {
+    serde_json::to_string(v).unwrap_or_else(|e| format!("\"unserializable: {e}\""))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kinematics::twist;
+
+    #[test]
+    fn the_header_round_trips_every_setting_bit_for_bit() {
+        let controller = ControllerConfig {
+            period_ns: 1_000_000,
+            max_sample_age_ns: 20_000_000,
+            blend_s: 0.1 + 0.2,
+            lockstep: false,
+            initial_scheme: "classic".into(),
+        };
+        let task = TaskConfig {
+            kind: TaskKind::Pbvs,
+            cd_m_o: twist::pose([0.01, -1.0 / 3.0, 0.5], [0.1, -0.2, 0.3]),
+            min_visible_points: 3,
+            ..TaskConfig::default()
+        };
+        let params = vec![
+            Param::from_config("classic", "lambda", &ParamValue::Number(1.0 / 7.0)),
+            Param::from_config("classic", "interaction", &ParamValue::Choice("mean".into())),
+        ];
+        let h = Header::new(controller, task, params);
+        let back = Header::from_metadata(&h.to_metadata()).expect("reads back");
+        assert_eq!(back, h, "every setting survives the round trip");
+        let bits = |m: &Isometry3<f64>| {
+            let p = pose_of(m);
+            (p.t_m.map(f64::to_bits), p.q_ijkw.map(f64::to_bits))
+        };
+        assert_eq!(
+            bits(&back.task.cd_m_o),
+            bits(&h.task.cd_m_o),
+            "poses round-trip bit for bit"
+        );
+        assert_eq!(
+            back.controller.blend_s.to_bits(),
+            h.controller.blend_s.to_bits(),
+            "blend_s round-trips bit for bit"
+        );
+    }
+
+    #[test]
+    fn a_header_of_another_payload_format_is_refused_with_both_versions() {
+        let h = Header::new(ControllerConfig::default(), TaskConfig::default(), vec![]);
+        let mut m = h.to_metadata();
+        m.insert(key::PAYLOAD_FORMAT.into(), "999".into());
+        let err = Header::from_metadata(&m).expect_err("other version").to_string();
+        assert!(err.contains("999"), "names the recorded version: {err}");
+        m.remove(key::PAYLOAD_FORMAT);
+        let err = Header::from_metadata(&m).expect_err("missing key").to_string();
+        assert!(err.contains(key::PAYLOAD_FORMAT), "names the key: {err}");
+    }
+}

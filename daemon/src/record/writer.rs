@@ -1,0 +1,293 @@
+//! The writer thread: drains the ring into the MCAP file. Per tick it
+//! writes, in this order: the requests applied before the tick, the joint
+//! and sensor samples when they differ from the last ones written, the
+//! tick stamp, the command, the telemetry. The file is finished (summary,
+//! footer) when the loop drops its `Recorder`.
+
+use super::header::Header;
+use super::raw::{self, PlainData, TickStamp};
+use super::ring::{ring, Record, Recorder, RingCounters, TickRecord, RING_CAPACITY};
+use super::{telemetry, topic, SUMMARY_NAME};
+use core::sync::atomic::Ordering;
+use mcap::records::{MessageHeader, Metadata};
+use shm_types::ControlRequest;
+use std::collections::{BTreeMap, VecDeque};
+use std::fs::File;
+use std::io::{BufWriter, Seek, Write};
+use std::path::{Path, PathBuf};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// How long the writer sleeps when the ring is empty.
+const IDLE: Duration = Duration::from_millis(2);
+
+/// Why recording failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("--record {path}: {source}")]
+    Create {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("writing the recording: {0}")]
+    Mcap(#[from] mcap::McapError),
+    #[error("cannot start the recorder thread: {0}")]
+    Thread(std::io::Error),
+    #[error("the recorder thread panicked")]
+    Panicked,
+}
+
+/// What the writer wrote.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct WriterSummary {
+    pub ticks: u64,
+    pub requests: u64,
+    pub dropped: u64,
+    /// Size of the finished file.
+    pub bytes: u64,
+}
+
+/// The running writer thread; `finish` after the `Recorder` is dropped.
+pub struct Writer {
+    thread: JoinHandle<Result<WriterSummary, RecordError>>,
+}
+
+impl Writer {
+    /// Waits for the file to be finished (the `Recorder` must be gone).
+    pub fn finish(self) -> Result<WriterSummary, RecordError> {
+        self.thread.join().map_err(|_| RecordError::Panicked)?
+    }
+}
+
+/// Creates `path`, writes the header and starts the writer thread.
+pub fn start(path: &Path, header: &Header) -> Result<(Recorder, Writer), RecordError> {
+    let file = File::create(path).map_err(|source| RecordError::Create {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut out = McapOut::new(BufWriter::with_capacity(1 << 20, file), header)?;
+    let (recorder, mut consumer) = ring(RING_CAPACITY);
+    let counters = recorder.counters.clone();
+    let thread = std::thread::Builder::new()
+        .name("servod-record".into())
+        .spawn(move || {
+            let done = drain(&mut consumer, &mut out, &counters);
+            let summary = out.finish(&counters);
+            done.and(summary)
+        })
+        .map_err(RecordError::Thread)?;
+    Ok((recorder, Writer { thread }))
+}
+
+/// Copies records into the file until the producer is gone and the ring empty.
+fn drain<W: Write + Seek>(
+    consumer: &mut rtrb::Consumer<Record>,
+    out: &mut McapOut<W>,
+    counters: &RingCounters,
+) -> Result<(), RecordError> {
+    let mut reported_drops = 0;
+    let mut last_report = Instant::now();
+    loop {
+        let abandoned = consumer.is_abandoned();
+        let mut idle = true;
+        while let Ok(record) = consumer.pop() {
+            idle = false;
+            out.write(&record)?;
+        }
+        if abandoned {
+            return Ok(());
+        }
+        if last_report.elapsed() >= Duration::from_secs(1) {
+            last_report = Instant::now();
+            let dropped = counters.dropped.load(Ordering::Relaxed);
+            if dropped > reported_drops {
+                tracing::warn!(
+                    dropped,
+                    "recorder: ring full, {} records dropped in the last second",
+                    dropped - reported_drops
+                );
+                reported_drops = dropped;
+            }
+        }
+        if idle {
+            std::thread::sleep(IDLE);
+        }
+    }
+}
+
+/// Channel ids of the file.
+struct Channels {
+    tick: u16,
+    joint: u16,
+    sensor: u16,
+    request: u16,
+    command: u16,
+    telemetry: u16,
+}
+
+struct McapOut<W: Write + Seek> {
+    mcap: mcap::Writer<W>,
+    ch: Channels,
+    /// Sequence number per channel id.
+    sequence: BTreeMap<u16, u32>,
+    last_joint: Vec<u8>,
+    last_sensor: Vec<u8>,
+    /// Requests waiting for the tick they were applied before.
+    pending: VecDeque<(u64, u64, ControlRequest)>,
+    buf: Vec<u8>,
+    summary: WriterSummary,
+}
+
+fn raw_channel<T: PlainData, W: Write + Seek>(
+    mcap: &mut mcap::Writer<W>,
+    topic: &str,
+) -> Result<u16, mcap::McapError> {
+    let encoding = raw::encoding();
+    let schema = mcap.add_schema(T::TYPE_NAME, &encoding, raw::schema_text::<T>().as_bytes())?;
+    let meta = BTreeMap::from([(
+        "size_bytes".to_string(),
+        core::mem::size_of::<T>().to_string(),
+    )]);
+    mcap.add_channel(schema, topic, &encoding, &meta)
+}
+
+impl<W: Write + Seek> McapOut<W> {
+    fn new(w: W, header: &Header) -> Result<Self, mcap::McapError> {
+        let mut mcap = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0)
+            .profile("")
+            .library(format!("servod {}", env!("CARGO_PKG_VERSION")))
+            .create(w)?;
+        mcap.write_metadata(&Metadata {
+            name: super::header::METADATA_NAME.into(),
+            metadata: header.to_metadata(),
+        })?;
+        use shm_types::{ControlRequest, JointState, JointVelocityCommand, SensorSample};
+        let telemetry_schema = mcap.add_schema(
+            "shm_types::Telemetry",
+            "jsonschema",
+            telemetry::schema().as_bytes(),
+        )?;
+        let ch = Channels {
+            request: raw_channel::<ControlRequest, W>(&mut mcap, topic::REQUEST)?,
+            joint: raw_channel::<JointState, W>(&mut mcap, topic::JOINT)?,
+            sensor: raw_channel::<SensorSample, W>(&mut mcap, topic::SENSOR)?,
+            tick: raw_channel::<TickStamp, W>(&mut mcap, topic::TICK)?,
+            command: raw_channel::<JointVelocityCommand, W>(&mut mcap, topic::COMMAND)?,
+            telemetry: mcap.add_channel(
+                telemetry_schema,
+                topic::TELEMETRY,
+                "json",
+                &BTreeMap::new(),
+            )?,
+        };
+        Ok(Self {
+            mcap,
+            ch,
+            sequence: BTreeMap::new(),
+            last_joint: Vec::new(),
+            last_sensor: Vec::new(),
+            pending: VecDeque::new(),
+            buf: Vec::new(),
+            summary: WriterSummary::default(),
+        })
+    }
+
+    fn write(&mut self, record: &Record) -> Result<(), mcap::McapError> {
+        match record {
+            Record::Request {
+                applied_tick,
+                now_ns,
+                request,
+            } => {
+                self.pending.push_back((*applied_tick, *now_ns, *request));
+                Ok(())
+            }
+            Record::Tick(t) => self.write_tick(t),
+        }
+    }
+
+    fn write_tick(&mut self, t: &TickRecord) -> Result<(), mcap::McapError> {
+        let now = t.stamp.now_ns;
+        let mut stamp = t.stamp;
+        while let Some(&(applied, received_ns, req)) = self.pending.front() {
+            if applied > stamp.tick {
+                break;
+            }
+            self.pending.pop_front();
+            self.write_request(now, received_ns, &req)?;
+            stamp.requests += 1;
+        }
+        if stamp.inputs & TickStamp::JOINT != 0 {
+            raw::encode(&t.joint, &mut self.buf);
+            if self.buf != self.last_joint {
+                self.message(self.ch.joint, now, t.joint.stamp_ns)?;
+                core::mem::swap(&mut self.buf, &mut self.last_joint);
+            }
+        }
+        if stamp.inputs & TickStamp::SENSOR != 0 {
+            raw::encode(&t.sensor, &mut self.buf);
+            if self.buf != self.last_sensor {
+                self.message(self.ch.sensor, now, t.sensor.stamp_ns)?;
+                core::mem::swap(&mut self.buf, &mut self.last_sensor);
+            }
+        }
+        raw::encode(&stamp, &mut self.buf);
+        self.message(self.ch.tick, now, now)?;
+        raw::encode(&t.command, &mut self.buf);
+        self.message(self.ch.command, now, t.command.stamp_ns)?;
+        telemetry::encode(&t.telemetry, &mut self.buf);
+        self.message(self.ch.telemetry, now, t.telemetry.stamp_ns)?;
+        self.summary.ticks += 1;
+        Ok(())
+    }
+
+    fn write_request(
+        &mut self,
+        log_ns: u64,
+        received_ns: u64,
+        req: &ControlRequest,
+    ) -> Result<(), mcap::McapError> {
+        raw::encode(req, &mut self.buf);
+        self.message(self.ch.request, log_ns, received_ns)?;
+        self.summary.requests += 1;
+        Ok(())
+    }
+
+    /// Writes `self.buf` on channel `id`.
+    fn message(&mut self, id: u16, log_ns: u64, publish_ns: u64) -> Result<(), mcap::McapError> {
+        let seq = self.sequence.entry(id).or_insert(0);
+        let header = MessageHeader {
+            channel_id: id,
+            sequence: *seq,
+            log_time: log_ns,
+            publish_time: publish_ns,
+        };
+        *seq = seq.wrapping_add(1);
+        self.mcap.write_to_known_channel(&header, &self.buf)
+    }
+
+    /// Writes the requests no tick followed, the summary metadata and the
+    /// MCAP summary and footer.
+    fn finish(mut self, counters: &RingCounters) -> Result<WriterSummary, RecordError> {
+        while let Some((_, received_ns, req)) = self.pending.pop_front() {
+            self.write_request(received_ns, received_ns, &req)?;
+        }
+        self.summary.dropped = counters.dropped.load(Ordering::Relaxed);
+        let s = self.summary;
+        self.mcap.write_metadata(&Metadata {
+            name: SUMMARY_NAME.into(),
+            metadata: BTreeMap::from([
+                ("ticks".to_string(), s.ticks.to_string()),
+                ("requests".to_string(), s.requests.to_string()),
+                ("records_dropped".to_string(), s.dropped.to_string()),
+            ]),
+        })?;
+        self.mcap.finish()?;
+        let mut inner = self.mcap.into_inner();
+        inner.flush().map_err(mcap::McapError::Io)?;
+        self.summary.bytes = inner.stream_position().map_err(mcap::McapError::Io)?;
+        Ok(self.summary)
+    }
+}
