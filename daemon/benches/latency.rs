@@ -62,6 +62,13 @@ fn main() {
     println!("| group | case | J | median µs | p99 µs |");
     println!("|---|---|---|---|---|");
 
+    for m in SIZES {
+        let scene = Scene::new(m);
+        let mut svd = Svd::new(DIMS.max_task, 6);
+        daemon::control::small_svd::DBG_SWEEPS.store(0, std::sync::atomic::Ordering::Relaxed);
+        svd.decompose(scene.j.as_ref()).unwrap();
+        println!("m={m} sweeps={} sigma={:?}", daemon::control::small_svd::DBG_SWEEPS.load(std::sync::atomic::Ordering::Relaxed), svd.singular_values());
+    }
     let mut registry = Registry::new(DIMS);
     for m in SIZES {
         let scene = Scene::new(m);
@@ -125,6 +132,18 @@ fn main() {
     table.case("6×6 core", "faer 0.24 svd + pseudoinverse of a 6×6", 6, || {
         black_box(faer6.run(black_box(r6.as_ref())));
     });
+    for (rows, a) in [(6, r6.clone()), (96, scene.j.clone())] {
+        let ld = rows;
+        let src: Vec<f64> = (0..6).flat_map(|c| (0..rows).map(move |r| (r, c))).map(|(r, c)| a[(r, c)]).collect();
+        let mut b = src.clone();
+        let (mut sig, mut right) = ([0.0; 6], [0.0; 36]);
+        table.case("6×6 core", "small_svd::svd_tall alone (no U)", rows, || {
+            b.copy_from_slice(&src);
+            let _ = black_box(daemon::control::small_svd::svd_tall(
+                &mut b, ld, rows, 6, &mut sig, &mut right, 6,
+            ));
+        });
+    }
     let mut svd6 = Svd::new(6, 6);
     svd6.warm_up();
     let mut p6 = Mat::<f64>::zeros(6, 6);
@@ -133,3 +152,5 @@ fn main() {
         black_box(svd6.pinv_into(DEFAULT_RCOND, p6.as_mut()));
     });
 }
+#[allow(dead_code)]
+fn dbg_sweeps() {}

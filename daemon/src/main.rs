@@ -2,7 +2,10 @@
 //!
 //! Exit codes: 0 clean stop (Ctrl-C / SIGTERM, zero velocity published) or
 //! valid configuration; 1 start-up failure (bad arguments or configuration,
-//! another daemon on the namespace, IPC).
+//! another daemon on the namespace, IPC, the `--record` file).
+//! `servod replay`: 0 every command matches bit for bit, 3 a command
+//! differs (the first tick is reported), 1 the file cannot be replayed
+//! (unreadable, truncated, corrupt, incomplete).
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -11,7 +14,8 @@ use daemon::config::{self, DaemonConfig, Resolved};
 use daemon::controller::Controller;
 use daemon::rt::clock::WaitStrategy;
 use daemon::rt::options::describe;
-use daemon::rt::{run, LoopConfig};
+use daemon::record;
+use daemon::rt::{run_recording, LoopConfig};
 use shm_types::ServiceNames;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -22,6 +26,7 @@ use std::sync::Arc;
     version,
     after_help = "Examples:\n  servod --namespace rig1\n  servod --config /etc/servod/servod.toml\n  \
                   servod --lockstep --scheme classic\n  servod --rt-priority 80 --cpu 1 --lock-memory\n  \
+                  servod --scheme classic --record run.mcap\n  servod replay run.mcap\n  \
                   servod check-config /etc/servod/servod.toml"
 )]
 struct Args {
@@ -66,6 +71,9 @@ struct Args {
     /// Log level (error, warn, info, debug, trace) [default: info]; RUST_LOG overrides.
     #[arg(long)]
     log_level: Option<String>,
+    /// Record every tick's inputs, requests, command and telemetry to this MCAP file.
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -75,12 +83,23 @@ enum Cmd {
         /// The TOML file to check.
         file: PathBuf,
     },
+    /// Recompute a recording's commands offline and compare them bit for bit:
+    /// exit 0 all match, 3 a command differs, 1 the file cannot be replayed.
+    Replay {
+        /// A file written by `servod --record`.
+        file: PathBuf,
+        /// Print the report as one JSON document.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn main() {
     let args = Args::parse();
-    if let Some(Cmd::CheckConfig { file }) = &args.command {
-        std::process::exit(check_config(file));
+    match &args.command {
+        Some(Cmd::CheckConfig { file }) => std::process::exit(check_config(file)),
+        Some(Cmd::Replay { file, json }) => std::process::exit(replay(file, *json)),
+        None => {}
     }
     let resolved = match resolve(&args) {
         Ok(r) => r,
@@ -92,7 +111,7 @@ fn main() {
         }
     };
     init_logging(&resolved.log_level);
-    if let Err(e) = run_daemon(resolved) {
+    if let Err(e) = run_daemon(resolved, args.record.as_deref()) {
         eprintln!("servod: error: {e:#}");
         std::process::exit(1);
     }
@@ -110,6 +129,57 @@ fn check_config(file: &std::path::Path) -> i32 {
             }
             1
         }
+    }
+}
+
+/// `servod replay`: the report on stdout, errors on stderr.
+fn replay(file: &std::path::Path, json: bool) -> i32 {
+    let report = match record::replay_file(file) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("servod: error: {}: {e}", file.display());
+            return 1;
+        }
+    };
+    if json {
+        match serde_json::to_string_pretty(&report) {
+            Ok(text) => println!("{text}"),
+            Err(e) => eprintln!("servod: error: cannot print the report: {e}"),
+        }
+    } else {
+        print_replay(file, &report);
+    }
+    if report.matched {
+        0
+    } else {
+        3
+    }
+}
+
+fn print_replay(file: &std::path::Path, r: &record::ReplayReport) {
+    println!(
+        "{}: {} ticks ({}, scheme {} at start), {} requests applied",
+        file.display(),
+        r.ticks,
+        r.mode,
+        r.scheme,
+        r.requests_applied
+    );
+    if r.recorded_git_revision != r.replay_git_revision {
+        println!(
+            "note: recorded by git {}, replayed by git {}: a code change may change commands",
+            r.recorded_git_revision, r.replay_git_revision
+        );
+    }
+    match &r.first_mismatch {
+        None => println!(
+            "every command matches bit for bit ({} compared)",
+            r.commands_compared
+        ),
+        Some(m) => println!(
+            "MISMATCH: {} of {} commands differ; first at tick {}: {} recorded {}, replayed {}",
+            r.mismatched_commands, r.commands_compared, m.tick, m.field, m.recorded, m.replayed
+        ),
     }
 }
 
@@ -157,9 +227,26 @@ fn init_logging(level: &str) {
         .init();
 }
 
-fn run_daemon(r: Resolved) -> Result<()> {
+fn run_daemon(r: Resolved, record_path: Option<&std::path::Path>) -> Result<()> {
     let names = ServiceNames::new(&r.namespace).context("namespace")?;
     let _lock = daemon::instance::InstanceLock::acquire(&r.namespace)?;
+    // Created before the loop thread (and before mlockall): the ring is
+    // preallocated and pre-faulted here, the file opened and its header written.
+    let recording = match record_path {
+        Some(path) => {
+            let params = r
+                .params
+                .iter()
+                .map(|(s, n, v)| record::header::Param::from_config(s, n, v))
+                .collect();
+            let header = record::Header::new(r.controller.clone(), r.task.clone(), params);
+            let (recorder, writer) = record::start(path, &header)?;
+            tracing::info!(file = %path.display(), "recording");
+            Some((recorder, writer))
+        }
+        None => None,
+    };
+    let (recorder, writer) = recording.unzip();
     let stop = Arc::new(AtomicBool::new(false));
     let handler_stop = stop.clone();
     ctrlc::set_handler(move || handler_stop.store(true, Ordering::Relaxed))
@@ -175,18 +262,38 @@ fn run_daemon(r: Resolved) -> Result<()> {
     // The loop thread creates its own ports (iceoryx2 ports are not Send).
     let worker = std::thread::Builder::new()
         .name("servod-loop".into())
-        .spawn(move || loop_thread(r, names, loop_cfg, stop))
+        .spawn(move || loop_thread(r, names, loop_cfg, stop, recorder))
         .context("cannot start the loop thread")?;
-    let summary = worker
-        .join()
-        .map_err(|_| anyhow::anyhow!("the loop thread panicked"))??;
+    let joined = worker.join();
+    // The loop thread dropped its recorder on the way out: finish the file
+    // even when the loop failed, so what was recorded stays readable.
+    let recorded = writer.map(record::Writer::finish);
+    let summary = joined.map_err(|_| anyhow::anyhow!("the loop thread panicked"))??;
     tracing::info!(
         ticks = summary.ticks,
         missed_deadlines = summary.missed_deadlines,
         worst_compute_us = summary.worst_compute_ns as f64 / 1e3,
         failed_sends = summary.failed_sends,
+        record_dropped = summary.record_dropped,
         "servod stopped; zero velocity published"
     );
+    if let Some(w) = recorded {
+        let w = w.context("the recording")?;
+        tracing::info!(
+            ticks = w.ticks,
+            requests = w.requests,
+            dropped = w.dropped,
+            bytes = w.bytes,
+            "recording finished"
+        );
+        if w.dropped > 0 {
+            tracing::warn!(
+                "the recorder dropped {} records (ring full): the file cannot be replayed \
+                 exactly; record to a faster disk",
+                w.dropped
+            );
+        }
+    }
     Ok(())
 }
 
@@ -195,6 +302,7 @@ fn loop_thread(
     names: ServiceNames,
     loop_cfg: LoopConfig,
     stop: Arc<AtomicBool>,
+    mut recorder: Option<record::Recorder>,
 ) -> Result<daemon::rt::LoopSummary> {
     daemon::io::quiet_iceoryx_logs();
     let mut ctl = Controller::new(r.controller.clone(), r.task.clone())?;
@@ -218,5 +326,11 @@ fn loop_thread(
         rt = %describe(grant.granted),
         "servod running"
     );
-    Ok(run(&mut ctl, &ports, &loop_cfg, &stop))
+    Ok(run_recording(
+        &mut ctl,
+        &ports,
+        &loop_cfg,
+        &stop,
+        recorder.as_mut(),
+    ))
 }

@@ -4,6 +4,7 @@
 //! same samples, the same commands. Closed-loop tests, the papers'
 //! experiments and the soak test run on it.
 
+pub mod plot;
 pub mod sim;
 
 pub use sim::{Outcome, Sim, SimConfig, StepRow};

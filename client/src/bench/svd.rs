@@ -176,7 +176,7 @@ fn time_faer(law: &mut ClassicLaw, input: &TickInput, dq: &mut [f64], h: &mut Hi
     let t0 = now_ns();
     let r = law.compute(input, dq);
     let t1 = now_ns();
-    std::hint::black_box((r, &dq));
+    let _ = std::hint::black_box((r, &dq));
     h.saturating_record(t1 - t0);
 }
 
@@ -189,7 +189,7 @@ fn time_nalgebra(
     let t0 = now_ns();
     let r = nalgebra_classic(input, params, dq);
     let t1 = now_ns();
-    std::hint::black_box((r, &dq));
+    let _ = std::hint::black_box((r, &dq));
     h.saturating_record(t1 - t0);
 }
 

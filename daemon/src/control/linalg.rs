@@ -3,33 +3,45 @@
 //!
 //! Fast path (`small_svd`): one Householder QR with column pivoting reduces
 //! the tall J (or Jᵀ when m < n) to its 6 × 6 factor R, whose SVD comes from
-//! one-sided Jacobi rotations on fixed-size arrays. faer's SVD, the original
-//! engine, is the reference (`decompose_reference`, what the tests compare
-//! against) and the fallback should the fast path ever fail on finite input.
-//! The fast path is 3–6× faster than faer for 8×6 … 96×6 (BENCHMARKS.md,
-//! "Computation"): faer's generic SVD carries fixed overhead at these sizes.
+//! one-sided Jacobi rotations on fixed-size arrays. U = Q W is formed only
+//! when `u()` or `pinv_into` asks for it; `solve` applies Qᵀ to b instead.
+//! faer's SVD, the original engine, is the reference (`decompose_reference`,
+//! what the tests compare against) and the fallback should the fast path
+//! ever fail on finite input; on 8×6 … 96×6 the fast path is several times
+//! faster (BENCHMARKS.md, "Computation"): faer's generic SVD carries fixed
+//! overhead at these sizes.
 //!
 //! `notes/faer.md`: the first faer call on a thread allocates a per-thread
 //! matmul buffer, so call `warm_up` on the real-time thread before the loop.
 
-use super::small_svd::{self, SmallSvdError};
+use super::small_svd::{self, LeftFactor, SmallSvdError};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::svd::{self, ComputeSvdVectors};
 use faer::{ColMut, Mat, MatMut, MatRef, Par};
+use std::cell::{Cell, OnceCell};
 
 /// Default relative threshold on singular values (σ_i < tol · σ_max → 0).
 pub const DEFAULT_RCOND: f64 = 1e-6;
 
 /// SVD of a matrix of at most `max_m` rows and `n` columns: A = U Σ Vᵀ,
 /// thin (k = min(m, n) singular triplets).
+///
+/// U lives in one preallocated buffer (max_m × k_max, column stride max_m)
+/// that moves between `u_spare` and `u_cell` without allocating: in the
+/// cell once U is valid for the last decomposition (formed lazily by `u()`
+/// on the tall fast path), in the spare otherwise.
 pub struct Svd {
     max_m: usize,
     n: usize,
     /// Shape of the last successful decomposition (0 × 0 when none).
     m: usize,
     cols: usize,
-    /// U, column-major, column stride `max_m` (max_m × k_max).
-    u: Vec<f64>,
+    u_cell: OnceCell<Vec<f64>>,
+    u_spare: Cell<Vec<f64>>,
+    /// The last decomposition was the tall fast path: U = `left` formed
+    /// from the QR factors in `work`.
+    lazy_u: bool,
+    left: LeftFactor,
     /// V, column-major, column stride `n` (n × k_max).
     v: Vec<f64>,
     /// σ (k_max).
@@ -37,6 +49,8 @@ pub struct Svd {
     /// A or Aᵀ, overwritten by its QR factors (column stride `ldw`).
     work: Vec<f64>,
     ldw: usize,
+    /// max_m entries for `solve` on the tall fast path (moves in and out).
+    scratch: Cell<Vec<f64>>,
     /// faer's workspace, for the reference path.
     mem: MemBuffer,
     fallbacks: u64,
@@ -71,11 +85,15 @@ impl Svd {
             n,
             m: 0,
             cols: 0,
-            u: vec![0.0; max_m * k],
+            u_cell: OnceCell::new(),
+            u_spare: Cell::new(vec![0.0; max_m * k]),
+            lazy_u: false,
+            left: LeftFactor::empty(),
             v: vec![0.0; n * k],
             s: vec![0.0; k],
             work: vec![0.0; ldw * k],
             ldw,
+            scratch: Cell::new(vec![0.0; max_m]),
             mem: MemBuffer::new(StackReq::any_of(&reqs)),
             fallbacks: 0,
         }
@@ -87,23 +105,38 @@ impl Svd {
         let a = Mat::<f64>::from_fn(self.max_m, self.n, |i, j| {
             (i * 7 + j * 3) as f64 % 5.0 + 1.0
         });
-        let _ = self.decompose(a.as_ref());
         let _ = self.decompose_reference(a.as_ref());
+        let _ = self.decompose(a.as_ref());
+        let _ = self.u();
         let a = Mat::<f64>::from_fn(self.max_m.min(8), self.n, |i, j| ((i + 1) * (j + 2)) as f64);
-        let _ = self.decompose(a.as_ref());
         let _ = self.decompose_reference(a.as_ref());
+        let _ = self.decompose(a.as_ref());
+        let _ = self.u();
+    }
+
+    /// Forgets the last decomposition and takes the U buffer back.
+    fn reset(&mut self) -> Vec<f64> {
+        self.m = 0;
+        self.cols = 0;
+        self.lazy_u = false;
+        self.left = LeftFactor::empty();
+        match self.u_cell.take() {
+            Some(buf) => buf,
+            None => self.u_spare.take(),
+        }
     }
 
     /// Decomposes `a`. Rejects non-finite input before any arithmetic.
     pub fn decompose(&mut self, a: MatRef<'_, f64>) -> Result<(), SvdFailure> {
         let (m, n) = a.shape();
-        self.m = 0;
-        self.cols = 0;
+        let mut u = self.reset();
         if m == 0 || m > self.max_m || n == 0 || n > self.n {
+            self.u_spare.set(u);
             return Err(SvdFailure);
         }
         let k = m.min(n);
         if k > small_svd::MAX_Q {
+            self.u_spare.set(u);
             return self.decompose_reference(a);
         }
         // B = A (m ≥ n) or Aᵀ (m < n), p × k with p = max(m, n).
@@ -127,40 +160,40 @@ impl Svd {
                 }
             }
         }
-        let (p, max_m) = (m.max(n), self.max_m);
+        let p = m.max(n);
         let out = if tall {
-            small_svd::svd_tall(
-                &mut self.work,
-                ldw,
-                p,
-                k,
-                &mut self.s,
-                &mut self.u,
-                max_m,
-                &mut self.v,
-                n,
-            )
+            // U = left, formed on demand; V = right.
+            small_svd::svd_tall(&mut self.work, ldw, p, k, &mut self.s, &mut self.v, n)
         } else {
-            small_svd::svd_tall(
-                &mut self.work,
-                ldw,
-                p,
-                k,
-                &mut self.s,
-                &mut self.v,
-                n,
-                &mut self.u,
-                max_m,
-            )
+            // Aᵀ = L Σ Rᵀ: V = L (n × m, formed now), U = R (m × m).
+            small_svd::svd_tall(&mut self.work, ldw, p, k, &mut self.s, &mut u, self.max_m)
+                .and_then(|left| {
+                    if left.form(&self.work, ldw, &mut self.v, n) {
+                        Ok(left)
+                    } else {
+                        Err(SmallSvdError::Shape)
+                    }
+                })
         };
         match out {
-            Ok(()) => {
+            Ok(left) => {
                 self.m = m;
                 self.cols = n;
+                if tall {
+                    self.left = left;
+                    self.lazy_u = true;
+                    self.u_spare.set(u);
+                } else {
+                    let _ = self.u_cell.set(u);
+                }
                 Ok(())
             }
-            Err(SmallSvdError::NonFinite) => Err(SvdFailure),
+            Err(SmallSvdError::NonFinite) => {
+                self.u_spare.set(u);
+                Err(SvdFailure)
+            }
             Err(_) => {
+                self.u_spare.set(u);
                 self.fallbacks += 1;
                 self.decompose_reference(a)
             }
@@ -172,30 +205,36 @@ impl Svd {
     /// its fallback. Same outputs and accessors as `decompose`.
     pub fn decompose_reference(&mut self, a: MatRef<'_, f64>) -> Result<(), SvdFailure> {
         let (m, n) = a.shape();
-        self.m = 0;
-        self.cols = 0;
+        let mut u = self.reset();
         if m == 0 || m > self.max_m || n == 0 || n > self.n || !super::mat_finite(a) {
+            self.u_spare.set(u);
             return Err(SvdFailure);
         }
         let k = m.min(n);
         let mut stack = MemStack::new(&mut self.mem);
-        let s = ColMut::from_slice_mut(&mut self.s[..k]).as_diagonal_mut();
-        let u = MatMut::from_column_major_slice_with_stride_mut(&mut self.u, m, k, self.max_m);
-        let v = MatMut::from_column_major_slice_with_stride_mut(&mut self.v, n, k, self.n);
         let out = svd::svd(
             a,
-            s,
-            Some(u),
-            Some(v),
+            ColMut::from_slice_mut(&mut self.s[..k]).as_diagonal_mut(),
+            Some(MatMut::from_column_major_slice_with_stride_mut(
+                &mut u, m, k, self.max_m,
+            )),
+            Some(MatMut::from_column_major_slice_with_stride_mut(
+                &mut self.v,
+                n,
+                k,
+                self.n,
+            )),
             Par::Seq,
             &mut stack,
             Default::default(),
         );
         if out.is_err() {
+            self.u_spare.set(u);
             return Err(SvdFailure);
         }
         self.m = m;
         self.cols = n;
+        let _ = self.u_cell.set(u);
         Ok(())
     }
 
@@ -214,19 +253,30 @@ impl Svd {
         &self.s[..self.k()]
     }
 
+    /// The U buffer, formed now if the last decomposition left it implicit.
+    fn u_buf(&self) -> &[f64] {
+        self.u_cell.get_or_init(|| {
+            let mut buf = self.u_spare.take();
+            if self.lazy_u {
+                self.left.form(&self.work, self.ldw, &mut buf, self.max_m);
+            }
+            buf
+        })
+    }
+
     /// Left singular vectors U (m × k).
     pub fn u(&self) -> MatRef<'_, f64> {
-        MatRef::from_column_major_slice_with_stride(&self.u, self.m, self.k(), self.max_m)
+        let buf = self.u_buf();
+        let (m, k) = (self.m, self.k());
+        if m > 0 && buf.len() < (k - 1) * self.max_m + m {
+            return MatRef::from_column_major_slice(&[], 0, 0);
+        }
+        MatRef::from_column_major_slice_with_stride(buf, m, k, self.max_m)
     }
 
     /// Right singular vectors V (n × k).
     pub fn v(&self) -> MatRef<'_, f64> {
         MatRef::from_column_major_slice_with_stride(&self.v, self.cols, self.k(), self.n)
-    }
-
-    /// Column i of U (m entries).
-    fn u_col(&self, i: usize) -> &[f64] {
-        &self.u[i * self.max_m..i * self.max_m + self.m]
     }
 
     /// Column i of V (n entries).
@@ -252,9 +302,35 @@ impl Svd {
         };
         let r = self.rank(rcond);
         x.fill(0.0);
-        for (i, &s) in self.s[..r].iter().enumerate() {
-            let c = small_svd::dot(self.u_col(i), b) / s;
-            small_svd::axpy(c, self.v_col(i), x);
+        let (m, ld) = (self.m, self.max_m);
+        if r > small_svd::MAX_Q {
+            // Only the faer path (k > 6) gets here.
+            let u = self.u_buf();
+            for (i, &s) in self.s[..r].iter().enumerate() {
+                let ci = small_svd::dot(&u[i * ld..i * ld + m], b) / s;
+                small_svd::axpy(ci, self.v_col(i), x);
+            }
+            return r;
+        }
+        // c = Uᵀ b: from U if it exists, else as Wᵀ Qᵀ b (U never formed).
+        let mut c = [0.0; small_svd::MAX_Q];
+        if self.lazy_u && self.u_cell.get().is_none() {
+            let mut scratch = self.scratch.take();
+            let ok = self
+                .left
+                .transpose_mul(&self.work, self.ldw, b, &mut scratch, &mut c);
+            self.scratch.set(scratch);
+            if !ok {
+                return 0;
+            }
+        } else {
+            let u = self.u_buf();
+            for (i, ci) in c.iter_mut().enumerate().take(r) {
+                *ci = small_svd::dot(&u[i * ld..i * ld + m], b);
+            }
+        }
+        for (i, (&ci, &s)) in c.iter().zip(&self.s[..r]).enumerate() {
+            small_svd::axpy(ci / s, self.v_col(i), x);
         }
         r
     }
@@ -267,14 +343,15 @@ impl Svd {
             return 0;
         }
         let r = self.rank(rcond);
+        let (u, ld) = (self.u_buf(), self.max_m);
         for col in 0..m {
             for row in 0..n {
                 out[(row, col)] = 0.0;
             }
         }
         for (i, &s) in self.s[..r].iter().enumerate() {
-            let (u, v) = (self.u_col(i), self.v_col(i));
-            for (col, &uc) in u.iter().enumerate() {
+            let v = self.v_col(i);
+            for (col, &uc) in u[i * ld..i * ld + m].iter().enumerate() {
                 let c = uc / s;
                 for (row, &vr) in v.iter().enumerate() {
                     out[(row, col)] += vr * c;

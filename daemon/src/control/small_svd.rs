@@ -18,6 +18,26 @@ pub const MAX_Q: usize = 6;
 /// Sweeps of Jacobi rotations before giving up (2–6 are typical).
 const MAX_SWEEPS: usize = 40;
 
+/// Every pair of 6 columns once, in 5 rounds of 3 disjoint pairs (the
+/// circle method); for q < 6 the pairs with a column ≥ q are skipped.
+const PAIRS: [(usize, usize); 15] = [
+    (0, 1),
+    (2, 5),
+    (3, 4),
+    (0, 2),
+    (1, 3),
+    (4, 5),
+    (0, 3),
+    (2, 4),
+    (1, 5),
+    (0, 4),
+    (3, 5),
+    (1, 2),
+    (0, 5),
+    (1, 4),
+    (2, 3),
+];
+
 /// Why the fast SVD produced nothing (outputs are then unspecified).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SmallSvdError {
@@ -71,67 +91,196 @@ pub(crate) fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
+/// aᵀ b of fixed length, as two interleaved sums (half the latency).
 #[inline(always)]
 fn dot_q<const Q: usize>(a: &[f64; Q], b: &[f64; Q]) -> f64 {
-    let mut s = 0.0;
+    let mut s = [0.0; 2];
     for k in 0..Q {
-        s += a[k] * b[k];
+        s[k % 2] += a[k] * b[k];
     }
-    s
+    s[0] + s[1]
+}
+
+/// What `svd_tall` keeps of the left factor L = Q [W; 0] (Q from the QR
+/// factors left in `b`, W the accumulated rotations): L is formed only when
+/// asked for, and Lᵀ y is available without it (4pq flops instead of 4pq²).
+#[derive(Debug, Clone, Copy)]
+pub struct LeftFactor {
+    p: usize,
+    q: usize,
+    tau: [f64; MAX_Q],
+    /// Columns of W, in the order of σ.
+    w: [[f64; MAX_Q]; MAX_Q],
+}
+
+impl LeftFactor {
+    /// The factor of no decomposition (p = q = 0).
+    pub const fn empty() -> Self {
+        Self {
+            p: 0,
+            q: 0,
+            tau: [0.0; MAX_Q],
+            w: [[0.0; MAX_Q]; MAX_Q],
+        }
+    }
+
+    /// Rows p and columns q of L.
+    pub fn shape(&self) -> (usize, usize) {
+        (self.p, self.q)
+    }
+
+    /// Writes L (p × q, column stride `ldl`) into `left`. `qr` and `ldb`
+    /// are the `b` and `ldb` that `svd_tall` overwrote. False (nothing
+    /// written) when a buffer is too small.
+    pub fn form(&self, qr: &[f64], ldb: usize, left: &mut [f64], ldl: usize) -> bool {
+        let (p, q) = (self.p, self.q);
+        if q == 0 || !fits(qr.len(), ldb, p, q) || !fits(left.len(), ldl, p, q) {
+            return false;
+        }
+        for (t, wt) in self.w.iter().enumerate().take(q) {
+            let lc = col_mut(left, ldl, p, t);
+            lc[..q].copy_from_slice(&wt[..q]);
+            lc[q..].fill(0.0);
+        }
+        // L = H_0 ⋯ H_{q−1} [W; 0], the last reflector first.
+        for k in (0..q).rev() {
+            let t_k = self.tau[k];
+            if t_k == 0.0 {
+                continue;
+            }
+            let v = &qr[k * ldb + k + 1..k * ldb + p];
+            for t in 0..q {
+                let lc = &mut left[t * ldl + k..t * ldl + p];
+                let (head, tail) = lc.split_at_mut(1);
+                let tw = t_k * (head[0] + dot(v, tail));
+                head[0] -= tw;
+                axpy(-tw, v, tail);
+            }
+        }
+        true
+    }
+
+    /// c = Lᵀ y = Wᵀ (Qᵀ y)₁..q (q entries of `c`), with `scratch` of at
+    /// least p entries. False (nothing written) when a buffer is too small.
+    pub fn transpose_mul(
+        &self,
+        qr: &[f64],
+        ldb: usize,
+        y: &[f64],
+        scratch: &mut [f64],
+        c: &mut [f64],
+    ) -> bool {
+        let (p, q) = (self.p, self.q);
+        if q == 0 || !fits(qr.len(), ldb, p, q) || y.len() < p || scratch.len() < p || c.len() < q
+        {
+            return false;
+        }
+        let z = &mut scratch[..p];
+        z.copy_from_slice(&y[..p]);
+        // Qᵀ = H_{q−1} ⋯ H_0: the first reflector first.
+        for k in 0..q {
+            let t_k = self.tau[k];
+            if t_k == 0.0 {
+                continue;
+            }
+            let v = &qr[k * ldb + k + 1..k * ldb + p];
+            let (head, tail) = z[k..].split_at_mut(1);
+            let tw = t_k * (head[0] + dot(v, tail));
+            head[0] -= tw;
+            axpy(-tw, v, tail);
+        }
+        for (ct, wt) in c.iter_mut().zip(self.w.iter()).take(q) {
+            *ct = dot(&wt[..q], &z[..q]);
+        }
+        true
+    }
+}
+
+/// A p × q column-major buffer of length `len` with stride `ld` fits.
+fn fits(len: usize, ld: usize, p: usize, q: usize) -> bool {
+    q >= 1
+        && ld >= p
+        && (q - 1)
+            .checked_mul(ld)
+            .and_then(|x| x.checked_add(p))
+            .is_some_and(|x| x <= len)
+}
+
+/// Largest |b_ij| of the p × q matrix, and whether every entry is finite
+/// (x · 0 is NaN exactly for infinite or NaN x). Four lanes: vectorizes.
+fn max_abs(b: &[f64], ldb: usize, p: usize, q: usize) -> (f64, bool) {
+    let mut lanes = [0.0_f64; 4];
+    let mut probe = [0.0_f64; 4];
+    for j in 0..q {
+        let c = col(b, ldb, p, j);
+        let (body, rest) = c.split_at(p - p % 4);
+        for ch in body.chunks_exact(4) {
+            for k in 0..4 {
+                let a = ch[k].abs();
+                lanes[k] = if a > lanes[k] { a } else { lanes[k] };
+                probe[k] += ch[k] * 0.0;
+            }
+        }
+        for &x in rest {
+            let a = x.abs();
+            lanes[0] = if a > lanes[0] { a } else { lanes[0] };
+            probe[0] += x * 0.0;
+        }
+    }
+    let amax = lanes
+        .iter()
+        .fold(0.0_f64, |m, &x| if x > m { x } else { m });
+    let finite = (probe[0] + probe[1]) + (probe[2] + probe[3]) == 0.0;
+    (amax, finite)
 }
 
 /// Thin SVD B = L Σ Rᵀ of the p × q matrix B, stored column-major in `b`
-/// with column stride `ldb` (overwritten by the QR factors).
+/// with column stride `ldb` (overwritten by the QR factors, which the
+/// returned `LeftFactor` reads to form L or apply Lᵀ).
 ///
-/// On success `sigma[..q]` holds σ non-increasing, `left` the p × q factor L
-/// (column stride `ldl`) and `right` the q × q factor R (column stride
-/// `ldr`), both with orthonormal columns (completed to a basis where σ = 0).
-#[allow(clippy::too_many_arguments)]
+/// On success `sigma[..q]` holds σ non-increasing and `right` the q × q
+/// factor R (column stride `ldr`); L and R have orthonormal columns
+/// (completed to a basis where σ = 0).
 pub fn svd_tall(
     b: &mut [f64],
     ldb: usize,
     p: usize,
     q: usize,
     sigma: &mut [f64],
-    left: &mut [f64],
-    ldl: usize,
     right: &mut [f64],
     ldr: usize,
-) -> Result<(), SmallSvdError> {
-    let fits = |len: usize, ld: usize, rows: usize| {
-        ld >= rows
-            && (q - 1)
-                .checked_mul(ld)
-                .and_then(|x| x.checked_add(rows))
-                .is_some_and(|x| x <= len)
-    };
+) -> Result<LeftFactor, SmallSvdError> {
     if q == 0
         || q > MAX_Q
         || p < q
-        || !fits(b.len(), ldb, p)
-        || !fits(left.len(), ldl, p)
-        || !fits(right.len(), ldr, q)
+        || !fits(b.len(), ldb, p, q)
+        || !fits(right.len(), ldr, q, q)
         || sigma.len() < q
     {
         return Err(SmallSvdError::Shape);
     }
+    let mut left = LeftFactor {
+        p,
+        q,
+        ..LeftFactor::empty()
+    };
 
     // Scale by a power of two when |B| is far from 1, so that no square
     // below over- or underflows.
-    let mut amax = 0.0_f64;
-    let mut finite = true;
-    for j in 0..q {
-        for &x in col(b, ldb, p, j) {
-            finite &= x.is_finite();
-            amax = amax.max(x.abs());
-        }
-    }
+    let (amax, finite) = max_abs(b, ldb, p, q);
     if !finite {
         return Err(SmallSvdError::NonFinite);
     }
     if amax == 0.0 {
-        zero_matrix(p, q, sigma, left, ldl, right, ldr);
-        return Ok(());
+        // B = 0: σ = 0, L = first q columns of I_p (no reflector), R = I_q.
+        sigma[..q].fill(0.0);
+        for t in 0..q {
+            left.w[t][t] = 1.0;
+            let rc = col_mut(right, ldr, q, t);
+            rc.fill(0.0);
+            rc[t] = 1.0;
+        }
+        return Ok(left);
     }
     let mut unscale = 1.0;
     if !(2f64.powi(-300)..=2f64.powi(300)).contains(&amax) {
@@ -146,6 +295,7 @@ pub fn svd_tall(
     }
 
     let (tau, perm) = householder_qr(b, ldb, p, q);
+    left.tau = tau;
 
     // Rᵀ as q fixed-size columns: column c of Rᵀ is row c of R.
     let mut rt = [[0.0; MAX_Q]; MAX_Q];
@@ -154,21 +304,19 @@ pub fn svd_tall(
             *x = b[r * ldb + c];
         }
     }
-    let mut w = [[0.0; MAX_Q]; MAX_Q];
     let mut u = [[0.0; MAX_Q]; MAX_Q];
     let mut s = [0.0; MAX_Q];
     let ok = match q {
-        1 => jacobi::<1>(&rt, &mut w, &mut u, &mut s),
-        2 => jacobi::<2>(&rt, &mut w, &mut u, &mut s),
-        3 => jacobi::<3>(&rt, &mut w, &mut u, &mut s),
-        4 => jacobi::<4>(&rt, &mut w, &mut u, &mut s),
-        5 => jacobi::<5>(&rt, &mut w, &mut u, &mut s),
-        _ => jacobi::<6>(&rt, &mut w, &mut u, &mut s),
+        1 => jacobi::<1>(&rt, &mut left.w, &mut u, &mut s),
+        2 => jacobi::<2>(&rt, &mut left.w, &mut u, &mut s),
+        3 => jacobi::<3>(&rt, &mut left.w, &mut u, &mut s),
+        4 => jacobi::<4>(&rt, &mut left.w, &mut u, &mut s),
+        5 => jacobi::<5>(&rt, &mut left.w, &mut u, &mut s),
+        _ => jacobi::<6>(&rt, &mut left.w, &mut u, &mut s),
     };
     if !ok {
         return Err(SmallSvdError::NoConvergence);
     }
-
     // σ, and the right factor P U'.
     for t in 0..q {
         sigma[t] = s[t] * unscale;
@@ -177,52 +325,10 @@ pub fn svd_tall(
             rc[perm[r]] = u[t][r];
         }
     }
-    // The left factor Q [W; 0]: H_0 ⋯ H_{q−1} applied to [W; 0].
-    for (t, wt) in w.iter().enumerate().take(q) {
-        let lc = col_mut(left, ldl, p, t);
-        lc[..q].copy_from_slice(&wt[..q]);
-        lc[q..].fill(0.0);
-    }
-    for k in (0..q).rev() {
-        let t_k = tau[k];
-        if t_k == 0.0 {
-            continue;
-        }
-        let v = &b[k * ldb + k + 1..k * ldb + p];
-        for t in 0..q {
-            let lc = &mut left[t * ldl + k..t * ldl + p];
-            let (head, tail) = lc.split_at_mut(1);
-            let wdot = head[0] + dot(v, tail);
-            let tw = t_k * wdot;
-            head[0] -= tw;
-            axpy(-tw, v, tail);
-        }
-    }
     if !sigma[..q].iter().all(|x| x.is_finite()) {
         return Err(SmallSvdError::Overflow);
     }
-    Ok(())
-}
-
-/// B = 0: σ = 0, L the first q columns of I_p, R = I_q.
-fn zero_matrix(
-    p: usize,
-    q: usize,
-    sigma: &mut [f64],
-    left: &mut [f64],
-    ldl: usize,
-    right: &mut [f64],
-    ldr: usize,
-) {
-    sigma[..q].fill(0.0);
-    for t in 0..q {
-        let lc = col_mut(left, ldl, p, t);
-        lc.fill(0.0);
-        lc[t] = 1.0;
-        let rc = col_mut(right, ldr, q, t);
-        rc.fill(0.0);
-        rc[t] = 1.0;
-    }
+    Ok(left)
 }
 
 /// Householder QR with column pivoting in place (LAPACK dgeqp2/dlaqp2):
@@ -318,42 +424,56 @@ fn jacobi<const Q: usize>(
         x[c].copy_from_slice(&rt[c][..Q]);
         w[c][c] = 1.0;
     }
+    // Squared tolerance on the cosine of the angle between two columns.
     let tol = 2.0 * Q as f64 * f64::EPSILON;
+    let tol2 = tol * tol;
     let mut converged = Q == 1;
     for _ in 0..MAX_SWEEPS {
         if converged {
             break;
         }
+        // ‖x_c‖², refreshed every sweep and updated by each rotation.
+        let mut nrm = [0.0; Q];
+        for c in 0..Q {
+            nrm[c] = dot_q(&x[c], &x[c]);
+        }
         let mut rotated = false;
-        for i in 0..Q {
-            for j in i + 1..Q {
-                let a = dot_q(&x[i], &x[i]);
-                let bb = dot_q(&x[j], &x[j]);
-                let g = dot_q(&x[i], &x[j]);
-                if g.abs() <= tol * a.sqrt() * bb.sqrt() {
-                    continue;
-                }
-                rotated = true;
-                // tan θ of the rotation that zeroes x_iᵀ x_j (Rutishauser).
-                let zeta = (bb - a) / (2.0 * g);
-                let t = if zeta.abs() > 1e150 {
-                    0.5 / zeta
-                } else {
-                    zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt())
-                };
-                let c = 1.0 / (1.0 + t * t).sqrt();
-                let s = c * t;
-                for r in 0..Q {
-                    let (xi, xj) = (x[i][r], x[j][r]);
-                    x[i][r] = c * xi - s * xj;
-                    x[j][r] = s * xi + c * xj;
-                    let (wi, wj) = (w[i][r], w[j][r]);
-                    w[i][r] = c * wi - s * wj;
-                    w[j][r] = s * wi + c * wj;
-                }
+        // Round-robin order: consecutive pairs are disjoint, so the CPU
+        // overlaps their (sqrt- and division-bound) rotation angles.
+        for &(i, j) in PAIRS.iter() {
+            if i >= Q || j >= Q {
+                continue;
+            }
+            let g = dot_q(&x[i], &x[j]);
+            let (a, bb) = (nrm[i], nrm[j]);
+            if g * g <= tol2 * a * bb {
+                continue;
+            }
+            rotated = true;
+            // tan θ of the rotation that zeroes x_iᵀ x_j (Rutishauser),
+            // t = sign(ζ) / (|ζ| + √(1 + ζ²)). For |ζ| > 1e8 (late sweeps)
+            // t = 1/(2ζ) and cos θ = 1 to working precision: no square root.
+            let zeta = (bb - a) / (2.0 * g);
+            let (t, c) = if zeta.abs() > 1e8 {
+                (0.5 / zeta, 1.0)
+            } else {
+                let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
+                (t, 1.0 / (1.0 + t * t).sqrt())
+            };
+            let s = c * t;
+            nrm[i] = a - t * g;
+            nrm[j] = bb + t * g;
+            for r in 0..Q {
+                let (xi, xj) = (x[i][r], x[j][r]);
+                x[i][r] = c * xi - s * xj;
+                x[j][r] = s * xi + c * xj;
+                let (wi, wj) = (w[i][r], w[j][r]);
+                w[i][r] = c * wi - s * wj;
+                w[j][r] = s * wi + c * wj;
             }
         }
         converged = !rotated;
+        DBG_SWEEPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     }
     if !converged {
         return false;
@@ -420,3 +540,5 @@ fn orthogonalize<const Q: usize>(v: &mut [f64; Q], basis: &[[f64; Q]]) {
         }
     }
 }
+
+pub static DBG_SWEEPS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
