@@ -139,9 +139,13 @@ mod tests {
             token: Some("k3y".into()),
         };
         assert!(a.check(RequestCode::Switch, "k3y", "rig").is_ok(), "match");
-        let e = a.check(RequestCode::Switch, "k3Y", "rig").expect_err("wrong");
+        let e = a
+            .check(RequestCode::Switch, "k3Y", "rig")
+            .expect_err("wrong");
         assert!(e.contains("wrong access token"), "{e}");
-        let e = a.check(RequestCode::Switch, "", "rig").expect_err("missing");
+        let e = a
+            .check(RequestCode::Switch, "", "rig")
+            .expect_err("missing");
         assert!(e.contains("--token-file"), "names the fix: {e}");
         assert!(
             a.check(RequestCode::Switch, "k3y-longer", "rig").is_err(),
@@ -155,7 +159,10 @@ mod tests {
             allow_control: true,
             token: None,
         };
-        assert!(a.check(RequestCode::SetGain, "", "rig").is_ok(), "no token needed");
+        assert!(
+            a.check(RequestCode::SetGain, "", "rig").is_ok(),
+            "no token needed"
+        );
     }
 
     #[test]

@@ -208,7 +208,11 @@ fn integer() -> Value {
 fn array(items: Value) -> Value {
     json!({"type": "array", "items": items})
 }
-fn stamped(title: &str, description: &str, mut properties: serde_json::Map<String, Value>) -> Value {
+fn stamped(
+    title: &str,
+    description: &str,
+    mut properties: serde_json::Map<String, Value>,
+) -> Value {
     properties.insert(
         "tick".into(),
         json!({"type": "integer", "description": "loop tick"}),

@@ -143,7 +143,11 @@ fn control(
 }
 
 /// Sends one request and waits for the first answer.
-fn ask(querier: &zenoh::query::Querier<'static>, request: &RequestJson, timeout: Duration) -> HelperLine {
+fn ask(
+    querier: &zenoh::query::Querier<'static>,
+    request: &RequestJson,
+    timeout: Duration,
+) -> HelperLine {
     let body = match serde_json::to_vec(request) {
         Ok(b) => b,
         Err(e) => return error_line(format!("cannot encode the request: {e}")),
@@ -164,8 +168,10 @@ fn ask(querier: &zenoh::query::Querier<'static>, request: &RequestJson, timeout:
             Ok(sample) => {
                 let bytes = sample.payload().to_bytes();
                 match serde_json::from_slice::<ResponseJson>(&bytes) {
-                    Ok(r) => HelperLine::Response(r),
-                    Err(e) => error_line(format!("servod-bridge answered something unreadable: {e}")),
+                    Ok(r) => HelperLine::Response(Box::new(r)),
+                    Err(e) => {
+                        error_line(format!("servod-bridge answered something unreadable: {e}"))
+                    }
                 }
             }
             Err(reply_error) => {

@@ -157,10 +157,7 @@ pub fn run(
             .name("publisher".into())
             .spawn(move || {
                 while let Ok(s) = sample_rx.recv() {
-                    match publisher
-                        .put(wire::telemetry_to_json(&s.telemetry))
-                        .wait()
-                    {
+                    match publisher.put(wire::telemetry_to_json(&s.telemetry)).wait() {
                         Ok(()) => counters.published.fetch_add(1, Ordering::Relaxed),
                         Err(_) => counters.publish_errors.fetch_add(1, Ordering::Relaxed),
                     };
@@ -230,7 +227,7 @@ fn serve_queries(
 #[derive(Debug, Clone, PartialEq)]
 pub enum Answer {
     /// A response (ok, or refused with a message).
-    Response(ResponseJson),
+    Response(Box<ResponseJson>),
     /// No response could be had (no servod, transport error).
     Error(String),
 }
@@ -306,11 +303,11 @@ pub fn decide(
     call: impl FnOnce(ControlRequest) -> Result<shm_types::ControlResponse>,
 ) -> Answer {
     let malformed = |id: u64, why: String| {
-        Answer::Response(ResponseJson::refusal(
+        Answer::Response(Box::new(ResponseJson::refusal(
             id,
             ResponseCode::Malformed,
             &format!("malformed control request: {why}"),
-        ))
+        )))
     };
     let Some(payload) = payload else {
         return malformed(0, "no payload (send a JSON request)".into());
@@ -332,11 +329,11 @@ pub fn decide(
             "refused a `{}` request: {message}",
             crate::access::command_name(code)
         );
-        return Answer::Response(ResponseJson::refusal(
+        return Answer::Response(Box::new(ResponseJson::refusal(
             json.id,
             ResponseCode::Refused,
             &message,
-        ));
+        )));
     }
     request.token = FixedText::default();
     match call(request) {
@@ -350,7 +347,7 @@ pub fn decide(
                 );
             }
             match ResponseJson::from_response(&response) {
-                Ok(r) => Answer::Response(r),
+                Ok(r) => Answer::Response(Box::new(r)),
                 Err(e) => Answer::Error(format!("servod answered something unreadable: {e}")),
             }
         }
@@ -449,12 +446,20 @@ mod tests {
 
     #[test]
     fn garbage_is_answered_as_malformed() {
-        for payload in [None, Some(&b"{not json"[..]), Some(&br#"{"format_version": 1, "request": "reboot"}"#[..])] {
+        for payload in [
+            None,
+            Some(&b"{not json"[..]),
+            Some(&br#"{"format_version": 1, "request": "reboot"}"#[..]),
+        ] {
             match decide(&config(Access::read_only()), payload, ok_daemon) {
                 Answer::Response(r) => {
                     assert_eq!(r.code, "malformed", "{payload:?}");
                     assert_eq!(r.format_version, FORMAT_VERSION, "versioned");
-                    assert!(r.message.starts_with("malformed control request"), "{}", r.message);
+                    assert!(
+                        r.message.starts_with("malformed control request"),
+                        "{}",
+                        r.message
+                    );
                 }
                 other => panic!("{payload:?}: expected malformed, got {other:?}"),
             }

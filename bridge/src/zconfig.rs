@@ -128,7 +128,10 @@ mod tests {
     #[test]
     fn the_bridge_listens_on_7447_unless_told_otherwise() {
         let c = build(&ZenohArgs::default(), Role::Bridge).expect("config");
-        assert!(get(&c, "listen/endpoints").contains("7447"), "default listen");
+        assert!(
+            get(&c, "listen/endpoints").contains("7447"),
+            "default listen"
+        );
         let args = ZenohArgs {
             listen: vec!["tcp/127.0.0.1:17447".into()],
             no_multicast_scouting: true,
@@ -141,7 +144,11 @@ mod tests {
             "flag wins: {}",
             get(&c, "listen/endpoints")
         );
-        assert_eq!(get(&c, "scouting/multicast/enabled"), "false", "scouting off");
+        assert_eq!(
+            get(&c, "scouting/multicast/enabled"),
+            "false",
+            "scouting off"
+        );
         assert_eq!(get(&c, "mode"), "\"peer\"", "mode");
     }
 
@@ -158,8 +165,16 @@ mod tests {
         };
         let c = build(&args, role).expect("config");
         assert_eq!(get(&c, "connect/timeout_ms"), "2500", "timeout");
-        assert_eq!(get(&c, "connect/exit_on_failure"), "true", "no endless retry");
-        assert_eq!(get(&c, "scouting/multicast/enabled"), "false", "no scouting");
+        assert_eq!(
+            get(&c, "connect/exit_on_failure"),
+            "true",
+            "no endless retry"
+        );
+        assert_eq!(
+            get(&c, "scouting/multicast/enabled"),
+            "false",
+            "no scouting"
+        );
     }
 
     #[test]

@@ -44,9 +44,9 @@ use daemon::task::TaskKind;
 use machine::{Machine, RtState};
 use report::{
     round3, Baselines, BenchConfig, BenchReport, FloorReport, MachineReport, PlantFigures,
-    RateReport, SampleReport, TelemetryReport, WarningInputs, NOMINAL_RATE_HZ, SCHEMA,
+    RateReport, SampleReport, TelemetryReport, WarningInputs, SCHEMA,
 };
-use rig::{RtArgs, Rig};
+use rig::{Rig, RtArgs};
 use shm_types::{
     ControlRequest, FixedText, JointState, JointVelocityCommand, RequestCode, SensorSample,
     Telemetry, MAX_POINTS,
@@ -169,7 +169,9 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
     })?;
     if let Some(n) = args.points {
         if !(1..=MAX_POINTS).contains(&n) {
-            return Err(bad(format!("--points must be in 1..={MAX_POINTS}, got {n}")));
+            return Err(bad(format!(
+                "--points must be in 1..={MAX_POINTS}, got {n}"
+            )));
         }
         if args.attach {
             return Err(bad(
@@ -294,7 +296,11 @@ struct Progress {
 
 impl Progress {
     fn update(&mut self, elapsed_s: f64, total_s: f64) {
-        if !self.tty || self.last.is_some_and(|l| l.elapsed() < Duration::from_millis(250)) {
+        if !self.tty
+            || self
+                .last
+                .is_some_and(|l| l.elapsed() < Duration::from_millis(250))
+        {
             return;
         }
         self.last = Some(Instant::now());
@@ -417,10 +423,7 @@ pub fn run(plan: &BenchPlan, namespace: &str, json: bool) -> Result<()> {
     if let Some(path) = &a.plot {
         let title = format!(
             "servod {} {} — {:.0} s on {}",
-            report.config.scheme,
-            report.config.task,
-            a.duration,
-            report.machine.machine.cpu_model
+            report.config.scheme, report.config.task, a.duration, report.machine.machine.cpu_model
         );
         // Periods sit near 1 ms and would flatten the latency curves: not drawn.
         if let Some(w) = plot::draw(path, &title, &hists[..5])? {
@@ -438,7 +441,12 @@ pub fn run(plan: &BenchPlan, namespace: &str, json: bool) -> Result<()> {
 }
 
 /// Starts (or finds) the pair, runs the window, stops the plant.
-fn measure(plan: &BenchPlan, ns: &str, log_dir: &std::path::Path, rig: &mut Rig) -> Result<Measured> {
+fn measure(
+    plan: &BenchPlan,
+    ns: &str,
+    log_dir: &std::path::Path,
+    rig: &mut Rig,
+) -> Result<Measured> {
     let a = &plan.args;
     let started = Instant::now();
     let plant_report = log_dir.join("viper-sim-run.json");
@@ -462,7 +470,12 @@ fn measure(plan: &BenchPlan, ns: &str, log_dir: &std::path::Path, rig: &mut Rig)
         .map(|s| s.to_string())
         .collect();
         servod_args.extend(plan.rt.flags());
-        rig.spawn("servod", &plan.servod, &servod_args, log_dir.join("servod.log"))?;
+        rig.spawn(
+            "servod",
+            &plan.servod,
+            &servod_args,
+            log_dir.join("servod.log"),
+        )?;
         let mut plant_args: Vec<String> = vec![
             "--namespace".into(),
             ns.into(),
@@ -474,7 +487,12 @@ fn measure(plan: &BenchPlan, ns: &str, log_dir: &std::path::Path, rig: &mut Rig)
             "warn".into(),
         ];
         plant_args.extend(plan.rt.flags());
-        rig.spawn("viper-sim", &plan.viper_sim, &plant_args, log_dir.join("viper-sim.log"))?;
+        rig.spawn(
+            "viper-sim",
+            &plan.viper_sim,
+            &plant_args,
+            log_dir.join("viper-sim.log"),
+        )?;
     }
     let session = Session::open(ns)?;
     let control = session.control()?;
@@ -500,9 +518,12 @@ fn measure(plan: &BenchPlan, ns: &str, log_dir: &std::path::Path, rig: &mut Rig)
         sensor: None,
     };
     if keep_streams || keep_pairs {
-        readers.joint = Some(open_when_ready("viper-sim joint state", rig, started, || {
-            Sub::open(&session, &names.joint_state)
-        })?);
+        readers.joint = Some(open_when_ready(
+            "viper-sim joint state",
+            rig,
+            started,
+            || Sub::open(&session, &names.joint_state),
+        )?);
     }
     if keep_pairs {
         readers.sensor = Some(open_when_ready("viper-sim sensor", rig, started, || {
@@ -612,7 +633,10 @@ fn wait_for_status(
     loop {
         rig.check_alive()?;
         check_interrupt()?;
-        let error = match control.call(ControlRequest::new(RequestCode::Status), rpc::RESPONSE_TIMEOUT) {
+        let error = match control.call(
+            ControlRequest::new(RequestCode::Status),
+            rpc::RESPONSE_TIMEOUT,
+        ) {
             Ok(response) => {
                 rpc::check(&response)?;
                 return Ok(());
@@ -662,7 +686,13 @@ fn assemble(
         None => (m.collector.reconstructed_end_to_end(), "servoctl"),
     };
     let c = &m.collector;
-    let r = c.rate();
+    let period_ns = if m.status.period_ns > 0 {
+        m.status.period_ns
+    } else {
+        FLOOR_PERIOD_NS
+    };
+    let nominal_rate_hz = 1e9 / period_ns as f64;
+    let r = c.rate(period_ns);
     let features = match plan.kind {
         TaskKind::Pbvs => Some(6),
         TaskKind::Ibvs if m.n_points > 0 => Some(2 * m.n_points),
@@ -696,8 +726,9 @@ fn assemble(
         window_s: round3(r.span_s),
         rate_hz: round3(r.rate_hz),
         mean_period_ns: (r.mean_period_ns * 1e3).round() / 1e3,
-        deadline_rate_hz: round3(r.deadline_rate_hz),
-        within_1_percent: (r.rate_hz - NOMINAL_RATE_HZ).abs() <= 0.01 * NOMINAL_RATE_HZ,
+        deadline_drift_ns: r.deadline_drift_ns,
+        nominal_rate_hz,
+        within_1_percent: (r.rate_hz - nominal_rate_hz).abs() <= 0.01 * nominal_rate_hz,
     };
     let jitter = Distribution::of(&c.wake_jitter);
     let floor_jitter = Distribution::of(&m.floor.wake_jitter);

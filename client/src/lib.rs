@@ -9,5 +9,7 @@
 
 pub mod output;
 pub mod rpc;
+// `Reader::next` is fallible (`Result<Option<T>>`), so it is not an `Iterator`.
+#[allow(clippy::should_implement_trait)]
 pub mod telemetry;
 pub mod wire;

@@ -55,9 +55,10 @@ pub fn run(action: Action, remote: &Remote, json: bool) -> Result<Outcome> {
                 .status;
             Outcome::Status(StatusReport::new(ns, &status))
         }
-        Action::Ack { request, what } => {
-            Outcome::Ack(AckReport::new(what, &Helper::control(remote)?.request(request)?))
-        }
+        Action::Ack { request, what } => Outcome::Ack(AckReport::new(
+            what,
+            &Helper::control(remote)?.request(request)?,
+        )),
         Action::Params { scheme } => {
             let params = Helper::control(remote)?.params(&scheme)?;
             Outcome::Params(params.iter().map(ParamRow::from).collect())
@@ -117,9 +118,12 @@ impl Helper {
     fn spawn(remote: &Remote, mode: &str) -> Result<Self> {
         let path = helper_path();
         let mut command = Command::new(&path);
-        command
-            .arg("remote")
-            .args(["--connect", remote.endpoint, "--namespace", remote.namespace]);
+        command.arg("remote").args([
+            "--connect",
+            remote.endpoint,
+            "--namespace",
+            remote.namespace,
+        ]);
         if let Some(f) = remote.token_file {
             command.arg("--token-file").arg(f);
         }

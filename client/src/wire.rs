@@ -547,7 +547,7 @@ impl std::error::Error for RemoteError {}
 #[serde(rename_all = "snake_case")]
 pub enum HelperLine {
     /// The answer to one request line (`control` mode).
-    Response(ResponseJson),
+    Response(Box<ResponseJson>),
     /// One telemetry sample (`watch` mode), a `servoctl watch --json` record.
     Telemetry(serde_json::Value),
     /// The helper cannot go on; it exits after this line.
@@ -597,10 +597,20 @@ mod tests {
         let r = sample_request();
         let json = serde_json::to_string(&RequestJson::from_request(&r).expect("to json"))
             .expect("serialize");
-        assert!(json.contains("\"request\":\"set_param\""), "named code: {json}");
-        assert!(json.contains("\"inf\""), "infinity kept as a string: {json}");
+        assert!(
+            json.contains("\"request\":\"set_param\""),
+            "named code: {json}"
+        );
+        assert!(
+            json.contains("\"inf\""),
+            "infinity kept as a string: {json}"
+        );
         let back: RequestJson = serde_json::from_str(&json).expect("parse");
-        assert_eq!(back.to_request().expect("to payload"), r, "lossless round trip");
+        assert_eq!(
+            back.to_request().expect("to payload"),
+            r,
+            "lossless round trip"
+        );
     }
 
     #[test]
@@ -621,10 +631,9 @@ mod tests {
 
     #[test]
     fn a_minimal_hand_written_request_is_accepted() {
-        let j: RequestJson = serde_json::from_str(
-            r#"{"format_version": 1, "request": "switch", "name": "gpm"}"#,
-        )
-        .expect("optional fields default");
+        let j: RequestJson =
+            serde_json::from_str(r#"{"format_version": 1, "request": "switch", "name": "gpm"}"#)
+                .expect("optional fields default");
         let r = j.to_request().expect("valid");
         assert_eq!(r.code, RequestCode::Switch.code(), "switch code");
         assert_eq!(r.name.as_str(), Some("gpm"), "name");
@@ -635,10 +644,16 @@ mod tests {
         let mut j = RequestJson::from_request(&sample_request()).expect("json");
         j.request = "reboot".into();
         let e = j.to_request().expect_err("unknown request");
-        assert!(e.0.contains("known: status, switch"), "lists the known ones: {e}");
+        assert!(
+            e.0.contains("known: status, switch"),
+            "lists the known ones: {e}"
+        );
         let mut j = RequestJson::from_request(&sample_request()).expect("json");
         j.name = "x".repeat(49);
-        assert!(j.to_request().is_err(), "a name beyond FixedText<48> is not truncated");
+        assert!(
+            j.to_request().is_err(),
+            "a name beyond FixedText<48> is not truncated"
+        );
         let mut j = RequestJson::from_request(&sample_request()).expect("json");
         j.format_version = FORMAT_VERSION + 1;
         let e = j.to_request().expect_err("other version");
@@ -718,9 +733,15 @@ mod tests {
             message: "no bridge".into(),
         }))
         .expect("json");
-        assert_eq!(line, r#"{"error":{"message":"no bridge"}}"#, "externally tagged");
+        assert_eq!(
+            line, r#"{"error":{"message":"no bridge"}}"#,
+            "externally tagged"
+        );
         let parsed: HelperLine =
             serde_json::from_str(r#"{"telemetry":{"seq":1}}"#).expect("telemetry line");
-        assert!(matches!(parsed, HelperLine::Telemetry(_)), "telemetry variant");
+        assert!(
+            matches!(parsed, HelperLine::Telemetry(_)),
+            "telemetry variant"
+        );
     }
 }

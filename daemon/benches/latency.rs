@@ -62,13 +62,6 @@ fn main() {
     println!("| group | case | J | median µs | p99 µs |");
     println!("|---|---|---|---|---|");
 
-    for m in SIZES {
-        let scene = Scene::new(m);
-        let mut svd = Svd::new(DIMS.max_task, 6);
-        daemon::control::small_svd::DBG_SWEEPS.store(0, std::sync::atomic::Ordering::Relaxed);
-        svd.decompose(scene.j.as_ref()).unwrap();
-        println!("m={m} sweeps={} sigma={:?}", daemon::control::small_svd::DBG_SWEEPS.load(std::sync::atomic::Ordering::Relaxed), svd.singular_values());
-    }
     let mut registry = Registry::new(DIMS);
     for m in SIZES {
         let scene = Scene::new(m);
@@ -94,22 +87,42 @@ fn main() {
         let mut pinv = Mat::<f64>::zeros(6, m);
         let e: Vec<f64> = (0..m).map(|i| 1e-2 * (i as f64).sin()).collect();
         let mut x = [0.0; 6];
-        table.case("SVD + J⁺e", "daemon linalg::Svd decompose + solve", m, || {
-            let _ = black_box(svd.decompose(black_box(j)));
-            black_box(svd.solve(DEFAULT_RCOND, &e, &mut x));
-        });
-        table.case("SVD + J⁺", "daemon linalg::Svd decompose + pinv_into", m, || {
-            let _ = black_box(svd.decompose(black_box(j)));
-            black_box(svd.pinv_into(DEFAULT_RCOND, pinv.as_mut()));
-        });
+        table.case(
+            "SVD + J⁺e",
+            "daemon linalg::Svd decompose + solve",
+            m,
+            || {
+                let _ = black_box(svd.decompose(black_box(j)));
+                black_box(svd.solve(DEFAULT_RCOND, &e, &mut x));
+            },
+        );
+        table.case(
+            "SVD + J⁺",
+            "daemon linalg::Svd decompose + pinv_into",
+            m,
+            || {
+                let _ = black_box(svd.decompose(black_box(j)));
+                black_box(svd.pinv_into(DEFAULT_RCOND, pinv.as_mut()));
+            },
+        );
         let mut faer = FaerPinv::new(m, 6);
-        table.case("SVD + J⁺", "faer 0.24 no-alloc svd + pseudoinverse", m, || {
-            black_box(faer.run(black_box(j)));
-        });
+        table.case(
+            "SVD + J⁺",
+            "faer 0.24 no-alloc svd + pseudoinverse",
+            m,
+            || {
+                black_box(faer.run(black_box(j)));
+            },
+        );
         let d = common::to_dmatrix(j);
-        table.case("SVD + J⁺", "nalgebra DMatrix svd + pseudo_inverse", m, || {
-            black_box(common::nalgebra_pinv_dyn(black_box(&d)));
-        });
+        table.case(
+            "SVD + J⁺",
+            "nalgebra DMatrix svd + pseudo_inverse",
+            m,
+            || {
+                black_box(common::nalgebra_pinv_dyn(black_box(&d)));
+            },
+        );
         macro_rules! fixed {
             ($($m:literal),*) => {
                 match m {
@@ -129,28 +142,51 @@ fn main() {
     let scene = Scene::new(96);
     let r6 = Mat::<f64>::from_fn(6, 6, |i, k| if i <= k { scene.j[(i, k)] } else { 0.0 });
     let mut faer6 = FaerPinv::new(6, 6);
-    table.case("6×6 core", "faer 0.24 svd + pseudoinverse of a 6×6", 6, || {
-        black_box(faer6.run(black_box(r6.as_ref())));
-    });
-    for (rows, a) in [(6, r6.clone()), (96, scene.j.clone())] {
+    table.case(
+        "6×6 core",
+        "faer 0.24 svd + pseudoinverse of a 6×6",
+        6,
+        || {
+            black_box(faer6.run(black_box(r6.as_ref())));
+        },
+    );
+    let diag = Mat::<f64>::from_fn(6, 6, |i, k| if i == k { 6.0 - i as f64 } else { 0.0 });
+    let diag96 = Mat::<f64>::from_fn(96, 6, |i, k| if i == k { 6.0 - i as f64 } else { 0.0 });
+    for (rows, a) in [
+        (6, r6.clone()),
+        (96, scene.j.clone()),
+        (6, diag),
+        (96, diag96),
+    ] {
         let ld = rows;
-        let src: Vec<f64> = (0..6).flat_map(|c| (0..rows).map(move |r| (r, c))).map(|(r, c)| a[(r, c)]).collect();
+        let src: Vec<f64> = (0..6)
+            .flat_map(|c| (0..rows).map(move |r| (r, c)))
+            .map(|(r, c)| a[(r, c)])
+            .collect();
         let mut b = src.clone();
         let (mut sig, mut right) = ([0.0; 6], [0.0; 36]);
-        table.case("6×6 core", "small_svd::svd_tall alone (no U)", rows, || {
-            b.copy_from_slice(&src);
-            let _ = black_box(daemon::control::small_svd::svd_tall(
-                &mut b, ld, rows, 6, &mut sig, &mut right, 6,
-            ));
-        });
+        table.case(
+            "6×6 core",
+            "small_svd::svd_tall alone (no U)",
+            rows,
+            || {
+                b.copy_from_slice(&src);
+                let _ = black_box(daemon::control::small_svd::svd_tall(
+                    &mut b, ld, rows, 6, &mut sig, &mut right, 6,
+                ));
+            },
+        );
     }
     let mut svd6 = Svd::new(6, 6);
     svd6.warm_up();
     let mut p6 = Mat::<f64>::zeros(6, 6);
-    table.case("6×6 core", "daemon linalg::Svd decompose + pinv_into of a 6×6", 6, || {
-        let _ = black_box(svd6.decompose(black_box(r6.as_ref())));
-        black_box(svd6.pinv_into(DEFAULT_RCOND, p6.as_mut()));
-    });
+    table.case(
+        "6×6 core",
+        "daemon linalg::Svd decompose + pinv_into of a 6×6",
+        6,
+        || {
+            let _ = black_box(svd6.decompose(black_box(r6.as_ref())));
+            black_box(svd6.pinv_into(DEFAULT_RCOND, p6.as_mut()));
+        },
+    );
 }
-#[allow(dead_code)]
-fn dbg_sweeps() {}

@@ -48,6 +48,8 @@ pub struct Counters {
     pub rejected_samples: u64,
     pub missed_deadlines: u64,
     pub worst_compute_ns: u64,
+    /// Ticks whose command was scaled down to the joint speed limits.
+    pub saturated_ticks: u64,
 }
 
 /// The daemon's state machine around the control laws.
@@ -163,6 +165,9 @@ impl Controller {
         };
         if fault == 0 {
             self.blend(&mut dq);
+            if saturate(&mut dq, self.builder.dq_max()) {
+                self.counters.saturated_ticks += 1;
+            }
         } else {
             self.enter_fault();
         }
@@ -204,13 +209,28 @@ impl Controller {
                 };
             }
         }
-        if !self.config.lockstep {
+        let max_age = self.config.max_sample_age_ns;
+        if self.config.lockstep {
+            // Lockstep has no wall clock: a sensor sample is current only
+            // if it was taken with this joint sample (a frozen camera keeps
+            // an old `joint_seq`).
+            if s.joint_seq != j.seq {
+                bits |= fault::SENSOR_STALE;
+            }
+        } else {
             let age = |stamp: u64| now_ns.saturating_sub(stamp);
-            if age(j.stamp_ns) > self.config.max_sample_age_ns {
+            if age(j.stamp_ns) > max_age {
                 bits |= fault::JOINT_STALE;
             }
-            if age(s.stamp_ns) > self.config.max_sample_age_ns {
+            if age(s.stamp_ns) > max_age {
                 bits |= fault::SENSOR_STALE;
+            }
+            // One clock for every process: a stamp from the future would
+            // never age, so it cannot be trusted.
+            if j.stamp_ns > now_ns.saturating_add(max_age)
+                || s.stamp_ns > now_ns.saturating_add(max_age)
+            {
+                bits |= fault::MALFORMED;
             }
         }
         if bits == 0 && j.plant_state != PlantState::VelocityControl.code() {
@@ -386,6 +406,17 @@ impl Controller {
                 )
             }
         };
+        if req.choice.as_str().is_none() {
+            // An unreadable choice must not fall back to a numeric `value`.
+            return reply(
+                resp,
+                ResponseCode::Malformed,
+                format_args!(
+                    "malformed request: choice.len = {} is beyond capacity or not UTF-8",
+                    req.choice.len
+                ),
+            );
+        }
         match code {
             RequestCode::Status => {}
             RequestCode::Switch => self.switch(req.name.as_str().unwrap_or(""), resp),
@@ -603,6 +634,29 @@ impl Controller {
     pub fn command_norm(&self) -> f64 {
         norm(&self.command.dq)
     }
+}
+
+/// Scales `dq` uniformly so that no joint exceeds its maximum speed (the
+/// direction of motion is kept, as the plant's servo does). Entries beyond
+/// `dq_max.len()` are zeroed. Returns true when the command was scaled.
+fn saturate(dq: &mut [f64; MAX_DOF], dq_max: &[f64]) -> bool {
+    let n = dq_max.len().min(MAX_DOF);
+    let mut scale: f64 = 1.0;
+    for (v, max) in dq.iter().zip(dq_max) {
+        if v.abs() > *max {
+            scale = scale.min(max / v.abs());
+        }
+    }
+    for v in dq.iter_mut().skip(n) {
+        *v = 0.0;
+    }
+    if scale >= 1.0 {
+        return false;
+    }
+    for v in dq.iter_mut() {
+        *v *= scale;
+    }
+    true
 }
 
 fn reply(resp: &mut ControlResponse, code: ResponseCode, msg: core::fmt::Arguments) {

@@ -95,6 +95,8 @@ pub struct TaskBuilder {
     q: [f64; MAX_DOF],
     q_min: [f64; MAX_DOF],
     q_max: [f64; MAX_DOF],
+    /// Maximum joint speeds of the robot model of the last build.
+    dq_max: [f64; MAX_DOF],
     e: [f64; MAX_TASK],
     j: Mat<f64>,
     j_desired: Mat<f64>,
@@ -132,6 +134,7 @@ impl TaskBuilder {
             q: [0.0; MAX_DOF],
             q_min: [0.0; MAX_DOF],
             q_max: [0.0; MAX_DOF],
+            dq_max: [0.0; MAX_DOF],
             e: [0.0; MAX_TASK],
             j: Mat::zeros(MAX_TASK, MAX_DOF),
             j_desired: Mat::zeros(MAX_TASK, MAX_DOF),
@@ -170,16 +173,33 @@ impl TaskBuilder {
         (&self.q_min[..self.n], &self.q_max[..self.n])
     }
 
+    /// Maximum joint speeds (rad/s or m/s) of the robot model of the last
+    /// build: the daemon never commands more (the plant saturates at the
+    /// same values).
+    pub fn dq_max(&self) -> &[f64] {
+        &self.dq_max[..self.n]
+    }
+
     /// Fills every buffer from validated samples. Returns fault bits when the
     /// samples cannot make a task (then nothing may be computed).
     pub fn build(&mut self, joint: &JointState, sensor: &SensorSample) -> Result<(), u32> {
         let code = RobotCode::try_from(joint.robot).map_err(|_| fault::MALFORMED)?;
+        // Finite is checked by `validate`; a projection also needs positive
+        // focal lengths and image sizes.
+        let usable = |c: &shm_types::CameraIntrinsics| {
+            c.px > 0.0 && c.py > 0.0 && c.width_px > 0.0 && c.height_px > 0.0
+        };
+        if !usable(&sensor.camera) || (sensor.n_markers > 0 && !usable(&sensor.fixed_camera)) {
+            return Err(fault::MALFORMED);
+        }
         self.n = (joint.n_joints as usize).min(MAX_DOF);
         self.q = [0.0; MAX_DOF];
         self.q[..self.n].copy_from_slice(&joint.q[..self.n]);
         self.q_min[..self.n].copy_from_slice(&joint.q_min[..self.n]);
         self.q_max[..self.n].copy_from_slice(&joint.q_max[..self.n]);
         let robot = self.robots.get(code);
+        self.dq_max = [0.0; MAX_DOF];
+        self.dq_max[..self.n].copy_from_slice(&robot.dq_max()[..self.n]);
         let e_j_e = robot.e_j_e(&self.q);
         let f_j_e = robot.f_j_e(&self.q);
         let f_m_e = robot.f_m_e(&self.q);

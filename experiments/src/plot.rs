@@ -212,7 +212,8 @@ fn draw(p: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::Shift>) ->
         .y_desc(p.y_label.as_str())
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 15))
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(TRANSPARENT)
+        .bold_line_style(RGBColor(225, 225, 225))
         .draw()
         .map_err(draw_error)?;
     for &g in &p.guides {

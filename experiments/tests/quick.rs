@@ -1,15 +1,40 @@
 //! WIP exploration
-use experiments::scenarios::marchand1996::*;
+use experiments::scenarios::kermorgant2011::*;
 
 #[test]
 #[ignore]
-fn explore_marchand() {
-    let args: Vec<f64> = std::env::var("PT").unwrap_or("0.25,-0.15".into()).split(',').map(|s| s.parse().unwrap()).collect();
-    let table = std::env::var("TABLE").unwrap_or("1".into());
-    let (q0, strategies) = if table == "1" { (Q_INIT_TABLE1, vec![Strategy::None, Strategy::Position, Strategy::Velocity, Strategy::Thresholds]) } else { (Q_INIT_TABLE2, vec![Strategy::None, Strategy::Global, Strategy::Thresholds]) };
-    for s in strategies {
-        let t0 = std::time::Instant::now();
-        let r = servo(s, &q0, [args[0], args[1], 1.0], 60.0).unwrap();
-        println!("{:?}: conv {} t {:.1} err {:.1} ({:.1},{:.1}) hit {:?} q {:?} hs {:.4}->{:.4} wall {:.2}s", s, r.converged, r.time_s, r.final_error_px, r.final_error_uv_px[0], r.final_error_uv_px[1], r.joints_at_limit, r.q_final_paper_units.map(|v| v.round()), r.h_s_start, r.h_s_end, t0.elapsed().as_secs_f64());
+fn explore_rotation() {
+    let t0 = std::time::Instant::now();
+    let r = rotation(true).unwrap();
+    for run in [&r.no_avoidance, &r.one_limit, &r.two_limits] {
+        println!("{}: conv {} t {:.2} err {:.2} hit {} maxw {:.5} alpha {:.2} q1 {:?} q2 {:?} last1 {:.2} last2 {:.2}", run.name, run.converged, run.time_s, run.final_error_px, run.limit_hit, run.max_weight, run.max_alpha, run.joint_extremes(0), run.joint_extremes(1), run.last_active_s(0), run.last_active_s(1));
     }
+    println!("retreat {:.3} exc2 {:.5} wall {:.1}", r.retreat_m, r.joint2_excursion_m, t0.elapsed().as_secs_f64());
+}
+
+#[test]
+#[ignore]
+fn explore_sweep() {
+    let n: usize = std::env::var("N").unwrap_or("8".into()).parse().unwrap();
+    let t0 = std::time::Instant::now();
+    let q0s = sweep_initial_positions(n);
+    let items: Vec<(usize,[f64;6])> = q0s.into_iter().enumerate().collect();
+    let runs = experiments::scenarios::sweep::parallel_map(&items, 2, false, "x", |(i,q)| {
+        let mut sim = experiments::Sim::new(sweep_config(q)).unwrap();
+        let o = sim.run(6000, 0.5, |_| {});
+        (*i, o)
+    });
+    for (i, o) in &runs { println!("{i}: conv {} ticks {} err {:.2} hit {} w {:.4} a {:.2}", o.converged, o.ticks, o.final_error_px, o.limit_hit, o.max_weight, o.max_alpha); }
+    println!("wall {:.1}", t0.elapsed().as_secs_f64());
+}
+
+#[test]
+#[ignore]
+fn explore_rotation_trace() {
+    let r = rotation(true).unwrap();
+    let run = &r.one_limit;
+    let t = &run.trace;
+    let cols = ["t_s","q1","q2","q3","q4","q5","q6","error_px","h1","alpha","dq1"];
+    println!("{:?} lim {:?} {:?}", cols, run.q_min, run.q_max);
+    for (k,row) in t.rows.iter().enumerate() { if k % 20 == 0 { let v: Vec<String> = cols.iter().map(|c| format!("{:.4}", row[t.index(c).unwrap()])).collect(); println!("{}", v.join(" ")); } }
 }

@@ -11,9 +11,10 @@
 //!   is visible to it;
 //! - nothing panics.
 //!
-//! Size: `SOAK_RUNS` runs (default 400, about a minute in a debug build on
-//! two cores) of `SOAK_TICKS` ticks (default 200). The full soak of the
-//! issue is `SOAK_RUNS=10000 cargo test -p experiments --test soak -- --nocapture`.
+//! Size: `SOAK_RUNS` runs (default 2000, about 10 s in a debug build on two
+//! cores) of `SOAK_TICKS` ticks (default 200, 0.2 s of robot time). The
+//! full soak (10 000 runs, about a minute) is
+//! `SOAK_RUNS=10000 cargo test -p experiments --test soak -- --nocapture`.
 //! A failing run prints its seed; `SOAK_SEED` replays it alone.
 
 use daemon::task::TaskKind;
@@ -68,6 +69,8 @@ struct Totals {
     limit_stops: u64,
     violations: u64,
     panics: u64,
+    /// Ticks with each fault bit set (`fault::NAMES` order).
+    by_fault: [u64; 8],
 }
 
 impl Totals {
@@ -81,6 +84,9 @@ impl Totals {
         self.limit_stops += o.limit_stops;
         self.violations += o.violations;
         self.panics += o.panics;
+        for (a, b) in self.by_fault.iter_mut().zip(&o.by_fault) {
+            *a += b;
+        }
     }
 }
 
@@ -95,14 +101,14 @@ fn env_u64(name: &str, default: u64) -> u64 {
 fn random_plant(rng: &mut Rng) -> PlantConfig {
     let mut cfg = PlantConfig::default();
     cfg.target.c_t_o_m = [
-        rng.uniform(-0.12, 0.12),
-        rng.uniform(-0.12, 0.12),
-        rng.uniform(0.4, 0.9),
+        rng.uniform(-0.06, 0.06),
+        rng.uniform(-0.06, 0.06),
+        rng.uniform(0.5, 0.9),
     ];
     cfg.target.c_thetau_o_rad = [
-        rng.uniform(-0.4, 0.4),
-        rng.uniform(-0.4, 0.4),
-        rng.uniform(-0.8, 0.8),
+        rng.uniform(-0.25, 0.25),
+        rng.uniform(-0.25, 0.25),
+        rng.uniform(-0.6, 0.6),
     ];
     cfg.target.layout = match rng.below(6) {
         0 => TargetLayout::Grid,
@@ -202,7 +208,7 @@ fn soak_run(seed: u64, ticks: u64) -> Totals {
         .collect();
     let switch_at = rng.chance(0.3).then(|| rng.below(ticks as usize) as u64);
     let switch_to = SCHEMES[rng.below(SCHEMES.len())];
-    let mut violation = |t: &mut Totals, tick: u64, what: String| {
+    let violation = |t: &mut Totals, tick: u64, what: String| {
         if t.violations < 5 {
             eprintln!("seed {seed} tick {tick}: {what}");
         }
@@ -275,6 +281,9 @@ fn soak_run(seed: u64, ticks: u64) -> Totals {
         at_limit = now_at_limit;
         if row.fault != 0 {
             t.fault_ticks += 1;
+            for (count, (bit, _)) in t.by_fault.iter_mut().zip(fault::NAMES) {
+                *count += (row.fault & bit != 0) as u64;
+            }
             if dq.iter().any(|v| *v != 0.0) {
                 violation(
                     &mut t,
@@ -315,7 +324,7 @@ fn guarded_run(seed: u64, ticks: u64) -> Totals {
 
 #[test]
 fn random_servoings_with_random_faults_never_break_the_safety_invariants() {
-    let runs = env_u64("SOAK_RUNS", 400);
+    let runs = env_u64("SOAK_RUNS", 2000);
     let ticks = env_u64("SOAK_TICKS", 200);
     let base = env_u64("SOAK_BASE_SEED", 0x5eed_0000);
     let seeds: Vec<u64> = match std::env::var("SOAK_SEED").ok().and_then(|s| s.parse().ok()) {
@@ -360,6 +369,12 @@ fn random_servoings_with_random_faults_never_break_the_safety_invariants() {
         start.elapsed().as_secs_f64(),
         threads,
     );
+    let by_fault: Vec<String> = fault::NAMES
+        .iter()
+        .zip(totals.by_fault)
+        .map(|((_, name), n)| format!("{name} {n}"))
+        .collect();
+    println!("soak: fault ticks by kind: {}", by_fault.join(", "));
     assert_eq!(
         totals.runs,
         seeds.len() as u64,

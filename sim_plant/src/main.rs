@@ -212,7 +212,10 @@ fn run(args: &Args, mut plant: Plant) -> anyhow::Result<()> {
     tracing::info!("viper-sim stopped");
     report(&plant, &io, &stats);
     if let Some(path) = &args.latency_out {
-        write_report(path, &PlantRunReport::new(&stats, &plant, &grant, args.lockstep))?;
+        write_report(
+            path,
+            &PlantRunReport::new(&stats, &plant, &grant, args.lockstep),
+        )?;
     }
     Ok(())
 }

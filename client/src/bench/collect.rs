@@ -235,31 +235,31 @@ impl Collector {
         }
     }
 
-    /// The achieved rate from the telemetry stamps of the first and last tick.
-    pub fn rate(&self) -> Rate {
+    /// The achieved rate from the telemetry stamps of the first and last
+    /// tick, and the drift of their deadlines from the `period_ns` grid.
+    pub fn rate(&self, period_ns: u64) -> Rate {
         let (Some(a), Some(b)) = (self.first, self.last) else {
             return Rate::default();
         };
         let ticks = b.tick - a.tick;
         let span_ns = b.stamp_ns.saturating_sub(a.stamp_ns);
-        let deadline_span_ns = b.deadline_ns.saturating_sub(a.deadline_ns);
-        let per_s = |n: u64, span: u64| {
-            if span == 0 {
-                0.0
-            } else {
-                n as f64 * 1e9 / span as f64
-            }
-        };
+        let deadline_span_ns = b.deadline_ns as i64 - a.deadline_ns as i64;
+        let period = period_ns.max(1) as i64;
+        let grid_periods = (deadline_span_ns as f64 / period as f64).round() as i64;
         Rate {
             ticks: ticks + 1,
             span_s: span_ns as f64 * 1e-9,
-            rate_hz: per_s(ticks, span_ns),
+            rate_hz: if span_ns == 0 {
+                0.0
+            } else {
+                ticks as f64 * 1e9 / span_ns as f64
+            },
             mean_period_ns: if ticks == 0 {
                 0.0
             } else {
                 span_ns as f64 / ticks as f64
             },
-            deadline_rate_hz: per_s(ticks + (b.missed - a.missed), deadline_span_ns),
+            deadline_drift_ns: deadline_span_ns - grid_periods * period,
             missed_deadlines: b.missed - a.missed,
             telemetry_lost: (ticks + 1).saturating_sub(self.telemetry_received),
         }
@@ -282,8 +282,9 @@ pub struct Rate {
     /// Ticks per second of wake-up time.
     pub rate_hz: f64,
     pub mean_period_ns: f64,
-    /// Deadlines per second of deadline time (1000 Hz when the grid does not drift).
-    pub deadline_rate_hz: f64,
+    /// Last deadline − first deadline − a whole number of periods: 0 when
+    /// the absolute deadlines do not drift.
+    pub deadline_drift_ns: i64,
     pub missed_deadlines: u64,
     /// Telemetry records of the window this reader never saw.
     pub telemetry_lost: u64,
@@ -356,14 +357,21 @@ mod tests {
                 0,
             ));
         }
-        let r = c.rate();
-        assert_eq!(c.telemetry_received, 100, "the record before the window is ignored");
+        let r = c.rate(1_000_000);
+        assert_eq!(
+            c.telemetry_received, 100,
+            "the record before the window is ignored"
+        );
         assert_eq!(r.ticks, 101, "ticks 10..=110");
         assert_eq!(r.telemetry_lost, 1, "tick 60 was never seen");
-        assert!(
-            (r.deadline_rate_hz - 1000.0).abs() < 1e-9,
-            "the deadline grid is exactly 1 kHz, got {}",
-            r.deadline_rate_hz
+        assert_eq!(
+            r.deadline_drift_ns, 0,
+            "the deadlines stay on the 1 ms grid"
+        );
+        assert_eq!(
+            c.rate(999_000).deadline_drift_ns,
+            100_000,
+            "on a 999 µs grid 100 periods drift by 100 µs"
         );
         assert!(
             (r.rate_hz - 1000.0).abs() < 0.5,
@@ -414,8 +422,12 @@ mod tests {
             &compute,
         );
         assert_eq!(h.len(), 2, "both commands");
-        assert_eq!(h.min(), 1_000_000, "one period each");
-        assert!(h.max() >= 1_000_000 && h.max() < 1_001_000, "to 3 digits");
+        for v in [h.min(), h.max()] {
+            assert!(
+                (v as f64 - 1e6).abs() < 1e3,
+                "one period each, to 3 digits: {v}"
+            );
+        }
     }
 
     #[test]

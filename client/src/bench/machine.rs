@@ -106,7 +106,11 @@ impl RtState {
             (true, false) => format!("{name} REFUSED"),
         };
         [
-            one("SCHED_FIFO", self.requested.sched_fifo, self.granted.sched_fifo),
+            one(
+                "SCHED_FIFO",
+                self.requested.sched_fifo,
+                self.granted.sched_fifo,
+            ),
             one("mlockall", self.requested.mlockall, self.granted.mlockall),
             one("affinity", self.requested.affinity, self.granted.affinity),
         ]
@@ -142,7 +146,10 @@ mod tests {
     #[test]
     fn rt_bits_decode_like_the_daemon_status() {
         let s = RtState::from_bits(0b011, 0b010);
-        assert!(s.requested.sched_fifo && s.requested.mlockall, "asked for both");
+        assert!(
+            s.requested.sched_fifo && s.requested.mlockall,
+            "asked for both"
+        );
         assert!(
             !s.granted.sched_fifo && s.granted.mlockall,
             "got only mlockall"

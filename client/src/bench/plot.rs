@@ -2,9 +2,10 @@
 //! HdrHistogram plot: x = percentile on a "nines" axis, −log10(1 − p), so
 //! 90 %, 99 %, 99.9 % are evenly spaced; y = latency in µs, log scale).
 //!
-//! Text (axes, legend) needs a system font through plotters' `ttf` feature;
-//! when none can be loaded the plot is drawn again without text and a
-//! warning says so (the colours are listed in it).
+//! Text (axes, legend) uses the DejaVu Sans that `experiments::plot`
+//! embeds and registers (`register_fonts`), so no system font is needed;
+//! should drawing text still fail, the plot is drawn again without text and
+//! a warning says so (the colours are listed in it).
 
 use super::stats::Named;
 use anyhow::{anyhow, Result};
@@ -56,7 +57,10 @@ fn nines(k: u64, n: u64, x_last: f64) -> f64 {
 /// Draws the curves into `path` (PNG). Returns a warning when the text had
 /// to be left out.
 pub fn draw(path: &Path, title: &str, series: &[Named<'_>]) -> Result<Option<String>> {
-    match draw_with(path, title, series, true) {
+    let with_text = experiments::plot::register_fonts()
+        .map_err(|e| e.to_string())
+        .and_then(|()| draw_with(path, title, series, true));
+    match with_text {
         Ok(()) => Ok(None),
         Err(first) => {
             draw_with(path, title, series, false)
@@ -92,7 +96,7 @@ fn draw_with(path: &Path, title: &str, series: &[Named<'_>], text: bool) -> Resu
     builder.margin(20);
     if text {
         builder
-            .caption(title, ("sans-serif", 22))
+            .caption(title, (experiments::plot::FONT, 22))
             .x_label_area_size(45)
             .y_label_area_size(70);
     } else {
@@ -108,22 +112,18 @@ fn draw_with(path: &Path, title: &str, series: &[Named<'_>], text: bool) -> Resu
             .y_desc("latency (µs)")
             .x_labels(x_max as usize + 1)
             .x_label_formatter(&|x| format!("{}%", 100.0 * (1.0 - 10f64.powf(-x))))
+            .y_label_formatter(&|y| format!("{y}"))
             .draw()
             .map_err(|e| e.to_string())?;
     } else {
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .disable_y_mesh()
-            .x_labels(0)
-            .y_labels(0)
-            .draw()
-            .map_err(|e| e.to_string())?;
-        // Gridlines at each nine, since there are no labels.
+        // No mesh (its axes measure text): gridlines at each nine instead.
         for k in 1..(x_max as usize) {
             let x = k as f64;
             chart
-                .draw_series(LineSeries::new([(x, y_min), (x, y_max)], &RGBColor(200, 200, 200)))
+                .draw_series(LineSeries::new(
+                    [(x, y_min), (x, y_max)],
+                    &RGBColor(200, 200, 200),
+                ))
                 .map_err(|e| e.to_string())?;
         }
     }
@@ -134,9 +134,9 @@ fn draw_with(path: &Path, title: &str, series: &[Named<'_>], text: bool) -> Resu
             .map_err(|e| e.to_string())?;
         if text {
             let colour = *colour;
-            drawn
-                .label(s.label)
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+            drawn.label(s.label).legend(move |(x, y)| {
+                PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
         }
     }
     if text {
@@ -162,10 +162,21 @@ mod tests {
             h.record(v * 1_000).expect("in range");
         }
         let c = percentile_curve(&h);
-        assert!(c.windows(2).all(|w| w[0].0 <= w[1].0 && w[0].1 <= w[1].1), "monotone");
+        assert!(
+            c.windows(2).all(|w| w[0].0 <= w[1].0 && w[0].1 <= w[1].1),
+            "monotone"
+        );
         let last = c.last().expect("points");
-        assert!((last.0 - 3.0).abs() < 1e-9, "1000 values reach 3 nines, got {}", last.0);
-        assert!((last.1 - 1000.0).abs() < 1.0, "ends at 1000 µs, got {}", last.1);
+        assert!(
+            (last.0 - 3.0).abs() < 1e-9,
+            "1000 values reach 3 nines, got {}",
+            last.0
+        );
+        assert!(
+            (last.1 - 1000.0).abs() < 1.0,
+            "ends at 1000 µs, got {}",
+            last.1
+        );
     }
 
     #[test]
@@ -174,7 +185,8 @@ mod tests {
         for v in 1..=500u64 {
             h.record(v * 3_000).expect("in range");
         }
-        let path = std::env::temp_dir().join(format!("servoctl-plot-test-{}.png", std::process::id()));
+        let path =
+            std::env::temp_dir().join(format!("servoctl-plot-test-{}.png", std::process::id()));
         let warning = draw(
             &path,
             "test",

@@ -11,9 +11,6 @@ use std::fmt::Write;
 /// `schema` of the JSON document.
 pub const SCHEMA: &str = "servoctl-bench/1";
 
-/// Nominal rate of the loop, Hz.
-pub const NOMINAL_RATE_HZ: f64 = 1000.0;
-
 /// The whole benchmark result.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchReport {
@@ -82,12 +79,14 @@ pub struct MachineReport {
 pub struct RateReport {
     pub ticks: u64,
     pub window_s: f64,
+    /// 1 / servod's period, Hz.
+    pub nominal_rate_hz: f64,
     /// Mean rate from the telemetry stamps, Hz (3 decimals).
     pub rate_hz: f64,
     pub mean_period_ns: f64,
-    /// Deadlines per second of deadline time (no drift: exactly nominal).
-    pub deadline_rate_hz: f64,
-    /// |rate − 1000 Hz| ≤ 1 % (reported, not a pass/fail).
+    /// Drift of the deadline grid over the window (0: absolute deadlines, no drift).
+    pub deadline_drift_ns: i64,
+    /// |rate − nominal| ≤ 1 % (reported, not a pass/fail).
     pub within_1_percent: bool,
 }
 
@@ -233,12 +232,12 @@ impl BenchReport {
         let r = &self.rate;
         let _ = writeln!(
             out,
-            "rate {:.3} Hz (mean period {:.3} µs, {} ticks in {:.3} s); deadline grid {:.3} Hz",
+            "rate {:.3} Hz (mean period {:.3} µs, {} ticks in {:.3} s); deadline drift {} ns",
             r.rate_hz,
             r.mean_period_ns / 1e3,
             r.ticks,
             r.window_s,
-            r.deadline_rate_hz
+            r.deadline_drift_ns
         );
         let s = &self.samples;
         let _ = writeln!(
@@ -334,8 +333,8 @@ pub fn warnings(w: &WarningInputs<'_>) -> Vec<String> {
     }
     if !w.rate.within_1_percent {
         out.push(format!(
-            "the rate {:.3} Hz is more than 1 % off {NOMINAL_RATE_HZ:.0} Hz: the machine is loaded or the loop overran; close other work, or use --rt-priority and --cpu",
-            w.rate.rate_hz
+            "the rate {:.3} Hz is more than 1 % off {:.0} Hz: the machine is loaded or the loop overran; close other work, or use --rt-priority and --cpu",
+            w.rate.rate_hz, w.rate.nominal_rate_hz
         ));
     }
     if w.missed_deadlines > 0 {
@@ -420,10 +419,11 @@ mod tests {
         RateReport {
             ticks: 1000,
             window_s: 1.0,
+            nominal_rate_hz: 1000.0,
             rate_hz: hz,
             mean_period_ns: 1e9 / hz,
-            deadline_rate_hz: 1000.0,
-            within_1_percent: (hz - NOMINAL_RATE_HZ).abs() <= 0.01 * NOMINAL_RATE_HZ,
+            deadline_drift_ns: 0,
+            within_1_percent: (hz - 1000.0).abs() <= 10.0,
         }
     }
 

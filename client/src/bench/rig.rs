@@ -92,7 +92,13 @@ pub struct Rig {
 
 impl Rig {
     /// Starts `path args…`, stdout and stderr into `log`.
-    pub fn spawn(&mut self, name: &'static str, path: &Path, args: &[String], log: PathBuf) -> Result<u32> {
+    pub fn spawn(
+        &mut self,
+        name: &'static str,
+        path: &Path,
+        args: &[String],
+        log: PathBuf,
+    ) -> Result<u32> {
         let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
         let err = out.try_clone().context("cannot duplicate the log file")?;
         let mut command = Command::new(path);

@@ -83,7 +83,8 @@ pub struct Named<'a> {
 /// `<dir>/summary.csv` (one row per histogram).
 pub fn write_csv(dir: &Path, hists: &[Named<'_>]) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("--csv {}", dir.display()))?;
-    let mut summary = String::from("name,count,mean_ns,min_ns,p50_ns,p90_ns,p99_ns,p99_9_ns,max_ns\n");
+    let mut summary =
+        String::from("name,count,mean_ns,min_ns,p50_ns,p90_ns,p99_ns,p99_9_ns,max_ns\n");
     for h in hists {
         let path = dir.join(format!("{}.csv", h.name));
         let mut out = std::io::BufWriter::new(
@@ -120,7 +121,8 @@ pub fn write_csv(dir: &Path, hists: &[Named<'_>]) -> Result<()> {
         ));
     }
     let path = dir.join("summary.csv");
-    std::fs::write(&path, summary).with_context(|| format!("--csv: cannot write {}", path.display()))
+    std::fs::write(&path, summary)
+        .with_context(|| format!("--csv: cannot write {}", path.display()))
 }
 
 #[cfg(test)]
@@ -186,7 +188,10 @@ mod tests {
             "last row reaches 100 %: {x}"
         );
         let s = std::fs::read_to_string(dir.join("summary.csv")).expect("summary.csv");
-        assert!(s.lines().nth(1).is_some_and(|l| l.starts_with("x,4,")), "{s}");
+        assert!(
+            s.lines().nth(1).is_some_and(|l| l.starts_with("x,4,")),
+            "{s}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -66,7 +66,11 @@ pub fn nalgebra_classic(
     let svd = j.svd(true, true);
     let s_max = svd.singular_values.max();
     let threshold = params.rcond * s_max;
-    let rank = svd.singular_values.iter().filter(|&&s| s > threshold).count();
+    let rank = svd
+        .singular_values
+        .iter()
+        .filter(|&&s| s > threshold)
+        .count();
     let j_pinv = svd.pseudo_inverse(threshold).map_err(|_| LawError::Svd)?;
     let dq_na = j_pinv * DVector::from_column_slice(t.e) * -params.lambda;
     dq[..n].copy_from_slice(dq_na.as_slice());
@@ -254,9 +258,7 @@ mod tests {
 
     #[test]
     fn no_valid_input_is_an_error_that_says_why() {
-        let err = compare(&[], TaskKind::Ibvs)
-            .err()
-            .expect("nothing to time");
+        let err = compare(&[], TaskKind::Ibvs).err().expect("nothing to time");
         assert!(err.to_string().contains("--compare-svd"), "{err}");
     }
 }

@@ -107,7 +107,11 @@ impl Scene {
             e[2 * i + 1] = c.y - d.y;
             points[2 * i] = c.x;
             points[2 * i + 1] = c.y;
-            put_rows(&mut j, 2 * i, &(interaction::point_xy(c.x, c.y, c.z) * c_j_e));
+            put_rows(
+                &mut j,
+                2 * i,
+                &(interaction::point_xy(c.x, c.y, c.z) * c_j_e),
+            );
             put_rows(
                 &mut j_desired,
                 2 * i,
@@ -125,7 +129,11 @@ impl Scene {
         }
         let x_o = [0.02, 0.01];
         let mut j_o = Mat::zeros(2, MAX_DOF);
-        put_rows(&mut j_o, 0, &(interaction::point_xy(x_o[0], x_o[1], 0.3) * c_j_e));
+        put_rows(
+            &mut j_o,
+            0,
+            &(interaction::point_xy(x_o[0], x_o[1], 0.3) * c_j_e),
+        );
         let mut e_j_e_m = Mat::zeros(6, MAX_DOF);
         for r in 0..6 {
             for c in 0..MAX_DOF {

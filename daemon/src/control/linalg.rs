@@ -160,15 +160,15 @@ impl Svd {
                 }
             }
         }
-        let p = m.max(n);
+        let (p, ldv) = (m.max(n), self.n);
         let out = if tall {
             // U = left, formed on demand; V = right.
-            small_svd::svd_tall(&mut self.work, ldw, p, k, &mut self.s, &mut self.v, n)
+            small_svd::svd_tall(&mut self.work, ldw, p, k, &mut self.s, &mut self.v, ldv)
         } else {
             // Aᵀ = L Σ Rᵀ: V = L (n × m, formed now), U = R (m × m).
             small_svd::svd_tall(&mut self.work, ldw, p, k, &mut self.s, &mut u, self.max_m)
                 .and_then(|left| {
-                    if left.form(&self.work, ldw, &mut self.v, n) {
+                    if left.form(&self.work, ldw, &mut self.v, ldv) {
                         Ok(left)
                     } else {
                         Err(SmallSvdError::Shape)
@@ -441,5 +441,341 @@ mod tests {
         a[(3, 2)] = f64::NAN;
         assert_eq!(svd.decompose(a.as_ref()), Err(SvdFailure));
         assert_eq!(svd.k(), 0, "a failed decomposition exposes nothing");
+    }
+
+    /// A test matrix of a given structure (`kind`): 0 dense, 1 rank r < k
+    /// (product of m × r and r × n factors), 2 a duplicated column and a
+    /// zero row, 3 rows scaled over two decades (mixed units, as in J).
+    fn structured(m: usize, n: usize, kind: u8, seed: u64) -> Mat<f64> {
+        let k = m.min(n);
+        match kind {
+            1 if k > 1 => {
+                let r = 1 + (seed as usize) % (k - 1);
+                let x = sample(m, r, seed);
+                let y = sample(r, n, seed ^ 0x9e37_79b9);
+                &x * &y
+            }
+            2 => {
+                let mut a = sample(m, n, seed);
+                for i in 0..m {
+                    a[(i, n - 1)] = a[(i, 0)];
+                }
+                if m > 1 {
+                    for c in 0..n {
+                        a[(m / 2, c)] = 0.0;
+                    }
+                }
+                a
+            }
+            3 => {
+                let mut a = sample(m, n, seed);
+                let scales = sample(m, 1, seed.rotate_left(17));
+                for i in 0..m {
+                    let f = 10f64.powf(scales[(i, 0)]);
+                    for c in 0..n {
+                        a[(i, c)] *= f;
+                    }
+                }
+                a
+            }
+            _ => sample(m, n, seed),
+        }
+    }
+
+    /// What comparing the fast path with faer's SVD found.
+    enum Agreement {
+        /// Everything agreed, A⁺ included.
+        Full,
+        /// σ, U, V agreed; A⁺ not compared: a singular value lies near the
+        /// truncation threshold, where A⁺ itself is ill-defined.
+        NoPinv,
+    }
+
+    fn max_abs(a: MatRef<'_, f64>) -> f64 {
+        let mut m = 0.0_f64;
+        for j in 0..a.ncols() {
+            for i in 0..a.nrows() {
+                m = m.max(a[(i, j)].abs());
+            }
+        }
+        m
+    }
+
+    /// The fast path against `decompose_reference` on `a`: σ to 1e-12 σ_max,
+    /// U and V orthonormal, A = U Σ Vᵀ, same rank, and A⁺ and A⁺ b to 1e-10
+    /// relative (unless a σ_i / σ_max lies in [1e-9, 1e-4], around rcond).
+    fn agrees_with_faer(a: MatRef<'_, f64>) -> Result<Agreement, String> {
+        let (m, n) = a.shape();
+        let mut fast = Svd::new(100, 6);
+        let mut reference = Svd::new(100, 6);
+        fast.decompose(a)
+            .map_err(|_| format!("fast path failed on {m}×{n}"))?;
+        reference
+            .decompose_reference(a)
+            .map_err(|_| format!("faer failed on {m}×{n}"))?;
+        if fast.fallbacks() != 0 {
+            return Err(format!("{m}×{n} fell back to faer"));
+        }
+        let k = m.min(n);
+        let (sf, sr) = (fast.singular_values(), reference.singular_values());
+        if sf.len() != k || sr.len() != k {
+            return Err(format!(
+                "{m}×{n}: {} and {} singular values, expected {k}",
+                sf.len(),
+                sr.len()
+            ));
+        }
+        let s_max = sr[0].max(f64::MIN_POSITIVE);
+        for i in 0..k {
+            if (sf[i] - sr[i]).abs() > 1e-12 * s_max {
+                return Err(format!("{m}×{n}: σ_{i} = {} vs faer {}", sf[i], sr[i]));
+            }
+            if i > 0 && sf[i] > sf[i - 1] {
+                return Err(format!("{m}×{n}: σ not non-increasing: {sf:?}"));
+            }
+        }
+        // b = a deterministic vector, before U is ever formed (lazy path).
+        let b: Vec<f64> = (0..m).map(|i| (i as f64 * 0.7).sin()).collect();
+        let (mut xf, mut xr) = (vec![0.0; n], vec![0.0; n]);
+        let rank_f = fast.solve(DEFAULT_RCOND, &b, &mut xf);
+        let rank_r = reference.solve(DEFAULT_RCOND, &b, &mut xr);
+        let (u, v) = (fast.u(), fast.v());
+        if u.shape() != (m, k) || v.shape() != (n, k) {
+            return Err(format!("{m}×{n}: U {:?}, V {:?}", u.shape(), v.shape()));
+        }
+        let eye = Mat::<f64>::identity(k, k);
+        let ou = max_abs((u.transpose() * u - &eye).as_ref());
+        let ov = max_abs((v.transpose() * v - &eye).as_ref());
+        if ou > 1e-12 || ov > 1e-12 {
+            return Err(format!("{m}×{n}: UᵀU − I = {ou:e}, VᵀV − I = {ov:e}"));
+        }
+        let sigma = Mat::<f64>::from_fn(k, k, |i, j| if i == j { sf[i] } else { 0.0 });
+        let rec = max_abs((u * &sigma * v.transpose() - a).as_ref());
+        if rec > 1e-12 * max_abs(a).max(f64::MIN_POSITIVE) {
+            return Err(format!("{m}×{n}: ‖A − UΣVᵀ‖ = {rec:e}"));
+        }
+        let ambiguous = sr.iter().any(|&x| (1e-9..=1e-4).contains(&(x / s_max)));
+        if ambiguous {
+            return Ok(Agreement::NoPinv);
+        }
+        if rank_f != rank_r {
+            return Err(format!("{m}×{n}: rank {rank_f} vs faer {rank_r}"));
+        }
+        let (mut pf, mut pr) = (Mat::zeros(n, m), Mat::zeros(n, m));
+        fast.pinv_into(DEFAULT_RCOND, pf.as_mut());
+        reference.pinv_into(DEFAULT_RCOND, pr.as_mut());
+        let scale = max_abs(pr.as_ref()).max(f64::MIN_POSITIVE);
+        let dp = max_abs((&pf - &pr).as_ref());
+        if dp > 1e-10 * scale {
+            return Err(format!("{m}×{n}: A⁺ differs by {:e} relative", dp / scale));
+        }
+        let xs = xr.iter().fold(f64::MIN_POSITIVE, |a, x| a.max(x.abs()));
+        let dx = xf
+            .iter()
+            .zip(&xr)
+            .fold(0.0_f64, |a, (p, q)| a.max((p - q).abs()));
+        if dx > 1e-10 * xs.max(scale * 1e-3) {
+            return Err(format!("{m}×{n}: A⁺ b differs by {dx:e}"));
+        }
+        Ok(Agreement::Full)
+    }
+
+    #[test]
+    fn fast_path_agrees_with_faer_on_every_shape_up_to_100_by_6() {
+        let (mut full, mut total) = (0, 0);
+        for m in 1..=100 {
+            for n in 1..=6 {
+                for kind in 0..4u8 {
+                    let seed = (m * 131 + n * 7 + kind as usize) as u64;
+                    let a = structured(m, n, kind, seed);
+                    match agrees_with_faer(a.as_ref()) {
+                        Ok(Agreement::Full) => full += 1,
+                        Ok(Agreement::NoPinv) => {}
+                        Err(e) => panic!("kind {kind}: {e}"),
+                    }
+                    total += 1;
+                }
+            }
+        }
+        assert!(
+            full * 10 > total * 9,
+            "A⁺ compared on only {full} of {total} matrices"
+        );
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(2000))]
+        #[test]
+        fn fast_path_agrees_with_faer_on_random_matrices(
+            m in 1usize..=100,
+            n in 1usize..=6,
+            kind in 0u8..4,
+            seed in proptest::prelude::any::<u64>(),
+        ) {
+            let a = structured(m, n, kind, seed);
+            match agrees_with_faer(a.as_ref()) {
+                Ok(Agreement::Full) => {}
+                Ok(Agreement::NoPinv) => proptest::prop_assume!(false),
+                Err(e) => proptest::prop_assert!(false, "kind {}: {}", kind, e),
+            }
+        }
+    }
+
+    #[test]
+    fn zero_matrix_has_zero_singular_values_and_orthonormal_vectors() {
+        for (m, n) in [(8, 6), (3, 6), (6, 6), (1, 1)] {
+            let a = Mat::<f64>::zeros(m, n);
+            let mut svd = Svd::new(8, 6);
+            svd.decompose(a.as_ref()).expect("zero matrix decomposes");
+            assert!(
+                svd.singular_values().iter().all(|&s| s == 0.0),
+                "σ of 0 must be 0: {:?}",
+                svd.singular_values()
+            );
+            assert_eq!(svd.rank(DEFAULT_RCOND), 0, "rank of 0");
+            let k = m.min(n);
+            let u = svd.u();
+            let err = max_abs((u.transpose() * u - Mat::<f64>::identity(k, k)).as_ref());
+            assert!(
+                err < 1e-15,
+                "U of a {m}×{n} zero matrix is orthonormal ({err:e})"
+            );
+            let mut x = vec![7.0; n];
+            assert_eq!(svd.solve(DEFAULT_RCOND, &vec![1.0; m], &mut x), 0, "rank 0");
+            assert!(x.iter().all(|&v| v == 0.0), "A⁺ b = 0 for A = 0: {x:?}");
+        }
+    }
+
+    #[test]
+    fn wide_and_single_row_matrices_agree_with_faer() {
+        for (m, n, seed) in [(1, 6, 1), (2, 6, 2), (5, 6, 3), (1, 1, 4), (3, 4, 5)] {
+            let a = sample(m, n, seed);
+            if let Err(e) = agrees_with_faer(a.as_ref()) {
+                panic!("{e}");
+            }
+        }
+    }
+
+    #[test]
+    fn extreme_magnitudes_are_scaled_without_overflow() {
+        // σ(sA) = s σ(A) and (sA)⁺ = A⁺ / s, against faer at s = 1 (faer
+        // itself loses accuracy at |A| ~ 1e-300: σ off by 25 % here).
+        let a = sample(10, 6, 11);
+        let mut reference = Svd::new(10, 6);
+        reference
+            .decompose_reference(a.as_ref())
+            .expect("faer at unit scale");
+        let mut p_ref = Mat::zeros(6, 10);
+        reference.pinv_into(DEFAULT_RCOND, p_ref.as_mut());
+        for scale in [1e-300, 1e-200, 1e-20, 1e20, 1e200, 1e300] {
+            let sa = Mat::<f64>::from_fn(10, 6, |i, j| a[(i, j)] * scale);
+            let mut fast = Svd::new(10, 6);
+            fast.decompose(sa.as_ref())
+                .expect("scaled input decomposes");
+            assert_eq!(fast.fallbacks(), 0, "no fallback at scale {scale:e}");
+            for (sf, sr) in fast
+                .singular_values()
+                .iter()
+                .zip(reference.singular_values())
+            {
+                let rel = (sf / scale - sr).abs() / sr;
+                assert!(
+                    rel < 1e-13,
+                    "scale {scale:e}: σ/s = {} vs {sr} ({rel:e})",
+                    sf / scale
+                );
+            }
+            let mut p = Mat::zeros(6, 10);
+            fast.pinv_into(DEFAULT_RCOND, p.as_mut());
+            let d = max_abs((&p * scale - &p_ref).as_ref()) / max_abs(p_ref.as_ref());
+            assert!(
+                d < 1e-12,
+                "scale {scale:e}: s (sA)⁺ differs from A⁺ by {d:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_strided_view_decomposes_like_its_copy() {
+        // Aᵀ of a 6 × 8 matrix is an 8 × 6 view with row stride ≠ 1.
+        let b = sample(6, 8, 21);
+        let view = b.as_ref().transpose();
+        let copy = Mat::<f64>::from_fn(8, 6, |i, j| view[(i, j)]);
+        let (mut s1, mut s2) = (Svd::new(8, 6), Svd::new(8, 6));
+        s1.decompose(view).expect("view decomposes");
+        s2.decompose(copy.as_ref()).expect("copy decomposes");
+        assert_eq!(
+            s1.singular_values(),
+            s2.singular_values(),
+            "same numbers either way"
+        );
+    }
+
+    #[test]
+    fn solve_gives_the_same_answer_before_and_after_u_is_formed() {
+        let a = sample(40, 6, 31);
+        let b: Vec<f64> = (0..40).map(|i| i as f64 * 0.01 - 0.2).collect();
+        let mut svd = Svd::new(40, 6);
+        svd.decompose(a.as_ref()).expect("decomposes");
+        let (mut lazy, mut formed) = ([0.0; 6], [0.0; 6]);
+        svd.solve(DEFAULT_RCOND, &b, &mut lazy);
+        let _ = svd.u();
+        svd.solve(DEFAULT_RCOND, &b, &mut formed);
+        for (p, q) in lazy.iter().zip(&formed) {
+            assert!(
+                (p - q).abs() < 1e-13,
+                "Wᵀ Qᵀ b and Uᵀ b differ: {lazy:?} vs {formed:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn too_short_buffers_are_refused_without_panicking() {
+        let a = sample(8, 6, 41);
+        let mut svd = Svd::new(8, 6);
+        svd.decompose(a.as_ref()).expect("decomposes");
+        let mut x = [0.0; 5];
+        assert_eq!(
+            svd.solve(DEFAULT_RCOND, &[1.0; 8], &mut x),
+            0,
+            "x too short"
+        );
+        let mut x = [0.0; 6];
+        assert_eq!(
+            svd.solve(DEFAULT_RCOND, &[1.0; 7], &mut x),
+            0,
+            "b too short"
+        );
+        let mut p = Mat::<f64>::zeros(6, 7);
+        assert_eq!(
+            svd.pinv_into(DEFAULT_RCOND, p.as_mut()),
+            0,
+            "A⁺ buffer too small"
+        );
+        let mut big = Mat::<f64>::zeros(9, 6);
+        assert_eq!(
+            svd.decompose(big.as_mut().as_ref()),
+            Err(SvdFailure),
+            "9 rows > max 8"
+        );
+        assert_eq!(svd.k(), 0, "a refused shape exposes nothing");
+    }
+
+    #[test]
+    fn infinite_input_is_refused_by_both_paths() {
+        let mut svd = Svd::new(8, 6);
+        let mut a = sample(8, 6, 51);
+        a[(7, 5)] = f64::INFINITY;
+        assert_eq!(svd.decompose(a.as_ref()), Err(SvdFailure), "fast path");
+        assert_eq!(
+            svd.decompose_reference(a.as_ref()),
+            Err(SvdFailure),
+            "faer path"
+        );
+        assert_eq!(
+            svd.fallbacks(),
+            0,
+            "non-finite input is not a reason to fall back"
+        );
     }
 }

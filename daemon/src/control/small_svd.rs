@@ -171,8 +171,7 @@ impl LeftFactor {
         c: &mut [f64],
     ) -> bool {
         let (p, q) = (self.p, self.q);
-        if q == 0 || !fits(qr.len(), ldb, p, q) || y.len() < p || scratch.len() < p || c.len() < q
-        {
+        if q == 0 || !fits(qr.len(), ldb, p, q) || y.len() < p || scratch.len() < p || c.len() < q {
             return false;
         }
         let z = &mut scratch[..p];
@@ -335,12 +334,7 @@ pub fn svd_tall(
 /// R on and above the diagonal, the reflectors' vectors below it (implicit
 /// leading 1), H_k = I − τ_k v_k v_kᵀ. Returns τ and the permutation
 /// (column k of B P is column perm[k] of B).
-fn householder_qr(
-    b: &mut [f64],
-    ldb: usize,
-    p: usize,
-    q: usize,
-) -> ([f64; MAX_Q], [usize; MAX_Q]) {
+fn householder_qr(b: &mut [f64], ldb: usize, p: usize, q: usize) -> ([f64; MAX_Q], [usize; MAX_Q]) {
     let tol3z = f64::EPSILON.sqrt();
     let mut tau = [0.0; MAX_Q];
     let mut perm = [0, 1, 2, 3, 4, 5];
@@ -438,42 +432,61 @@ fn jacobi<const Q: usize>(
             nrm[c] = dot_q(&x[c], &x[c]);
         }
         let mut rotated = false;
-        // Round-robin order: consecutive pairs are disjoint, so the CPU
-        // overlaps their (sqrt- and division-bound) rotation angles.
-        for &(i, j) in PAIRS.iter() {
-            if i >= Q || j >= Q {
-                continue;
+        // Round-robin order: the 3 pairs of a round are disjoint, so their
+        // (square-root- and division-bound) angles are computed side by
+        // side and the CPU overlaps the three dependency chains.
+        for round in PAIRS.chunks_exact(3) {
+            let mut g = [0.0; 3];
+            let mut na = [0.0; 3];
+            let mut nb = [0.0; 3];
+            let mut rot = [false; 3];
+            for k in 0..3 {
+                let (i, j) = round[k];
+                if i < Q && j < Q {
+                    g[k] = dot_q(&x[i], &x[j]);
+                    na[k] = nrm[i];
+                    nb[k] = nrm[j];
+                    rot[k] = g[k] * g[k] > tol2 * na[k] * nb[k];
+                }
             }
-            let g = dot_q(&x[i], &x[j]);
-            let (a, bb) = (nrm[i], nrm[j]);
-            if g * g <= tol2 * a * bb {
+            if !(rot[0] || rot[1] || rot[2]) {
                 continue;
             }
             rotated = true;
-            // tan θ of the rotation that zeroes x_iᵀ x_j (Rutishauser),
-            // t = sign(ζ) / (|ζ| + √(1 + ζ²)). For |ζ| > 1e8 (late sweeps)
-            // t = 1/(2ζ) and cos θ = 1 to working precision: no square root.
-            let zeta = (bb - a) / (2.0 * g);
-            let (t, c) = if zeta.abs() > 1e8 {
-                (0.5 / zeta, 1.0)
-            } else {
-                let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
-                (t, 1.0 / (1.0 + t * t).sqrt())
-            };
-            let s = c * t;
-            nrm[i] = a - t * g;
-            nrm[j] = bb + t * g;
-            for r in 0..Q {
-                let (xi, xj) = (x[i][r], x[j][r]);
-                x[i][r] = c * xi - s * xj;
-                x[j][r] = s * xi + c * xj;
-                let (wi, wj) = (w[i][r], w[j][r]);
-                w[i][r] = c * wi - s * wj;
-                w[j][r] = s * wi + c * wj;
+            // The rotation that zeroes x_iᵀ x_j (Rutishauser's angle):
+            // d = ‖x_j‖² − ‖x_i‖², r = √(d² + 4g²), h = |d| + r,
+            // tan θ = 2g sign(d) / h, cos θ = √(h / 2r).
+            let mut t = [0.0; 3];
+            let mut c = [1.0; 3];
+            for k in 0..3 {
+                let d = nb[k] - na[k];
+                let r = (d * d + 4.0 * g[k] * g[k]).sqrt();
+                let h = d.abs() + r;
+                if rot[k] && h > 0.0 {
+                    t[k] = 2.0 * g[k] * d.signum() / h;
+                    c[k] = (h / (2.0 * r)).sqrt();
+                }
+            }
+            for k in 0..3 {
+                let (i, j) = round[k];
+                if !(rot[k] && i < Q && j < Q) {
+                    continue;
+                }
+                let (c, t) = (c[k], t[k]);
+                let s = c * t;
+                nrm[i] = na[k] - t * g[k];
+                nrm[j] = nb[k] + t * g[k];
+                for r in 0..Q {
+                    let (xi, xj) = (x[i][r], x[j][r]);
+                    x[i][r] = c * xi - s * xj;
+                    x[j][r] = s * xi + c * xj;
+                    let (wi, wj) = (w[i][r], w[j][r]);
+                    w[i][r] = c * wi - s * wj;
+                    w[j][r] = s * wi + c * wj;
+                }
             }
         }
         converged = !rotated;
-        DBG_SWEEPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     }
     if !converged {
         return false;
@@ -540,5 +553,3 @@ fn orthogonalize<const Q: usize>(v: &mut [f64; Q], basis: &[[f64; Q]]) {
         }
     }
 }
-
-pub static DBG_SWEEPS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);

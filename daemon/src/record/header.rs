@@ -178,10 +178,7 @@ impl Header {
         let mode = if c.lockstep { "lockstep" } else { "realtime" };
         [
             (key::RECORD_FORMAT, RECORD_FORMAT.to_string()),
-            (
-                key::PAYLOAD_FORMAT,
-                shm_types::FORMAT_VERSION.to_string(),
-            ),
+            (key::PAYLOAD_FORMAT, shm_types::FORMAT_VERSION.to_string()),
             (key::SCHEME, c.initial_scheme.clone()),
             (key::PARAMETERS, json(&self.params)),
             (key::GIT_REVISION, self.git_revision.clone()),
@@ -211,7 +208,10 @@ impl Header {
         };
         version(key::RECORD_FORMAT, RECORD_FORMAT.into())?;
         version(key::PAYLOAD_FORMAT, shm_types::FORMAT_VERSION.to_string())?;
-        fn parse<T: serde::de::DeserializeOwned>(k: &'static str, s: &str) -> Result<T, HeaderError> {
+        fn parse<T: serde::de::DeserializeOwned>(
+            k: &'static str,
+            s: &str,
+        ) -> Result<T, HeaderError> {
             serde_json::from_str(s).map_err(|e| HeaderError::Invalid {
                 key: k,
                 message: e.to_string(),
@@ -300,10 +300,14 @@ mod tests {
         let h = Header::new(ControllerConfig::default(), TaskConfig::default(), vec![]);
         let mut m = h.to_metadata();
         m.insert(key::PAYLOAD_FORMAT.into(), "999".into());
-        let err = Header::from_metadata(&m).expect_err("other version").to_string();
+        let err = Header::from_metadata(&m)
+            .expect_err("other version")
+            .to_string();
         assert!(err.contains("999"), "names the recorded version: {err}");
         m.remove(key::PAYLOAD_FORMAT);
-        let err = Header::from_metadata(&m).expect_err("missing key").to_string();
+        let err = Header::from_metadata(&m)
+            .expect_err("missing key")
+            .to_string();
         assert!(err.contains(key::PAYLOAD_FORMAT), "names the key: {err}");
     }
 }

@@ -97,13 +97,20 @@ enum Stream {
     Other,
 }
 
+/// Largest read from the file at once.
+const READ_CHUNK: usize = 1 << 20;
+
 /// Calls `f` on every record of the file, in file order (chunks opened).
 fn for_each_record(
     path: &Path,
     mut f: impl FnMut(Record<'_>) -> Result<(), ReplayError>,
 ) -> Result<(), ReplayError> {
     let mut file = std::fs::File::open(path)?;
+    // No record is longer than the file: a corrupt length is an error, not
+    // a huge allocation.
+    let len = file.metadata()?.len();
     let options = LinearReaderOptions::default()
+        .with_record_length_limit(usize::try_from(len).unwrap_or(usize::MAX))
         .with_validate_chunk_crcs(true)
         .with_validate_data_section_crc(true)
         .with_validate_summary_section_crc(true);
@@ -111,7 +118,8 @@ fn for_each_record(
     while let Some(event) = reader.next_event() {
         match event.map_err(mcap_error)? {
             LinearReadEvent::ReadRequest(need) => {
-                let n = file.read(reader.insert(need))?;
+                // `need` is a hint: read at most 1 MiB at a time.
+                let n = file.read(reader.insert(need.min(READ_CHUNK)))?;
                 reader.notify_read(n);
             }
             LinearReadEvent::Record { opcode, data } => {
@@ -216,20 +224,33 @@ impl Replayer {
             Record::Metadata(m) if m.name == METADATA_NAME => self.start(&m.metadata),
             Record::Metadata(m) if m.name == SUMMARY_NAME => {
                 let get = |k: &str| m.metadata.get(k).and_then(|v| v.parse::<u64>().ok());
-                self.summary = Some((get("ticks").unwrap_or(0), get("records_dropped").unwrap_or(0)));
+                self.summary = Some((
+                    get("ticks").unwrap_or(0),
+                    get("records_dropped").unwrap_or(0),
+                ));
                 Ok(())
             }
             Record::Message { header, data } => {
-                let stream = *self.channels.streams.get(&header.channel_id).ok_or_else(|| {
-                    ReplayError::Corrupt(format!("message on unknown channel {}", header.channel_id))
-                })?;
+                let stream = *self
+                    .channels
+                    .streams
+                    .get(&header.channel_id)
+                    .ok_or_else(|| {
+                        ReplayError::Corrupt(format!(
+                            "message on unknown channel {}",
+                            header.channel_id
+                        ))
+                    })?;
                 self.message(stream, &data)
             }
             _ => Ok(()),
         }
     }
 
-    fn start(&mut self, metadata: &std::collections::BTreeMap<String, String>) -> Result<(), ReplayError> {
+    fn start(
+        &mut self,
+        metadata: &std::collections::BTreeMap<String, String>,
+    ) -> Result<(), ReplayError> {
         let h = Header::from_metadata(metadata)?;
         let mut ctl = Controller::new(h.controller.clone(), h.task.clone())
             .map_err(|e| ReplayError::Controller(e.to_string()))?;
@@ -243,7 +264,12 @@ impl Replayer {
         }
         self.report = Some(ReplayReport {
             scheme: h.controller.initial_scheme.clone(),
-            mode: if h.controller.lockstep { "lockstep" } else { "realtime" }.into(),
+            mode: if h.controller.lockstep {
+                "lockstep"
+            } else {
+                "realtime"
+            }
+            .into(),
             recorded_git_revision: h.git_revision.clone(),
             replay_git_revision: super::header::GIT_REVISION.into(),
             ticks: 0,
@@ -291,15 +317,28 @@ impl Replayer {
                     ctl.handle(&req, &mut self.resp);
                     report.requests_applied += 1;
                 }
-                let joint = input(stamp.inputs & TickStamp::JOINT, &self.joint, stamp.joint_seq, |j| j.seq)?;
-                let sensor = input(stamp.inputs & TickStamp::SENSOR, &self.sensor, stamp.sensor_seq, |s| s.seq)?;
+                let joint = input(
+                    stamp.inputs & TickStamp::JOINT,
+                    &self.joint,
+                    stamp.joint_seq,
+                    |j| j.seq,
+                )?;
+                let sensor = input(
+                    stamp.inputs & TickStamp::SENSOR,
+                    &self.sensor,
+                    stamp.sensor_seq,
+                    |s| s.seq,
+                )?;
                 self.awaiting = Some(*ctl.step(stamp.now_ns, joint, sensor));
                 report.ticks += 1;
             }
             Stream::Command => {
                 let recorded: JointVelocityCommand = decode(data)?;
                 let replayed = self.awaiting.take().ok_or_else(|| {
-                    ReplayError::Inconsistent(format!("command of tick {} has no tick stamp", recorded.tick))
+                    ReplayError::Inconsistent(format!(
+                        "command of tick {} has no tick stamp",
+                        recorded.tick
+                    ))
                 })?;
                 report.commands_compared += 1;
                 if let Some(m) = first_difference(&recorded, &replayed) {
@@ -315,12 +354,12 @@ impl Replayer {
 }
 
 /// The sample a tick used: the latest one recorded, checked by seq.
-fn input<'a, T>(
+fn input<T>(
     used: u32,
-    latest: &'a Option<T>,
+    latest: &Option<T>,
     seq: u64,
     seq_of: impl Fn(&T) -> u64,
-) -> Result<Option<&'a T>, ReplayError> {
+) -> Result<Option<&T>, ReplayError> {
     if used == 0 {
         return Ok(None);
     }
@@ -381,7 +420,9 @@ pub fn replay_file(path: &Path) -> Result<ReplayReport, ReplayError> {
     let mut r = Replayer::new();
     for_each_record(path, |record| r.record(record))?;
     let report = r.report.ok_or_else(|| {
-        ReplayError::NotServod("no `servod` header metadata (not written by servod --record)".into())
+        ReplayError::NotServod(
+            "no `servod` header metadata (not written by servod --record)".into(),
+        )
     })?;
     let (ticks, dropped) = r.summary.ok_or(ReplayError::Truncated)?;
     if dropped > 0 {

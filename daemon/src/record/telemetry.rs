@@ -78,10 +78,14 @@ pub fn encode(t: &Telemetry, out: &mut Vec<u8>) {
 pub fn schema() -> String {
     let int = |d: &str| json!({ "type": "integer", "description": d });
     let num = |d: &str| json!({ "type": ["number", "null"], "description": d });
-    let vec6 = |d: &str| json!({ "type": "array", "items": { "type": ["number", "null"] },
-                                 "minItems": 6, "maxItems": 6, "description": d });
-    let px = |d: &str| json!({ "type": "array", "description": d, "items": {
-        "type": "array", "items": { "type": ["number", "null"] }, "minItems": 2, "maxItems": 2 } });
+    let vec6 = |d: &str| {
+        json!({ "type": "array", "items": { "type": ["number", "null"] },
+                                 "minItems": 6, "maxItems": 6, "description": d })
+    };
+    let px = |d: &str| {
+        json!({ "type": "array", "description": d, "items": {
+        "type": "array", "items": { "type": ["number", "null"] }, "minItems": 2, "maxItems": 2 } })
+    };
     json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": "shm_types::Telemetry",
@@ -141,8 +145,16 @@ mod tests {
         assert_eq!(v["tick"], 7, "tick: {v}");
         assert_eq!(v["scheme"], "classic", "scheme: {v}");
         assert!(v["error_px"].is_null(), "NaN is null: {v}");
-        assert_eq!(v["points_px"].as_array().map(Vec::len), Some(2), "cut to n_points");
-        assert_eq!(v["weights"].as_array().map(Vec::len), Some(3), "cut to n_weights");
+        assert_eq!(
+            v["points_px"].as_array().map(Vec::len),
+            Some(2),
+            "cut to n_points"
+        );
+        assert_eq!(
+            v["weights"].as_array().map(Vec::len),
+            Some(3),
+            "cut to n_weights"
+        );
         let schema: serde_json::Value = serde_json::from_str(&schema()).expect("schema JSON");
         let props = schema["properties"].as_object().expect("properties");
         for key in v.as_object().expect("object").keys() {

@@ -64,11 +64,15 @@ pub const EPSILON: f64 = 0.05;
 pub const ALPHA: f64 = 1.0;
 /// Stop criterion, pixels.
 pub const STOP_PX: f64 = 1.0;
-/// Position of the point in the camera frame at the start, m: chosen so that
-/// centring it without avoidance drives q1, q3, q5 into their limits.
-pub const POINT_TABLE1_C_M: [f64; 3] = [0.25, -0.15, Z_TRUE_M];
-/// Same for Table 2's start (drives the near-limit joints into their limits).
-pub const POINT_TABLE2_C_M: [f64; 3] = [0.25, -0.15, Z_TRUE_M];
+/// Position of the point in the camera frame at the start, m (the paper
+/// does not give it): chosen among a grid of image positions so that
+/// centring it without avoidance drives a joint into its limit.
+pub const POINT_TABLE1_C_M: [f64; 3] = [0.15, 0.30, Z_TRUE_M];
+/// Same for Table 2's start.
+pub const POINT_TABLE2_C_M: [f64; 3] = [0.15, -0.30, Z_TRUE_M];
+/// Camera: 640 × 480 px, p = 600 px (the paper's CCD is not specified; a
+/// wider field than the Viper's camera keeps the start point in the image).
+pub const CAMERA_P_PX: f64 = 600.0;
 
 /// Joint-limit strategy of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -150,6 +154,14 @@ pub fn plant_config(q0_paper: &[f64; 6], c_p: [f64; 3]) -> PlantConfig {
     };
     cfg.camera.e_t_c_m = [0.0; 3];
     cfg.camera.e_thetau_c_rad = [0.0; 3];
+    cfg.camera.intrinsics = sim_plant::config::Intrinsics {
+        px: CAMERA_P_PX,
+        py: CAMERA_P_PX,
+        u0: 320.0,
+        v0: 240.0,
+        width_px: 640.0,
+        height_px: 480.0,
+    };
     cfg.fixed_camera.enabled = false;
     // One point: a "ring" of one point of diameter 2 cm, the point at
     // (1 cm, 0, 0) of the target frame.
@@ -573,7 +585,7 @@ pub(crate) fn object_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
 }
 
 fn setup_lines(r: &mut Report, q0: &[f64; 6], c_p: [f64; 3]) {
-    r.setup.push("robot: 6-DOF gantry (kinematics::Gantry6), limits of Tables 1–2, camera at the wrist centre (eMc = I), 640 × 480 px, p = 868 px".into());
+    r.setup.push("robot: 6-DOF gantry (kinematics::Gantry6), limits of Tables 1–2, camera at the wrist centre (eMc = I), 640 × 480 px, p = 600 px".into());
     r.setup.push(format!(
         "start q = ({}) (mm, °); the point at ({:.2}, {:.2}, {:.2}) m in the camera frame",
         joints_text(q0),

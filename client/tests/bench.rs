@@ -1,0 +1,239 @@
+//! `servoctl bench` against the real binaries: a 2 s run started on a private
+//! namespace must produce one JSON document with every figure the issue
+//! asks for, with consistent numbers, plus the CSV files and the plot.
+//!
+//! servod and viper-sim are looked up beside servoctl (`target/<profile>/`);
+//! `cargo test --workspace` builds them (alone: `cargo build -p daemon -p sim_plant`).
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn servoctl() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_servoctl"))
+}
+
+/// Fails with a remedy when a sibling binary was not built.
+fn require_sibling(name: &str) {
+    let path = servoctl().with_file_name(name);
+    assert!(
+        path.is_file(),
+        "{} not found: build it first (`cargo build -p daemon -p sim_plant`, or `cargo test --workspace`)",
+        path.display()
+    );
+}
+
+/// The five quantiles of a distribution, checked ordered, and its count.
+fn check_distribution(report: &Value, path: &str) -> (u64, [u64; 5]) {
+    let d = report
+        .pointer(path)
+        .unwrap_or_else(|| panic!("{path} missing in {report:#}"));
+    let field = |k: &str| {
+        d.get(k)
+            .and_then(Value::as_u64)
+            .unwrap_or_else(|| panic!("{path}.{k} missing or not an integer: {d}"))
+    };
+    let count = field("count");
+    let q = [
+        field("p50_ns"),
+        field("p90_ns"),
+        field("p99_ns"),
+        field("p99_9_ns"),
+        field("max_ns"),
+    ];
+    assert!(
+        q.windows(2).all(|w| w[0] <= w[1]),
+        "{path}: p50 ≤ p90 ≤ p99 ≤ p99.9 ≤ max, got {q:?}"
+    );
+    assert!(count > 0, "{path}: something was measured");
+    assert!(
+        d.get("mean_ns").and_then(Value::as_f64).is_some(),
+        "{path}.mean_ns missing"
+    );
+    (count, q)
+}
+
+#[test]
+fn a_two_second_bench_reports_every_figure_with_consistent_numbers() {
+    require_sibling("servod");
+    require_sibling("viper-sim");
+    let dir = std::env::temp_dir().join(format!("servoctl-bench-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let csv = dir.join("csv");
+    let png = dir.join("latency.png");
+    let started = Instant::now();
+    let out = Command::new(servoctl())
+        .args([
+            "bench",
+            "--duration",
+            "2",
+            "--warmup",
+            "0.5",
+            "--json",
+            "--compare-svd",
+        ])
+        .arg("--csv")
+        .arg(&csv)
+        .arg("--plot")
+        .arg(&png)
+        .output()
+        .expect("servoctl runs");
+    let took = started.elapsed();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "exit {:?}; stderr:\n{stderr}",
+        out.status
+    );
+    assert!(took < Duration::from_secs(30), "the bench took {took:?}");
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "stdout is one JSON document ({e}):\n{}",
+            String::from_utf8_lossy(&out.stdout)
+        )
+    });
+    assert_eq!(report["schema"], "servoctl-bench/1", "schema tag");
+    assert_eq!(report["config"]["scheme"], "classic", "default scheme");
+    assert_eq!(report["config"]["features"], 8, "4 points → 8 features");
+    assert_eq!(
+        report["end_to_end_measured_by"], "viper-sim",
+        "measured in the plant"
+    );
+
+    let (e2e_count, e2e) = check_distribution(&report, "/end_to_end_latency_ns");
+    let (ticks, tick) = check_distribution(&report, "/tick_ns");
+    let (_, compute) = check_distribution(&report, "/compute_ns");
+    check_distribution(&report, "/wake_jitter_ns");
+    check_distribution(&report, "/period_ns");
+    check_distribution(&report, "/baselines/timer_floor/wake_jitter_ns");
+    check_distribution(&report, "/plant/wake_late_ns");
+    check_distribution(&report, "/baselines/compare_svd/faer_ns");
+    check_distribution(&report, "/baselines/compare_svd/nalgebra_ns");
+    assert!(
+        (1000..=2100).contains(&ticks) && (1000..=2100).contains(&e2e_count),
+        "about 2000 ticks and commands in 2 s: {ticks} ticks, {e2e_count} commands"
+    );
+    assert!(
+        compute[0] <= tick[0] && compute[4] <= tick[4],
+        "compute is part of the tick: compute {compute:?}, tick {tick:?}"
+    );
+    assert!(
+        e2e[0] >= 10_000 && e2e[0] <= 1_500_000,
+        "a command answers its sample within ~a period: p50 {} ns",
+        e2e[0]
+    );
+
+    let rate = &report["rate"];
+    let hz = rate["rate_hz"].as_f64().expect("rate_hz");
+    assert!(hz > 500.0 && hz < 1100.0, "a 1 kHz loop, got {hz} Hz");
+    assert_eq!(
+        rate["deadline_drift_ns"].as_i64(),
+        Some(0),
+        "absolute deadlines do not drift: {rate}"
+    );
+    let within = rate["within_1_percent"]
+        .as_bool()
+        .expect("within_1_percent");
+    eprintln!("rate {hz:.3} Hz, within 1 % of 1000 Hz: {within} (reported, not asserted)");
+    for key in ["ticks", "window_s", "mean_period_ns", "nominal_rate_hz"] {
+        assert!(rate[key].is_number(), "rate.{key} missing: {rate}");
+    }
+    for path in [
+        "/missed_deadlines",
+        "/samples/skipped",
+        "/samples/reused",
+        "/samples/stale_ticks",
+        "/samples/fault_ticks",
+        "/telemetry/received",
+        "/telemetry/dropped",
+        "/plant/missed_deadlines",
+        "/baselines/timer_floor/missed_deadlines",
+    ] {
+        assert!(
+            report.pointer(path).and_then(Value::as_u64).is_some(),
+            "{path} missing or not a count"
+        );
+    }
+    for path in [
+        "/baselines/timer_floor/jitter_ratio_p99",
+        "/baselines/timer_floor/jitter_ratio_max",
+        "/baselines/compare_svd/ratio_nalgebra_over_faer_p50",
+        "/baselines/compare_svd/ratio_nalgebra_over_faer_p99",
+    ] {
+        let r = report.pointer(path).and_then(Value::as_f64);
+        assert!(
+            r.is_some_and(|r| r > 0.0),
+            "{path} is a positive ratio: {r:?}"
+        );
+    }
+    let diff = report["baselines"]["compare_svd"]["max_abs_diff_rad_s"]
+        .as_f64()
+        .expect("max_abs_diff_rad_s");
+    assert!(
+        diff < 1e-9,
+        "faer and nalgebra compute the same command: Δ = {diff}"
+    );
+
+    let m = &report["machine"];
+    assert!(
+        m["cpu_model"].as_str().is_some_and(|s| !s.is_empty()),
+        "CPU model: {m}"
+    );
+    assert!(m["cores"].as_u64().is_some_and(|c| c >= 1), "cores: {m}");
+    assert!(
+        m["kernel"].as_str().is_some_and(|s| !s.is_empty()),
+        "kernel: {m}"
+    );
+    for who in ["servod_rt", "viper_sim_rt", "bench_rt"] {
+        for flag in ["sched_fifo", "mlockall", "affinity"] {
+            assert!(
+                m[who]["granted"][flag].is_boolean() && m[who]["requested"][flag].is_boolean(),
+                "machine.{who}.{{requested,granted}}.{flag}: {m}"
+            );
+        }
+    }
+    assert!(report["warnings"].is_array(), "warnings list");
+
+    for name in [
+        "summary",
+        "end_to_end_latency",
+        "tick",
+        "compute",
+        "wake_jitter",
+        "bare_loop_wake_jitter",
+        "period",
+        "compare_svd_faer",
+        "compare_svd_nalgebra",
+    ] {
+        let path = csv.join(format!("{name}.csv"));
+        let text = std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("{} not written: {e}", path.display()));
+        assert!(text.lines().count() > 1, "{name}.csv has rows");
+    }
+    assert_png(&png);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn assert_png(path: &Path) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{} not drawn: {e}", path.display()));
+    assert!(
+        bytes.len() > 1000 && &bytes[1..4] == b"PNG",
+        "{} is a PNG image",
+        path.display()
+    );
+}
+
+#[test]
+fn a_bench_with_a_bad_argument_is_refused_before_starting_anything() {
+    let out = Command::new(servoctl())
+        .args(["bench", "--points", "40"])
+        .output()
+        .expect("servoctl runs");
+    assert_eq!(out.status.code(), Some(2), "refused arguments exit with 2");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--points"),
+        "the message names the flag: {stderr}"
+    );
+}

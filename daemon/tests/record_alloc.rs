@@ -1,0 +1,114 @@
+//! Recording adds no allocation to the tick: a counting allocator around
+//! `Controller::step` plus the `Recorder` pushes (ticks and requests), with
+//! the writer thread running and compressing to a file at the same time.
+//!
+//! The counter is per thread (only the tick thread counts), so the writer's
+//! own allocations do not count. One `#[test]`: the harness runs the tests
+//! of a binary on parallel threads.
+
+use daemon::controller::{Controller, ControllerConfig};
+use daemon::record::{self, Header};
+use daemon::task::TaskConfig;
+use shm_types::{ControlRequest, ControlResponse, RequestCode};
+use sim_plant::{Plant, PlantConfig, Stamp};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+thread_local! {
+    /// Allocations on this thread while `COUNTING` is set.
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    let _ = COUNTING.try_with(|on| {
+        if on.get() {
+            let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+        }
+    });
+}
+
+struct Counting;
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Runs `f` with this thread's allocations counted; returns how many.
+fn counted(f: impl FnOnce()) -> u64 {
+    let before = ALLOCATIONS.with(Cell::get);
+    COUNTING.with(|c| c.set(true));
+    f();
+    COUNTING.with(|c| c.set(false));
+    ALLOCATIONS.with(Cell::get) - before
+}
+
+#[test]
+fn recording_ticks_and_requests_allocates_nothing_in_the_tick() {
+    const TICKS: u64 = 3000;
+    let config = ControllerConfig {
+        lockstep: true,
+        initial_scheme: "classic".into(),
+        ..ControllerConfig::default()
+    };
+    let path =
+        std::env::temp_dir().join(format!("servod-record-alloc-{}.mcap", std::process::id()));
+    let header = Header::new(config.clone(), TaskConfig::default(), Vec::new());
+    let (mut rec, writer) = record::start(&path, &header).expect("start recording");
+    let mut ctl = Controller::new(config, TaskConfig::default()).expect("controller");
+    ctl.warm_up();
+    let mut plant = Plant::new(PlantConfig::default()).expect("plant");
+    plant.set_lockstep(true);
+    let status = ControlRequest::new(RequestCode::Status);
+    let mut resp = ControlResponse::default();
+    let mut inside = 0;
+    let mut accepted = 0;
+    for k in 1..=TICKS {
+        let now = k * 1_000_000;
+        let out = plant.sample(Stamp {
+            seq: k,
+            stamp_ns: now,
+        });
+        let (j, s) = (out.joint.as_ref(), out.sensor.as_ref());
+        let mut cmd = Default::default();
+        inside += counted(|| {
+            if k % 100 == 0 {
+                rec.request(ctl.tick_index(), now, &status);
+                ctl.handle(&status, &mut resp);
+            }
+            cmd = *ctl.step(now, j, s);
+            ctl.record_timing(1, 1, 0, false);
+            accepted += rec.tick(now, j, s, &ctl) as u64;
+        });
+        plant.step(Some(&cmd), 1e-3);
+    }
+    let dropped = rec.dropped();
+    drop(rec);
+    let summary = writer.finish().expect("finish");
+    let _ = std::fs::remove_file(&path);
+    println!(
+        "{TICKS} ticks: {inside} allocations in the tick; {accepted} ticks pushed, \
+         {dropped} records dropped; writer wrote {} ticks, {} bytes",
+        summary.ticks, summary.bytes
+    );
+    assert_eq!(ctl.fault(), 0, "the ticks computed (no fault)");
+    assert!(accepted > 0, "records went through the ring");
+    assert_eq!(
+        summary.ticks, accepted,
+        "the writer wrote every tick the ring accepted"
+    );
+    assert_eq!(inside, 0, "{inside} allocations in {TICKS} recorded ticks");
+}
