@@ -143,9 +143,9 @@ pub struct RemoteArgs {
     #[command(flatten)]
     pub zenoh: ZenohArgs,
 
-    /// What to do.
-    #[arg(value_enum)]
-    pub mode: RemoteMode,
+    /// What to do: control (request lines) or watch (telemetry lines).
+    #[arg(value_enum, value_name = "JOB")]
+    pub job: RemoteMode,
 }
 
 /// The two jobs of the helper.
@@ -199,7 +199,7 @@ mod tests {
         .expect("remote");
         match cli.command {
             Some(Command::Remote(r)) => {
-                assert_eq!(r.mode, RemoteMode::Watch, "mode");
+                assert_eq!(r.job, RemoteMode::Watch, "job");
                 assert_eq!(r.zenoh.connect, ["tcp/127.0.0.1:7447"], "endpoint");
             }
             other => panic!("expected remote, got {other:?}"),

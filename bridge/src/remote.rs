@@ -104,7 +104,7 @@ fn serve(args: &RemoteArgs, out: &mut impl Write) -> Result<()> {
             std::thread::sleep(MATCH_POLL);
         }
     };
-    match args.mode {
+    match args.job {
         RemoteMode::Control => {
             let querier = wait_for_bridge(&keys.control)?;
             control(&querier, token.as_deref(), timeout, out)

@@ -352,6 +352,33 @@ fn watch(
 mod tests {
     use super::*;
 
+    use crate::cli::Cli;
+    use clap::Parser;
+
+    #[test]
+    fn remote_and_token_file_are_global_and_the_token_needs_remote() {
+        let cli = Cli::try_parse_from([
+            "servoctl",
+            "switch",
+            "gpm",
+            "--remote",
+            "tcp/127.0.0.1:7447",
+            "--token-file",
+            "t",
+        ])
+        .expect("global flags after the subcommand");
+        assert_eq!(
+            cli.remote.as_deref(),
+            Some("tcp/127.0.0.1:7447"),
+            "endpoint"
+        );
+        assert!(cli.token_file.is_some(), "token file");
+        assert!(
+            Cli::try_parse_from(["servoctl", "--token-file", "t", "status"]).is_err(),
+            "--token-file without --remote is refused"
+        );
+    }
+
     #[test]
     fn remote_request_ids_are_unique() {
         assert_ne!(next_id(), next_id(), "two requests must not share an id");

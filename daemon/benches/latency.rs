@@ -79,6 +79,40 @@ fn main() {
         }
     }
 
+    // The classic step (check, −λe, J⁺(−λe)) on either engine: the fast
+    // path, and faer's SVD as `linalg` used it before (`decompose_reference`).
+    for m in SIZES {
+        let scene = Scene::new(m);
+        let input = scene.input();
+        let mut svd = Svd::new(DIMS.max_task, 6);
+        svd.warm_up();
+        let mut de = vec![0.0; m];
+        let mut dq = [0.0; 6];
+        let mut step = |svd: &mut Svd, reference: bool| {
+            let input = black_box(&input);
+            let _ = daemon::control::check_input(input, &DIMS);
+            let j = input.task.j;
+            let _ = if reference {
+                svd.decompose_reference(j)
+            } else {
+                svd.decompose(j)
+            };
+            for (d, e) in de.iter_mut().zip(input.task.e) {
+                *d = -0.5 * e;
+            }
+            black_box(svd.solve(DEFAULT_RCOND, &de, &mut dq));
+        };
+        table.case("classic step by engine", "fast path (decompose)", m, || {
+            step(&mut svd, false)
+        });
+        table.case(
+            "classic step by engine",
+            "faer SVD, the engine before (decompose_reference)",
+            m,
+            || step(&mut svd, true),
+        );
+    }
+
     for m in SIZES {
         let scene = Scene::new(m);
         let j = scene.j.as_ref();

@@ -334,3 +334,25 @@ fn loop_thread(
         recorder.as_mut(),
     ))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn the_command_line_is_consistent_and_replay_parses() {
+        Args::command().debug_assert();
+        let a = Args::try_parse_from(["servod", "replay", "run.mcap", "--json"]).expect("parses");
+        assert!(
+            matches!(a.command, Some(Cmd::Replay { json: true, .. })),
+            "replay subcommand with --json: {a:?}"
+        );
+        let a = Args::try_parse_from(["servod", "--record", "r.mcap"]).expect("parses");
+        assert_eq!(
+            a.record.as_deref(),
+            Some(std::path::Path::new("r.mcap")),
+            "--record"
+        );
+    }
+}

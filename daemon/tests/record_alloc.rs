@@ -76,6 +76,8 @@ fn recording_ticks_and_requests_allocates_nothing_in_the_tick() {
     let mut resp = ControlResponse::default();
     let mut inside = 0;
     let mut accepted = 0;
+    // Preallocated: pushing into it inside the counted region allocates nothing.
+    let mut push_ns: Vec<u64> = Vec::with_capacity(TICKS as usize);
     for k in 1..=TICKS {
         let now = k * 1_000_000;
         let out = plant.sample(Stamp {
@@ -91,18 +93,27 @@ fn recording_ticks_and_requests_allocates_nothing_in_the_tick() {
             }
             cmd = *ctl.step(now, j, s);
             ctl.record_timing(1, 1, 0, false);
+            let t0 = std::time::Instant::now();
             accepted += rec.tick(now, j, s, &ctl) as u64;
+            push_ns.push(t0.elapsed().as_nanos() as u64);
         });
         plant.step(Some(&cmd), 1e-3);
     }
+    push_ns.sort_unstable();
+    let pct = |p: f64| push_ns[((push_ns.len() - 1) as f64 * p) as usize];
     let dropped = rec.dropped();
     drop(rec);
     let summary = writer.finish().expect("finish");
     let _ = std::fs::remove_file(&path);
     println!(
         "{TICKS} ticks: {inside} allocations in the tick; {accepted} ticks pushed, \
-         {dropped} records dropped; writer wrote {} ticks, {} bytes",
-        summary.ticks, summary.bytes
+         {dropped} records dropped; writer wrote {} ticks, {} bytes; \
+         push p50 {} ns, p99 {} ns, max {} ns",
+        summary.ticks,
+        summary.bytes,
+        pct(0.5),
+        pct(0.99),
+        pct(1.0)
     );
     assert_eq!(ctl.fault(), 0, "the ticks computed (no fault)");
     assert!(accepted > 0, "records went through the ring");

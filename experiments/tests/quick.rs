@@ -38,3 +38,22 @@ fn explore_rotation_trace() {
     println!("{:?} lim {:?} {:?}", cols, run.q_min, run.q_max);
     for (k,row) in t.rows.iter().enumerate() { if k % 20 == 0 { let v: Vec<String> = cols.iter().map(|c| format!("{:.4}", row[t.index(c).unwrap()])).collect(); println!("{}", v.join(" ")); } }
 }
+
+#[test]
+#[ignore]
+fn explore_wall() {
+    let r = experiments::scenarios::kermorgant2014::wall(true).unwrap();
+    for run in [&r.minimal_x1, &r.generic_x1, &r.minimal_x2, &r.corridor_constant, &r.corridor_adaptive] {
+        println!("{}: conv {} t {:.1} hmin0 {:.3} h0 {:.3} mind {:?} maxw {:.2} osc {} hend {:?} err {:.3}", run.setup.name, run.converged, run.time_s, run.h_min_start, run.h_start, run.min_distance, run.max_weight, run.oscillations, run.h_end, run.final_error_m);
+    }
+}
+#[test]
+#[ignore]
+fn explore_sweep14() {
+    use experiments::scenarios::kermorgant2014::*;
+    let t0 = std::time::Instant::now();
+    let runs = sweep(true, 2, false);
+    for v in [Variant::Pbvs, Variant::Visibility, Variant::All] { println!("{:?} {:?}", v, VariantCounts::of(&runs, v)); }
+    for r in &runs { println!("{:?}", r); }
+    println!("wall {:.1}", t0.elapsed().as_secs_f64());
+}

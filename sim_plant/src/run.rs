@@ -336,3 +336,39 @@ fn answered(plant: &mut Plant, io: &mut PlantIo, seq: u64, stats: &mut RunStats)
     });
     found
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_reset_starts_the_statistics_anew() {
+        let mut s = RunStats::new();
+        s.ticks = 10;
+        s.missed_deadlines = 2;
+        s.worst_wake_late_ns = 5_000;
+        s.latency.record(1_000);
+        s.wake_late.record(2_000);
+        s.reset();
+        assert_eq!(
+            (s.ticks, s.missed_deadlines, s.worst_wake_late_ns),
+            (0, 0, 0),
+            "counters back to zero"
+        );
+        assert_eq!(
+            s.latency.count() + s.wake_late.count(),
+            0,
+            "histograms emptied"
+        );
+    }
+
+    #[test]
+    fn spinning_waits_until_the_deadline() {
+        let deadline = monotonic_ns() + 1_000_000;
+        wait_until(deadline, 200_000);
+        assert!(
+            monotonic_ns() >= deadline,
+            "never wakes before the deadline"
+        );
+    }
+}

@@ -227,12 +227,24 @@ fn injected_fault_case(
         "{name}: {} unflagged ticks after the fault became detectable (≤ {MAX_TICKS_LATE})",
         d.ticks_late
     );
-    let recovered_ms = back.stamp_ns.saturating_sub(fault_end) as f64 / 1e6;
+    let last = all
+        .iter()
+        .rev()
+        .find(|c| c.fault & bit != 0)
+        .expect("flagged commands");
+    assert!(
+        back.tick > last.tick,
+        "servoing resumed after the last flagged tick"
+    );
     matrix_row(
-        &format!("{fault:?}"),
+        &format!("{fault:?} → {name}"),
         d.ticks_late,
         &format!(
-            "yes, by itself, {recovered_ms:.0} ms after the cause ended ({} commands lost by the watcher)",
+            "yes, by itself: moving {:.1} ms after the last flagged tick (flagged {:.1} ms after the \
+             injection request, for {:.0} ms; watcher lost {} commands)",
+            (back.stamp_ns - last.stamp_ns) as f64 / 1e6,
+            first.stamp_ns.saturating_sub(t_inject) as f64 / 1e6,
+            (last.stamp_ns - first.stamp_ns) as f64 / 1e6,
             cmds.gaps()
         ),
         test,
@@ -315,4 +327,709 @@ fn too_few_visible_points_stop_the_arm_within_2_ticks_and_servoing_resumes() {
         "too_few_visible_points_stop_the_arm_within_2_ticks_and_servoing_resumes",
         Detectable::SensorSample(|s| s.visible_points() < s.points().len()),
     );
+}
+
+// ------------------------------------------------------------------ peers
+
+#[test]
+fn a_killed_viper_sim_zeroes_the_commands_within_2_ticks_and_servoing_resumes_when_it_restarts() {
+    let _serial = one_at_a_time();
+    let (mut rig, cmds) = servoing_rig("plant-kill", &[]);
+    let both = fault::JOINT_STALE | fault::SENSOR_STALE;
+    let t_kill = now_ns();
+    let old_pid = Rig::kill(&mut rig.plant);
+    let first = cmds.wait_for(t_kill, Duration::from_secs(1), "stale inputs", |c| {
+        c.fault & both == both
+    });
+    assert_eq!(max_abs(&first.dq), 0.0, "zero command once the plant is gone");
+    status_names(&rig, "joint-stale");
+    let s = status_names(&rig, "sensor-stale");
+    let ticks_without_plant = s["ticks"].as_u64().unwrap_or(0);
+    telemetry_names(&rig, "joint-stale");
+    telemetry_names(&rig, "sensor-stale");
+    let t_restart = now_ns();
+    rig.start_plant(&[]);
+    let back = cmds.wait_for(
+        t_restart,
+        Duration::from_secs(10),
+        "servoing with the restarted plant",
+        healthy_and_moving,
+    );
+    let healthy = rig.wait_status(Duration::from_secs(2), "healthy again", |s| {
+        s["fault_bits"] == 0
+    });
+    assert!(
+        healthy["ticks"].as_u64().unwrap_or(0) > ticks_without_plant,
+        "the loop kept ticking without a plant"
+    );
+    assert!(
+        !tests::dead_node_pids().contains(&old_pid),
+        "the restarted plant removed the dead plant's iceoryx2 resources"
+    );
+    let all = cmds.since(t_kill);
+    assert_zero_while_faulted(&all);
+    let d = detection(&all, t_kill, both, |c| {
+        c.joint_stamp_ns.min(c.sensor_stamp_ns) + MAX_AGE_NS
+    })
+    .expect("flagged command recorded");
+    assert!(
+        d.ticks_late <= MAX_TICKS_LATE,
+        "{} unflagged ticks after the plant's samples went stale",
+        d.ticks_late
+    );
+    matrix_row(
+        "viper-sim SIGKILL → joint-stale,sensor-stale",
+        d.ticks_late,
+        &format!(
+            "yes, by itself when viper-sim restarts: moving {:.0} ms after the restart",
+            back.stamp_ns.saturating_sub(t_restart) as f64 / 1e6
+        ),
+        "a_killed_viper_sim_zeroes_the_commands_within_2_ticks_and_servoing_resumes_when_it_restarts",
+    );
+}
+
+#[test]
+fn a_killed_servod_is_stopped_by_the_plant_watchdog_and_a_restarted_one_cleans_up_and_servoes_on_request(
+) {
+    let _serial = one_at_a_time();
+    let (mut rig, cmds) = servoing_rig("servod-kill", &[]);
+    let joints = watch_joints(&rig.ns);
+    // Three rounds: without dead-node cleanup the third daemon would find
+    // the publisher slots of `joint_velocity` (2) taken by dead ones.
+    let mut worst_stop_ms: f64 = 0.0;
+    for round in 1..=3 {
+        joints.wait_for(
+            now_ns(),
+            Duration::from_secs(10),
+            "the arm moving",
+            |j| max_abs(&j.dq) > 1e-6,
+        );
+        let t_kill = now_ns();
+        let pid = Rig::kill(&mut rig.daemon);
+        assert!(
+            tests::dead_node_pids().contains(&pid),
+            "round {round}: the killed servod's node is dead and its resources stale"
+        );
+        let stopped = joints.wait_for(
+            t_kill,
+            Duration::from_secs(1),
+            "the plant's watchdog stopping the arm",
+            |j| max_abs(&j.dq) == 0.0 && j.plant_flags & shm_types::plant_flag::WATCHDOG != 0,
+        );
+        let stop_ms = stopped.stamp_ns.saturating_sub(t_kill) as f64 / 1e6;
+        worst_stop_ms = worst_stop_ms.max(stop_ms);
+        assert!(
+            stop_ms <= 20.0,
+            "round {round}: the watchdog stopped the arm {stop_ms:.1} ms after SIGKILL"
+        );
+        // Restarted without --scheme: it holds (zero velocity) until asked.
+        let t_restart = now_ns();
+        rig.start_daemon(&[]);
+        let s = rig.wait_ready(Duration::from_secs(20));
+        assert_ne!(
+            s["pid"].as_i64(),
+            Some(i64::from(pid)),
+            "a new daemon answers"
+        );
+        assert_eq!(s["scheme"], "hold", "the restarted daemon holds");
+        assert!(
+            !tests::dead_node_pids().contains(&pid),
+            "round {round}: the restarted servod removed the dead one's shared memory"
+        );
+        std::thread::sleep(Duration::from_millis(300));
+        let still: Vec<_> = joints.since(t_restart);
+        assert!(!still.is_empty(), "joint samples after the restart");
+        assert!(
+            still.iter().all(|j| max_abs(&j.dq) == 0.0),
+            "round {round}: the arm moved before servoing was requested"
+        );
+        let t_request = now_ns();
+        let ack = rig.servoctl_json(&["switch", "classic"]);
+        assert_eq!(ack["ok"], true, "switch acknowledged: {ack}");
+        rig.servoctl_json(&["gain", "0.5"]);
+        wait_moving(&cmds, t_request, "servoing after the switch request");
+    }
+    matrix_row(
+        "servod SIGKILL → plant watchdog",
+        0,
+        &format!(
+            "yes, on request (`servoctl switch classic`) after restart; watchdog stop ≤ {worst_stop_ms:.1} ms, \
+             dead node cleaned by the restart, 3 rounds"
+        ),
+        "a_killed_servod_is_stopped_by_the_plant_watchdog_and_a_restarted_one_cleans_up_and_servoes_on_request",
+    );
+}
+
+#[test]
+fn a_second_servod_on_the_same_namespace_refuses_to_start_with_a_clear_message() {
+    let _serial = one_at_a_time();
+    let mut rig = Rig::new("two-daemons");
+    rig.start_plant(&[]);
+    rig.start_daemon(&["--scheme", "classic"]);
+    let before = rig.wait_ready(Duration::from_secs(20));
+    let first_pid = before["pid"].as_u64().expect("pid");
+    let mut second = rig.spawn_daemon(&["--scheme", "classic"]);
+    let status = second
+        .wait_exit(Duration::from_secs(10))
+        .expect("the second servod must exit");
+    let err = second.stderr();
+    assert_eq!(status.code(), Some(1), "exit code 1; stderr: {err}");
+    assert!(
+        err.contains("another servod already runs on namespace")
+            && err.contains(&rig.ns)
+            && err.contains(&first_pid.to_string()),
+        "the message names the namespace and the running daemon's pid: {err}"
+    );
+    std::thread::sleep(Duration::from_millis(100));
+    let after = rig.servoctl_json(&["status"]);
+    assert_eq!(after["pid"].as_u64(), Some(first_pid), "the first one still answers");
+    assert!(
+        after["ticks"].as_u64() > before["ticks"].as_u64(),
+        "the first one keeps ticking"
+    );
+    matrix_row(
+        "second servod on the namespace",
+        0,
+        "n/a: refused at start-up (exit 1, names the namespace and pid); the first keeps running",
+        "a_second_servod_on_the_same_namespace_refuses_to_start_with_a_clear_message",
+    );
+}
+
+// ------------------------------------------------------------------ clients
+
+fn request(code: RequestCode) -> ControlRequest {
+    ControlRequest::new(code)
+}
+
+fn named(code: RequestCode, name: &str) -> ControlRequest {
+    ControlRequest {
+        name: FixedText::new(name),
+        ..request(code)
+    }
+}
+
+fn valued(code: RequestCode, name: &str, value: f64) -> ControlRequest {
+    ControlRequest {
+        value,
+        ..named(code, name)
+    }
+}
+
+/// Small xorshift for garbage bytes.
+fn noise(seed: u64, n: usize) -> Vec<u8> {
+    let mut x = seed | 1;
+    (0..n)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x as u8
+        })
+        .collect()
+}
+
+/// Every kind of misuse of the control channel, the raw requests `rounds`
+/// times over; asserts each answer. Returns how many requests were made.
+fn misuse(rig: &Rig, rounds: usize) -> usize {
+    let client = RawControlClient::open(&rig.ns);
+    let timeout = Duration::from_secs(2);
+    let mut cases: Vec<(&str, ControlRequest, ResponseCode)> = vec![
+        (
+            "code 999",
+            ControlRequest {
+                code: 999,
+                ..request(RequestCode::Status)
+            },
+            ResponseCode::Malformed,
+        ),
+        (
+            "format_version 7",
+            ControlRequest {
+                format_version: 7,
+                ..request(RequestCode::Status)
+            },
+            ResponseCode::Malformed,
+        ),
+        (
+            "name.len 1000",
+            ControlRequest {
+                name: FixedText {
+                    len: 1000,
+                    bytes: [b'x'; 48],
+                },
+                ..request(RequestCode::Switch)
+            },
+            ResponseCode::Malformed,
+        ),
+        (
+            "invalid UTF-8 name",
+            ControlRequest {
+                name: FixedText {
+                    len: 4,
+                    bytes: [0xff; 48],
+                },
+                ..request(RequestCode::Switch)
+            },
+            ResponseCode::Malformed,
+        ),
+        (
+            "choice.len 1000 with a valid value",
+            ControlRequest {
+                choice: FixedText {
+                    len: 1000,
+                    bytes: [b'y'; 32],
+                },
+                ..valued(RequestCode::SetParam, "classic.lambda", 0.7)
+            },
+            ResponseCode::Malformed,
+        ),
+        (
+            "unknown scheme",
+            named(RequestCode::Switch, "warp-drive"),
+            ResponseCode::UnknownScheme,
+        ),
+        (
+            "unknown parameter",
+            valued(RequestCode::SetParam, "classic.zeta", 1.0),
+            ResponseCode::UnknownParameter,
+        ),
+        (
+            "parameter without scheme",
+            valued(RequestCode::SetParam, "lambda", 1.0),
+            ResponseCode::UnknownParameter,
+        ),
+        (
+            "parameter of an unknown scheme",
+            valued(RequestCode::SetParam, "nosuch.lambda", 1.0),
+            ResponseCode::UnknownScheme,
+        ),
+        (
+            "negative gain",
+            valued(RequestCode::SetGain, "", -1.0),
+            ResponseCode::OutOfRange,
+        ),
+        (
+            "huge gain",
+            valued(RequestCode::SetGain, "", 1e9),
+            ResponseCode::OutOfRange,
+        ),
+        (
+            "NaN gain",
+            valued(RequestCode::SetGain, "", f64::NAN),
+            ResponseCode::NotFinite,
+        ),
+        (
+            "infinite gain",
+            valued(RequestCode::SetGain, "", f64::INFINITY),
+            ResponseCode::NotFinite,
+        ),
+        (
+            "NaN parameter",
+            valued(RequestCode::SetParam, "classic.lambda", f64::NAN),
+            ResponseCode::NotFinite,
+        ),
+        (
+            "unknown choice",
+            ControlRequest {
+                choice: FixedText::new("bogus"),
+                ..named(RequestCode::SetParam, "classic.interaction")
+            },
+            ResponseCode::UnknownParameter,
+        ),
+        (
+            "NaN target",
+            ControlRequest {
+                values: [0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0],
+                ..request(RequestCode::SetTarget)
+            },
+            ResponseCode::Malformed,
+        ),
+        (
+            "target behind the camera",
+            ControlRequest {
+                values: [0.0, 0.0, -0.5, 0.0, 0.0, 0.0],
+                ..request(RequestCode::SetTarget)
+            },
+            ResponseCode::OutOfRange,
+        ),
+        (
+            "parameter index beyond the table",
+            ControlRequest {
+                index: 9999,
+                ..request(RequestCode::GetParam)
+            },
+            ResponseCode::UnknownParameter,
+        ),
+    ];
+    for pattern in [vec![0x00], vec![0xff], vec![0xa5, 0x5a]] {
+        cases.push(("garbage bytes", garbage_request(&pattern), ResponseCode::Malformed));
+    }
+    for seed in 1..=5u64 {
+        let size = core::mem::size_of::<ControlRequest>();
+        cases.push(("random bytes", garbage_request(&noise(seed, size)), ResponseCode::Malformed));
+        // Random bytes behind a valid header: the text fields are garbage.
+        let mut r = garbage_request(&noise(seed + 100, size));
+        r.format_version = FORMAT_VERSION;
+        r.code = RequestCode::SetParam.code();
+        r.name.len = 48 + (r.name.len % 1000);
+        cases.push(("random bytes, valid header", r, ResponseCode::Malformed));
+    }
+    let count = cases.len() * rounds;
+    for (what, req, expected) in cases.iter().cycle().take(count) {
+        let resp = client
+            .call(*req, timeout)
+            .unwrap_or_else(|| panic!("{what}: no response (the daemon must answer)"));
+        assert_eq!(
+            resp.code,
+            expected.code(),
+            "{what}: expected {expected:?}, got code {} ({})",
+            resp.code,
+            resp.message
+        );
+        assert!(
+            !resp.message.to_string().is_empty(),
+            "{what}: the error says what was wrong"
+        );
+    }
+    // A client that sends and disappears without reading its responses.
+    for _ in 0..20 {
+        client.send_and_forget(request(RequestCode::Status));
+    }
+    drop(client);
+    // The command line refuses with exit code 2 and a message.
+    for args in [
+        &["switch", "warp-drive"][..],
+        &["gain", "-1"][..],
+        &["set", "classic.zeta", "1"][..],
+    ] {
+        let out = rig.servoctl(args);
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "servoctl {args:?}: refused with exit code 2; stderr {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(!out.stderr.is_empty(), "servoctl {args:?} says why");
+    }
+    // Clients killed mid-request, more than the service has client slots:
+    // their dead nodes are cleaned up by the next client.
+    for k in 0..(shm_types::services::qos::MAX_CLIENTS + 4) {
+        let mut p = std::process::Command::new(tests::bin("servoctl"))
+            .args(["--namespace", rig.ns.as_str(), "status"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("start servoctl");
+        std::thread::sleep(Duration::from_millis((k % 8) as u64 * 3));
+        let _ = p.kill();
+        let _ = p.wait();
+    }
+    count + 20 + 3 + shm_types::services::qos::MAX_CLIENTS + 4
+}
+
+/// The status after misuse: nothing changed.
+fn assert_unchanged(rig: &Rig, lambda: f64) -> Value {
+    let s = rig.servoctl_json(&["status"]);
+    assert_eq!(s["scheme"], "classic", "misuse switched nothing: {s}");
+    assert_eq!(
+        s["lambda_per_s"].as_f64(),
+        Some(lambda),
+        "misuse changed no gain: {s}"
+    );
+    s
+}
+
+#[test]
+fn client_misuse_gets_errors_and_leaves_the_lockstep_commands_bit_for_bit_unchanged() {
+    let _serial = one_at_a_time();
+    let cfg = temp_file(
+        "misuse-lockstep.toml",
+        "scheme = \"classic\"\n[schemes.classic]\nlambda = 1.0\n",
+    );
+    let cfg = cfg.to_str().expect("utf-8 path");
+    let start = |label: &str| {
+        let mut rig = Rig::new(label);
+        rig.start_plant(&["--lockstep"]);
+        let cmds = watch_commands(&rig.ns);
+        rig.start_daemon(&["--lockstep", "--config", cfg]);
+        rig.wait_ready(Duration::from_secs(20));
+        (rig, cmds)
+    };
+    let (disturbed, cmds_a) = start("misuse-a");
+    let (quiet, cmds_b) = start("misuse-b");
+    let requests = misuse(&disturbed, 3);
+    assert_unchanged(&disturbed, 1.0);
+    // Let the undisturbed rig reach the ticks the disturbed one made.
+    let last_a = cmds_a.latest().expect("commands of the disturbed rig").tick;
+    cmds_b.wait_for(0, Duration::from_secs(60), "the quiet rig catching up", |c| {
+        c.tick >= last_a
+    });
+    let a: std::collections::HashMap<u64, JointVelocityCommand> =
+        cmds_a.snapshot().into_iter().map(|s| (s.value.tick, s.value)).collect();
+    let mut compared = 0;
+    for s in cmds_b.snapshot() {
+        let b = s.value;
+        if let Some(c) = a.get(&b.tick) {
+            assert_eq!(
+                c.dq.map(f64::to_bits),
+                b.dq.map(f64::to_bits),
+                "tick {}: the misused daemon commanded {:?}, the quiet one {:?}",
+                b.tick,
+                c.dq,
+                b.dq
+            );
+            compared += 1;
+        }
+    }
+    for c in a.values() {
+        assert_eq!(
+            c.joint_seq,
+            c.tick + 1,
+            "tick {} answered plant sample {} (each sample once, in order)",
+            c.tick,
+            c.joint_seq
+        );
+    }
+    assert!(
+        compared as u64 > last_a / 2,
+        "compared {compared} of {last_a} ticks (watchers lost too many)"
+    );
+    let moving = a.values().filter(|c| max_abs(&c.dq) > 1e-6).count();
+    assert!(moving > 100, "the compared run was servoing ({moving} moving ticks)");
+    drop(quiet);
+    matrix_row(
+        "client misuse (lockstep)",
+        0,
+        &format!(
+            "n/a: {requests} bad requests answered with errors or ignored; {compared} ticks bit for bit equal \
+             to an undisturbed run, every plant sample answered once"
+        ),
+        "client_misuse_gets_errors_and_leaves_the_lockstep_commands_bit_for_bit_unchanged",
+    );
+}
+
+/// Fraction of ticks whose work (read, compute, publish, serve requests)
+/// took more than half the period.
+fn slow_tick_fraction(ticks: &[shm_types::Telemetry]) -> f64 {
+    let slow = ticks.iter().filter(|t| t.tick_ns > PERIOD_NS / 2).count();
+    slow as f64 / ticks.len().max(1) as f64
+}
+
+#[test]
+fn client_misuse_in_real_time_gets_errors_without_costing_the_loop_its_deadlines() {
+    let _serial = one_at_a_time();
+    // SCHED_FIFO where granted, so that the machine's own noise does not
+    // drown what the requests cost.
+    let (rig, cmds) = servoing_rig("misuse-rt", &["--rt-priority", "80"]);
+    let telemetry = watch_telemetry(&rig.ns);
+    let u = |v: &Value, k: &str| v[k].as_u64().unwrap_or(0);
+    let q0 = rig.servoctl_json(&["status"]);
+    let t_quiet = now_ns();
+    let quiet_start = Instant::now();
+    std::thread::sleep(Duration::from_secs(1));
+    let quiet_s = quiet_start.elapsed().as_secs_f64();
+    let q1 = rig.servoctl_json(&["status"]);
+    let t_burst = now_ns();
+    let burst_start = Instant::now();
+    let requests = misuse(&rig, 20);
+    let burst_s = burst_start.elapsed().as_secs_f64();
+    let t_end = now_ns();
+    let q2 = assert_unchanged(&rig, 0.5);
+    let window = |from: u64, to: u64| -> Vec<shm_types::Telemetry> {
+        telemetry
+            .since(from)
+            .into_iter()
+            .filter(|t| t.stamp_ns < to)
+            .collect()
+    };
+    let (quiet, burst) = (window(t_quiet, t_burst), window(t_burst, t_end));
+    let ticks_burst = u(&q2, "ticks") - u(&q1, "ticks");
+    assert!(
+        ticks_burst as f64 >= 0.8 * (burst_s * 1e3),
+        "the loop kept its 1 kHz pace during the misuse: {ticks_burst} ticks in {burst_s:.2} s"
+    );
+    let mut sorted: Vec<u64> = burst.iter().map(|t| t.tick_ns).collect();
+    sorted.sort_unstable();
+    let p99_tick_us = sorted
+        .get(sorted.len().saturating_sub(1) * 99 / 100)
+        .copied()
+        .unwrap_or(0) as f64
+        / 1e3;
+    let worst_tick_us = sorted.last().copied().unwrap_or(0) as f64 / 1e3;
+    assert!(
+        p99_tick_us < PERIOD_NS as f64 / 1e3,
+        "p99 tick time during the misuse {p99_tick_us:.0} µs must stay under the period"
+    );
+    // Requests are served inside the tick: if they cost time, slow ticks
+    // get more frequent than in the quiet window just before.
+    let (slow_quiet, slow_burst) = (slow_tick_fraction(&quiet), slow_tick_fraction(&burst));
+    assert!(
+        slow_burst <= 2.0 * slow_quiet + 0.01,
+        "ticks over half the period: {:.2} % during the misuse vs {:.2} % quiet",
+        100.0 * slow_burst,
+        100.0 * slow_quiet
+    );
+    assert_zero_while_faulted(&cmds.since(t_burst));
+    rig.wait_status(Duration::from_secs(1), "healthy after the misuse", |s| {
+        s["fault_bits"] == 0
+    });
+    let missed_quiet = u(&q1, "missed_deadlines") - u(&q0, "missed_deadlines");
+    let missed_burst = u(&q2, "missed_deadlines") - u(&q1, "missed_deadlines");
+    matrix_row(
+        "client misuse (real time)",
+        0,
+        &format!(
+            "n/a: {requests} bad requests in {burst_s:.1} s, all refused; missed deadlines {missed_burst} \
+             (quiet {quiet_s:.1} s before: {missed_quiet}); slow ticks {:.2} % (quiet {:.2} %); \
+             tick time p99 {p99_tick_us:.0} µs, worst {worst_tick_us:.0} µs; RT granted {}",
+            100.0 * slow_burst,
+            100.0 * slow_quiet,
+            q2["rt_granted"]
+        ),
+        "client_misuse_in_real_time_gets_errors_without_costing_the_loop_its_deadlines",
+    );
+}
+
+// ------------------------------------------------------------------ load
+
+#[test]
+fn cpu_stress_on_both_cores_causes_no_fault_and_no_motion_beyond_the_speed_limits() {
+    let _serial = one_at_a_time();
+    let mut rig = Rig::new("stress");
+    // Real-time priority where granted (root or an rtprio limit); servod
+    // reports what it got and the test says so.
+    rig.start_plant(&["--rt-priority", "70"]);
+    let cmds = watch_commands(&rig.ns);
+    let joints = watch_joints(&rig.ns);
+    rig.start_daemon(&["--scheme", "classic", "--rt-priority", "80"]);
+    let s = rig.wait_ready(Duration::from_secs(20));
+    let rt = s["rt_granted"].clone();
+    rig.servoctl_json(&["gain", "1.0"]);
+    wait_moving(&cmds, now_ns(), "servoing before the stress");
+    let s0 = rig.servoctl_json(&["status"]);
+    let t0 = now_ns();
+    let stress = CpuStress::start(2);
+    std::thread::sleep(Duration::from_secs(3));
+    let burned: f64 = stress.pids().into_iter().map(tests::cpu_time_s).sum();
+    let s1 = rig.servoctl_json(&["status"]);
+    drop(stress);
+    let t1 = now_ns();
+    assert!(
+        burned >= 1.0,
+        "the two busy loops must really have run ({burned:.2} CPU s in 3 s)"
+    );
+    let during: Vec<JointVelocityCommand> = cmds
+        .since(t0)
+        .into_iter()
+        .filter(|c| c.stamp_ns <= t1)
+        .collect();
+    assert!(during.len() > 1000, "commands recorded under stress: {}", during.len());
+    let max = dq_max();
+    for c in &during {
+        assert_eq!(
+            c.fault,
+            0,
+            "tick {}: fault {} under CPU stress",
+            c.tick,
+            fault::describe(c.fault)
+        );
+        for i in 0..6 {
+            assert!(
+                c.dq[i].abs() <= max[i] * (1.0 + 1e-9),
+                "tick {}: joint {i} commanded {} beyond {} rad/s",
+                c.tick,
+                c.dq[i],
+                max[i]
+            );
+        }
+    }
+    for j in joints.since(t0) {
+        for i in 0..6 {
+            assert!(
+                j.dq[i].abs() <= max[i] * (1.0 + 1e-9),
+                "joint {i} moved at {} beyond {} rad/s",
+                j.dq[i],
+                max[i]
+            );
+            assert!(
+                j.q_min[i] <= j.q[i] && j.q[i] <= j.q_max[i],
+                "joint {i} at {} beyond its limits",
+                j.q[i]
+            );
+        }
+    }
+    let u = |v: &Value, k: &str| v[k].as_u64().unwrap_or(0);
+    let missed = u(&s1, "missed_deadlines") - u(&s0, "missed_deadlines");
+    let ticks = u(&s1, "ticks") - u(&s0, "ticks");
+    matrix_row(
+        "CPU stress, 2 busy loops on 2 cores, 3 s",
+        0,
+        &format!(
+            "no fault; commands and motion within the speed limits; {missed} missed deadlines in {ticks} ticks \
+             (RT granted: {rt}; busy loops burned {burned:.1} CPU s)"
+        ),
+        "cpu_stress_on_both_cores_causes_no_fault_and_no_motion_beyond_the_speed_limits",
+    );
+}
+
+// ------------------------------------------------------------------ security
+
+#[test]
+fn the_shared_memory_of_a_rig_is_private_to_its_user_and_another_user_cannot_reach_servod() {
+    use std::os::unix::fs::PermissionsExt;
+    let _serial = one_at_a_time();
+    let mut rig = Rig::new("security");
+    rig.start_plant(&[]);
+    rig.start_daemon(&[]);
+    rig.wait_ready(Duration::from_secs(20));
+    let pids = [
+        ("servod", rig.daemon.as_ref().expect("daemon").pid()),
+        ("viper-sim", rig.plant.as_ref().expect("plant").pid()),
+    ];
+    let mut checked = 0;
+    for (who, pid) in pids {
+        let files = iox2_shm_files_of(pid);
+        assert!(!files.is_empty(), "{who} maps iceoryx2 shared memory");
+        for f in files {
+            let name = f.to_string_lossy();
+            // iceoryx2's machine-wide node counter (16 bytes, no payload)
+            // is created world-writable on purpose; see packaging/README.md.
+            if name.ends_with(".global_mgmt") {
+                continue;
+            }
+            let mode = std::fs::metadata(&f)
+                .unwrap_or_else(|e| panic!("{name}: {e}"))
+                .permissions()
+                .mode();
+            assert_eq!(
+                mode & 0o007,
+                0,
+                "{name} (mapped by {who}) is open to other users: mode {:o}",
+                mode & 0o777
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 0, "some shared memory was checked");
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } == 0 {
+        let nobody = 65534;
+        let out = rig
+            .servoctl_as(nobody, nobody, &["status", "--json"])
+            .expect("servoctl started as nobody");
+        assert!(
+            !out.status.success(),
+            "servoctl as another user must not reach servod; stdout {}",
+            String::from_utf8_lossy(&out.stdout)
+        );
+        rig.servoctl_json(&["status"]);
+        println!(
+            "security: {checked} shared-memory files private; servoctl as uid {nobody} refused: {}",
+            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+        );
+    } else {
+        println!(
+            "security: {checked} shared-memory files private; the other-user check needs root (skipped)"
+        );
+    }
 }

@@ -15,6 +15,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+use iceoryx2::service::port_factory::PortFactory as _;
 use shm_types::{JointState, JointVelocityCommand, SensorSample};
 use std::time::{Duration, Instant};
 
@@ -114,7 +115,8 @@ fn wait_event(listener: &Listener<Ipc>, timeout: Duration) -> Result<()> {
     // SAFETY: one valid pollfd, a valid timeout, no signal mask change.
     unsafe { libc::ppoll(&mut pfd, 1, &ts, core::ptr::null()) };
     listener
-        .try_wait_all(|_| {})
+        .try_wait(|_| {})
+        .map(|_| ())
         .map_err(|e| anyhow!("listener: {e:?}"))
 }
 

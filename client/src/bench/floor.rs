@@ -80,7 +80,7 @@ mod tests {
             (198..=200).contains(&ticks),
             "200 ms at 1 kHz is 199 deadlines after the first, got {ticks}"
         );
-        assert!(f.wake_jitter.len() > 0, "some ticks were measured");
+        assert!(!f.wake_jitter.is_empty(), "some ticks were measured");
         assert_eq!(f.grant.requested, 0, "no real-time option asked");
     }
 }

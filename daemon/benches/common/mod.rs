@@ -231,14 +231,14 @@ impl FaerPinv {
     /// SVD of `a` then A⁺ with singular values below 1e-6 σ_max dropped.
     pub fn run(&mut self, a: faer::MatRef<'_, f64>) -> bool {
         use faer::linalg::svd;
-        let mut stack = faer::dyn_stack::MemStack::new(&mut self.mem);
+        let stack = faer::dyn_stack::MemStack::new(&mut self.mem);
         let ok = svd::svd(
             a,
             self.s.as_mut().col_mut(0).as_diagonal_mut(),
             Some(self.u.as_mut()),
             Some(self.v.as_mut()),
             faer::Par::Seq,
-            &mut stack,
+            stack,
             Default::default(),
         )
         .is_ok();
@@ -250,7 +250,7 @@ impl FaerPinv {
             0.0,
             1e-6,
             faer::Par::Seq,
-            &mut stack,
+            stack,
         );
         ok
     }

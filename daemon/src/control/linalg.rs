@@ -211,7 +211,7 @@ impl Svd {
             return Err(SvdFailure);
         }
         let k = m.min(n);
-        let mut stack = MemStack::new(&mut self.mem);
+        let stack = MemStack::new(&mut self.mem);
         let out = svd::svd(
             a,
             ColMut::from_slice_mut(&mut self.s[..k]).as_diagonal_mut(),
@@ -225,7 +225,7 @@ impl Svd {
                 self.n,
             )),
             Par::Seq,
-            &mut stack,
+            stack,
             Default::default(),
         );
         if out.is_err() {
@@ -307,7 +307,7 @@ impl Svd {
             // Only the faer path (k > 6) gets here.
             let u = self.u_buf();
             for (i, &s) in self.s[..r].iter().enumerate() {
-                let ci = small_svd::dot(&u[i * ld..i * ld + m], b) / s;
+                let ci = small_svd::dot(u.get(i * ld..i * ld + m).unwrap_or(&[]), b) / s;
                 small_svd::axpy(ci, self.v_col(i), x);
             }
             return r;
@@ -326,7 +326,7 @@ impl Svd {
         } else {
             let u = self.u_buf();
             for (i, ci) in c.iter_mut().enumerate().take(r) {
-                *ci = small_svd::dot(&u[i * ld..i * ld + m], b);
+                *ci = small_svd::dot(u.get(i * ld..i * ld + m).unwrap_or(&[]), b);
             }
         }
         for (i, (&ci, &s)) in c.iter().zip(&self.s[..r]).enumerate() {
@@ -351,7 +351,7 @@ impl Svd {
         }
         for (i, &s) in self.s[..r].iter().enumerate() {
             let v = self.v_col(i);
-            for (col, &uc) in u[i * ld..i * ld + m].iter().enumerate() {
+            for (col, &uc) in u.get(i * ld..i * ld + m).unwrap_or(&[]).iter().enumerate() {
                 let c = uc / s;
                 for (row, &vr) in v.iter().enumerate() {
                     out[(row, col)] += vr * c;

@@ -7,10 +7,14 @@
 //! (Hestenes 1958; on Rᵀ after a pivoted QR, as Drmač & Veselić 2008
 //! recommend, it converges in a few sweeps): Rᵀ W = U' Σ, hence
 //! B = (Q W) Σ (P U')ᵀ. All q × q work is on fixed-size arrays, so the
-//! compiler unrolls it; the only m-sized work is the QR and forming Q W.
+//! compiler unrolls it; the only p-sized work is the QR and, when asked
+//! for, forming L = Q W (`LeftFactor::form`) or applying Lᵀ to a vector
+//! (`LeftFactor::transpose_mul`, all that J⁺e needs).
 //!
 //! Never panics for any input: shapes are checked first, non-finite input and
-//! (never seen) non-convergence are returned as errors.
+//! (never seen) non-convergence are returned as errors. Inputs far from unit
+//! magnitude are scaled by a power of two first (exact), so squares neither
+//! overflow nor underflow.
 
 /// Largest number of columns.
 pub const MAX_Q: usize = 6;

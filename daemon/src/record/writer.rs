@@ -24,12 +24,12 @@ const IDLE: Duration = Duration::from_millis(2);
 /// Why recording failed.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    #[error("--record {path}: {source}")]
+    #[error("--record {path}: cannot create the file")]
     Create {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("writing the recording: {0}")]
+    #[error("cannot write the recording")]
     Mcap(#[from] mcap::McapError),
     #[error("cannot start the recorder thread: {0}")]
     Thread(std::io::Error),
@@ -72,6 +72,13 @@ pub fn start(path: &Path, header: &Header) -> Result<(Recorder, Writer), RecordE
         .name("servod-record".into())
         .spawn(move || {
             let done = drain(&mut consumer, &mut out, &counters);
+            if let Err(e) = &done {
+                let cause = std::error::Error::source(e).map(|c| c.to_string());
+                tracing::error!(
+                    "recording stopped: {e}: {}; the ring now drops every record",
+                    cause.unwrap_or_default()
+                );
+            }
             let summary = out.finish(&counters);
             done.and(summary)
         })

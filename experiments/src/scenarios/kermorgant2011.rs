@@ -41,7 +41,13 @@ pub const GANTRY_DEPTH_M: f64 = 0.5;
 /// Rotation between the initial and desired poses about the optical axis, rad.
 pub const ROTATION_RAD: f64 = 110.0 * std::f64::consts::PI / 180.0;
 /// Gain λ of the gantry runs, 1/s (not given in the paper).
-pub const LAMBDA: f64 = 0.5;
+pub const LAMBDA: f64 = 0.2;
+/// Joint speed limits of the gantry simulations (m/s, rad/s): high enough
+/// that the plant never saturates the command (the paper's simulations have
+/// no speed limit; ViSP's default 0.2 m/s would scale the whole command).
+pub const SIM_DQ_MAX: [f64; MAX_DOF] = [2.0, 2.0, 2.0, 6.0, 6.0, 6.0];
+/// Joint 1's lower limit, as a fraction of the free IBVS retreat.
+pub const JOINT1_LIMIT_FRACTION: f64 = 0.8;
 /// Convergence: RMS image error below this, px.
 pub const CONVERGED_PX: f64 = 0.5;
 
@@ -203,6 +209,7 @@ pub fn gantry_rotation_config(scheme: &str, q_min: [f64; MAX_DOF], q_max: [f64; 
     plant.target.c_thetau_o_rad = [0.0, 0.0, ROTATION_RAD];
     plant.limits.q_min = Some(q_min.to_vec());
     plant.limits.q_max = Some(q_max.to_vec());
+    plant.limits.dq_max = Some(SIM_DQ_MAX.to_vec());
     let task = TaskConfig {
         kind: TaskKind::Ibvs,
         e_m_c: Gantry6::e_m_c_default(),
@@ -231,6 +238,9 @@ fn wide_limits() -> ([f64; MAX_DOF], [f64; MAX_DOF]) {
     hi[4] = deg(60.0);
     lo[3] = deg(-180.0);
     hi[3] = deg(90.0);
+    // The desired pose needs q6 = ±110°: beyond Table 1's ±90°.
+    lo[5] = deg(-200.0);
+    hi[5] = deg(200.0);
     (lo, hi)
 }
 
@@ -253,14 +263,15 @@ pub struct RotationRuns {
 /// half of its excursion under avoidance (so it enters its unsafe area).
 pub fn rotation(quick: bool) -> anyhow::Result<RotationRuns> {
     let _ = quick;
-    let max_t = 40.0;
+    let max_t = 80.0;
     let every = 10;
     let (lo, hi) = wide_limits();
     let free = run_sim("free", gantry_rotation_config("classic", lo, hi), max_t, CONVERGED_PX, every)?;
     let (q1_lo, _) = free.joint_extremes(0);
     let retreat = GANTRY_Q0[0] - q1_lo;
     let (mut lo1, mut hi1) = (lo, hi);
-    lo1[0] = GANTRY_Q0[0] - 0.8 * retreat;
+    let frac: f64 = std::env::var("FRAC").ok().and_then(|v| v.parse().ok()).unwrap_or(JOINT1_LIMIT_FRACTION);
+    lo1[0] = GANTRY_Q0[0] - frac * retreat;
     hi1[0] = GANTRY_Q0[0] + 1.2 * retreat;
     let no_avoidance = run_sim(
         "no avoidance",
@@ -463,8 +474,8 @@ pub const SWEEP_DEPTH_M: f64 = 0.6;
 pub fn sweep_limits() -> ([f64; MAX_DOF], [f64; MAX_DOF]) {
     let s = SWEEP_Q_STAR;
     (
-        [s[0] - 0.6, s[1] - 0.5, s[2] - 0.5, s[3] - deg(90.0), deg(-60.0), deg(-120.0)],
-        [s[0] + 0.4, s[1] + 0.5, s[2] + 0.5, s[3] + deg(90.0), deg(60.0), deg(120.0)],
+        [s[0] - 0.8, s[1] - 0.5, s[2] - 0.5, s[3] - deg(120.0), deg(-75.0), deg(-180.0)],
+        [s[0] + 0.4, s[1] + 0.5, s[2] + 0.5, s[3] + deg(120.0), deg(75.0), deg(180.0)],
     )
 }
 
@@ -584,6 +595,7 @@ pub fn sweep_config(q0: &[f64; MAX_DOF]) -> SimConfig {
     plant.target.c_thetau_o_rad = [tu.x, tu.y, tu.z];
     plant.limits.q_min = Some(lo.to_vec());
     plant.limits.q_max = Some(hi.to_vec());
+    plant.limits.dq_max = Some(SIM_DQ_MAX.to_vec());
     let task = TaskConfig {
         kind: TaskKind::Ibvs,
         e_m_c: Gantry6::e_m_c_default(),
