@@ -383,6 +383,8 @@ fn telemetry_schema() -> Value {
 /// The running server and its channels (same order as `channel_specs`).
 pub struct Live {
     _server: WebSocketServerHandle,
+    /// The server and the channels only hold weak references to it.
+    _context: Arc<foxglove::Context>,
     channels: Vec<Arc<RawChannel>>,
     pub port: u16,
 }
@@ -436,6 +438,7 @@ impl Live {
         let port = server.port();
         Ok(Self {
             _server: server,
+            _context: context,
             channels,
             port,
         })
@@ -560,6 +563,38 @@ mod tests {
         let j = JointRange::new(&s);
         assert_eq!(j.fraction.len(), MAX_JOINTS, "one per joint");
         assert!(j.fraction.iter().all(Option::is_none), "all null");
+    }
+
+    /// Every "/topic.field…" string of a layout value, recursively.
+    fn layout_paths(v: &Value, out: &mut Vec<String>) {
+        match v {
+            Value::String(s) if s.starts_with("/servod/") => out.push(s.clone()),
+            Value::Array(a) => a.iter().for_each(|x| layout_paths(x, out)),
+            Value::Object(o) => o.values().for_each(|x| layout_paths(x, out)),
+            _ => {}
+        }
+    }
+
+    #[test]
+    fn the_foxglove_layout_names_only_channels_and_fields_that_exist() {
+        let layout: Value = serde_json::from_str(include_str!("../foxglove-layout.json"))
+            .expect("the layout file is JSON");
+        let mut paths = Vec::new();
+        layout_paths(&layout, &mut paths);
+        assert!(paths.len() >= 10, "the layout plots something: {paths:?}");
+        let specs = channel_specs();
+        for p in &paths {
+            let (topic, field) = p.split_once('.').unwrap_or((p.as_str(), ""));
+            let spec = specs
+                .iter()
+                .find(|s| s.topic == topic)
+                .unwrap_or_else(|| panic!("{p}: no channel {topic}"));
+            let name = field.split(['[', '.']).next().unwrap_or("");
+            assert!(
+                name.is_empty() || spec.schema["properties"].get(name).is_some(),
+                "{p}: {topic} has no field {name:?}"
+            );
+        }
     }
 
     #[test]

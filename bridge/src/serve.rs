@@ -215,7 +215,10 @@ fn serve_queries(
             }
             Ok(Incoming::Status(q)) => match control.status(config, counters.snapshot()) {
                 Ok(reply) => reply_json(&q, json_bytes(&reply)),
-                Err(e) => reply_error(&q, format!("{e:#}")),
+                Err(e) => reply_error(
+                    &q,
+                    format!("servod-bridge for namespace {}: {e:#}", config.namespace),
+                ),
             },
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => break,
@@ -351,7 +354,10 @@ pub fn decide(
                 Err(e) => Answer::Error(format!("servod answered something unreadable: {e}")),
             }
         }
-        Err(e) => Answer::Error(format!("{e:#}")),
+        Err(e) => Answer::Error(format!(
+            "servod-bridge for namespace {}: {e:#}",
+            config.namespace
+        )),
     }
 }
 
@@ -439,8 +445,8 @@ mod tests {
         );
         assert_eq!(
             a,
-            Answer::Error("no servod on namespace rig".into()),
-            "error kept"
+            Answer::Error("servod-bridge for namespace rig: no servod on namespace rig".into()),
+            "the daemon's error, with who reports it"
         );
     }
 

@@ -68,7 +68,11 @@ fn remote_status_params_and_text_output_match_the_local_ones() {
     let remote_text = String::from_utf8_lossy(&remote_out.stdout).into_owned();
     let stable = |text: &str| -> Vec<String> {
         text.lines()
-            .filter(|l| !l.contains("ticks") && !l.contains(" up ") && !l.contains("error "))
+            .filter(|l| {
+                !["ticks", " up ", "error ", "worst compute"]
+                    .iter()
+                    .any(|moving| l.contains(moving))
+            })
             .map(str::to_string)
             .collect()
     };
@@ -362,5 +366,29 @@ fn a_bridge_for_another_namespace_is_reported_as_no_bridge_for_this_one() {
     assert!(
         err.contains(&format!("no servod-bridge serves namespace {}", other.ns)),
         "names the namespace: {err}"
+    );
+}
+
+#[test]
+fn a_bridge_without_servod_behind_it_says_so_with_exit_code_one() {
+    let rig = tests::Rig::new("br-nodaemon");
+    let bridge = Bridge::spawn(&rig, &[]);
+    let start = Instant::now();
+    let err = loop {
+        let out = remote(&rig, &bridge.endpoint, &["status"]);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "exit 1: {err}");
+        if err.contains("no servod on namespace") {
+            break err;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the bridge never reported the missing servod: {err}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    assert!(
+        err.contains(&format!("servod-bridge for namespace {}", rig.ns)),
+        "says who reports it: {err}"
     );
 }

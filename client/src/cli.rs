@@ -129,6 +129,9 @@ pub enum Command {
 
     /// Measure the real-time loop: end-to-end latency, tick times, jitter, rate, baselines.
     Bench(crate::bench::BenchArgs),
+
+    /// Run one of the papers' experiments in lockstep; write CSV, PNG figures and report.md.
+    Experiment(crate::experiment::ExperimentArgs),
 }
 
 /// Options of `watch`.

@@ -11,6 +11,7 @@
 mod bench;
 mod cli;
 mod demo;
+mod experiment;
 mod remote;
 
 use client::{output, rpc, telemetry};
@@ -113,6 +114,7 @@ enum Action {
     Completions(clap_complete::Shell),
     Demo(demo::DemoPlan),
     Bench(bench::BenchPlan),
+    Experiment(experiment::ExperimentPlan),
 }
 
 /// What a run produced, for `report`.
@@ -217,6 +219,7 @@ fn validate(command: Command) -> Result<Action> {
         Command::Completions { shell } => Action::Completions(shell),
         Command::Demo(args) => Action::Demo(demo::plan(&args)?),
         Command::Bench(args) => Action::Bench(bench::plan(&args)?),
+        Command::Experiment(args) => Action::Experiment(experiment::plan(&args)?),
     })
 }
 
@@ -270,6 +273,10 @@ fn run(action: Action, ns: &str, json: bool) -> Result<Outcome> {
         Action::Bench(plan) => {
             install_stop_handler();
             bench::run(&plan, ns, json)?;
+            Outcome::Printed
+        }
+        Action::Experiment(plan) => {
+            experiment::run(&plan, json)?;
             Outcome::Printed
         }
     })

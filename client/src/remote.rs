@@ -31,8 +31,9 @@ const HELPER: &str = "servod-bridge";
 /// Environment variable naming the helper binary explicitly.
 const HELPER_ENV: &str = "SERVOCTL_BRIDGE";
 
-/// How long one answer may take: connection, bridge check, servod's answer.
-const ANSWER_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long one answer may take: connection and bridge check (the helper's
+/// 5 s each), then servod's answer.
+const ANSWER_TIMEOUT: Duration = Duration::from_secs(15);
 
 /// Largest parameter count accepted (guards the `params` loop).
 const MAX_PARAMS: u32 = 256;

@@ -172,55 +172,59 @@ fn main() {
         }
         fixed!(8, 14, 24, 96);
     }
-    // The 6×6 core alone: what an SVD of the QR factor R costs.
+    // The kernel: what reducing to and diagonalizing the 6 × 6 factor costs.
+    // R = the 6 × 6 upper triangle of the 96-row J; "diagonal" inputs need
+    // the QR and one checking sweep but no rotation (the fixed cost).
     let scene = Scene::new(96);
     let r6 = Mat::<f64>::from_fn(6, 6, |i, k| if i <= k { scene.j[(i, k)] } else { 0.0 });
     let mut faer6 = FaerPinv::new(6, 6);
     table.case(
-        "6×6 core",
-        "faer 0.24 svd + pseudoinverse of a 6×6",
+        "kernel",
+        "faer 0.24 svd + pseudoinverse of a 6×6 R (the QR + faer option's floor)",
         6,
         || {
             black_box(faer6.run(black_box(r6.as_ref())));
         },
     );
-    let diag = Mat::<f64>::from_fn(6, 6, |i, k| if i == k { 6.0 - i as f64 } else { 0.0 });
-    let diag96 = Mat::<f64>::from_fn(96, 6, |i, k| if i == k { 6.0 - i as f64 } else { 0.0 });
-    for (rows, a) in [
-        (6, r6.clone()),
-        (96, scene.j.clone()),
-        (6, diag),
-        (96, diag96),
-    ] {
-        let ld = rows;
-        let src: Vec<f64> = (0..6)
-            .flat_map(|c| (0..rows).map(move |r| (r, c)))
-            .map(|(r, c)| a[(r, c)])
-            .collect();
-        let mut b = src.clone();
-        let (mut sig, mut right) = ([0.0; 6], [0.0; 36]);
-        table.case(
-            "6×6 core",
-            "small_svd::svd_tall alone (no U)",
-            rows,
-            || {
-                b.copy_from_slice(&src);
-                let _ = black_box(daemon::control::small_svd::svd_tall(
-                    &mut b, ld, rows, 6, &mut sig, &mut right, 6,
-                ));
-            },
-        );
-    }
     let mut svd6 = Svd::new(6, 6);
     svd6.warm_up();
     let mut p6 = Mat::<f64>::zeros(6, 6);
     table.case(
-        "6×6 core",
-        "daemon linalg::Svd decompose + pinv_into of a 6×6",
+        "kernel",
+        "daemon linalg::Svd decompose + pinv_into of a 6×6 R",
         6,
         || {
             let _ = black_box(svd6.decompose(black_box(r6.as_ref())));
             black_box(svd6.pinv_into(DEFAULT_RCOND, p6.as_mut()));
         },
     );
+    let diagonal = |rows: usize| {
+        Mat::<f64>::from_fn(rows, 6, |i, k| if i == k { 6.0 - i as f64 } else { 0.0 })
+    };
+    for (name, a) in [
+        ("small_svd::svd_tall (QR + Jacobi, no U)", r6.clone()),
+        ("small_svd::svd_tall (QR + Jacobi, no U)", scene.j.clone()),
+        (
+            "small_svd::svd_tall of a diagonal matrix (no rotation)",
+            diagonal(6),
+        ),
+        (
+            "small_svd::svd_tall of a diagonal matrix (no rotation)",
+            diagonal(96),
+        ),
+    ] {
+        let rows = a.nrows();
+        let src: Vec<f64> = (0..6)
+            .flat_map(|c| (0..rows).map(move |r| (r, c)))
+            .map(|(r, c)| a[(r, c)])
+            .collect();
+        let mut b = src.clone();
+        let (mut sig, mut right) = ([0.0; 6], [0.0; 36]);
+        table.case("kernel", name, rows, || {
+            b.copy_from_slice(&src);
+            let _ = black_box(daemon::control::small_svd::svd_tall(
+                &mut b, rows, rows, 6, &mut sig, &mut right, 6,
+            ));
+        });
+    }
 }

@@ -664,3 +664,124 @@ fn reply(resp: &mut ControlResponse, code: ResponseCode, msg: core::fmt::Argumen
     resp.message = FixedText::default();
     let _ = resp.message.write_fmt(msg);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ParamValue;
+    use sim_plant::{Plant, PlantConfig, Stamp};
+
+    const NOW_NS: u64 = 5_000_000_000;
+
+    fn controller(scheme: &str, lockstep: bool) -> Controller {
+        let config = ControllerConfig {
+            lockstep,
+            initial_scheme: scheme.into(),
+            blend_s: 0.0,
+            ..ControllerConfig::default()
+        };
+        Controller::new(config, TaskConfig::default()).expect("known scheme")
+    }
+
+    /// The default scene's samples, stamped `NOW_NS`.
+    fn samples() -> (JointState, SensorSample) {
+        let mut plant = Plant::new(PlantConfig::default()).expect("default plant");
+        let out = plant.sample(Stamp {
+            seq: 7,
+            stamp_ns: NOW_NS,
+        });
+        (out.joint.expect("joint"), out.sensor.expect("sensor"))
+    }
+
+    #[test]
+    fn saturation_scales_the_whole_command_so_every_joint_is_within_its_speed() {
+        let mut dq = [1.4, -0.35, 0.7, 0.0, 0.1, 0.2];
+        assert!(saturate(&mut dq, &[0.7; 6]), "1.4 > 0.7 must be scaled");
+        assert_eq!(dq, [0.7, -0.175, 0.35, 0.0, 0.05, 0.1], "uniform scale 1/2");
+        let mut small = [0.1, 0.2, 0.0, 0.0, 0.0, 9.0];
+        assert!(
+            !saturate(&mut small, &[0.7; 5]),
+            "nothing beyond the limits"
+        );
+        assert_eq!(small[5], 0.0, "joints the robot does not have get zero");
+    }
+
+    #[test]
+    fn a_high_gain_command_never_exceeds_the_robots_speed_limits() {
+        let mut ctl = controller("classic", false);
+        let lambda = ParamValue::Number(20.0);
+        ctl.apply_param("classic", "lambda", &lambda)
+            .expect("λ = 20 is in range");
+        let (j, s) = samples();
+        let dq = ctl.step(NOW_NS, Some(&j), Some(&s)).dq;
+        assert_eq!(ctl.fault(), 0, "healthy samples");
+        let dq_max = ctl.builder().dq_max().to_vec();
+        let at_max = dq
+            .iter()
+            .zip(&dq_max)
+            .any(|(v, m)| (v.abs() - m).abs() < 1e-12);
+        assert!(at_max, "λ = 20 from the default pose saturates: {dq:?}");
+        for (i, (v, m)) in dq.iter().zip(&dq_max).enumerate() {
+            assert!(v.abs() <= *m, "joint {i}: {v} beyond {m} rad/s");
+        }
+        assert_eq!(ctl.counters.saturated_ticks, 1, "the saturation is counted");
+    }
+
+    #[test]
+    fn in_lockstep_a_camera_sample_of_another_instant_is_stale() {
+        let mut ctl = controller("classic", true);
+        let (j, mut s) = samples();
+        ctl.step(0, Some(&j), Some(&s));
+        assert_eq!(ctl.fault(), 0, "samples of the same instant are fresh");
+        s.joint_seq = j.seq - 1;
+        let dq = ctl.step(0, Some(&j), Some(&s)).dq;
+        assert_eq!(ctl.fault(), fault::SENSOR_STALE, "a frozen camera is stale");
+        assert_eq!(dq, [0.0; MAX_DOF], "zero velocity while stale");
+    }
+
+    #[test]
+    fn a_sample_stamped_in_the_future_is_malformed() {
+        let mut ctl = controller("classic", false);
+        let (mut j, s) = samples();
+        j.stamp_ns = NOW_NS + 1_000_000_000;
+        let dq = ctl.step(NOW_NS, Some(&j), Some(&s)).dq;
+        assert_eq!(
+            ctl.fault() & fault::MALFORMED,
+            fault::MALFORMED,
+            "a stamp 1 s ahead cannot age, got {}",
+            fault::describe(ctl.fault())
+        );
+        assert_eq!(dq, [0.0; MAX_DOF], "zero velocity");
+    }
+
+    #[test]
+    fn a_camera_without_a_positive_focal_length_is_malformed() {
+        let mut ctl = controller("classic", false);
+        let (j, mut s) = samples();
+        s.camera.px = 0.0;
+        ctl.step(NOW_NS, Some(&j), Some(&s));
+        assert_eq!(ctl.fault(), fault::MALFORMED, "px = 0 cannot project");
+    }
+
+    #[test]
+    fn an_unreadable_choice_is_malformed_and_changes_nothing() {
+        let mut ctl = controller("classic", false);
+        let mut req = ControlRequest::new(RequestCode::SetParam);
+        req.name = FixedText::new("classic.lambda");
+        req.value = 0.7;
+        req.choice.len = 1000;
+        let mut resp = ControlResponse::default();
+        ctl.handle(&req, &mut resp);
+        assert_eq!(
+            resp.code,
+            ResponseCode::Malformed.code(),
+            "bad choice text: {}",
+            resp.message
+        );
+        assert_eq!(
+            ctl.status().lambda,
+            0.5,
+            "the numeric value must not be applied instead"
+        );
+    }
+}

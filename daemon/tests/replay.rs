@@ -24,6 +24,13 @@ fn temp_path(name: &str) -> PathBuf {
     dir.join(name)
 }
 
+/// Removes a test's files once it passed (a failure keeps them to look at).
+fn cleanup(paths: &[&Path]) {
+    for p in paths {
+        let _ = std::fs::remove_file(p);
+    }
+}
+
 fn request(code: RequestCode, name: &str, value: f64) -> ControlRequest {
     ControlRequest {
         name: FixedText::new(name),
@@ -157,6 +164,7 @@ fn a_run_recorded_in_real_time_mode_replays_bit_exactly() {
     assert_eq!(r["commands_compared"], TICKS, "every command compared: {r}");
     assert_eq!(r["requests_applied"], 3, "the three requests applied: {r}");
     assert_eq!(r["mode"], "realtime", "mode from the header: {r}");
+    cleanup(&[&path]);
 }
 
 #[test]
@@ -200,6 +208,7 @@ fn a_tampered_command_is_detected_at_its_tick() {
         text.contains(&format!("first at tick {TAMPERED_TICK}")) && text.contains("dq[2]"),
         "the human report names the tick and field: {text}"
     );
+    cleanup(&[&path, &copy]);
 }
 
 #[test]
@@ -225,6 +234,7 @@ fn a_tampered_sample_changes_the_replayed_commands() {
         Some(3),
         "replay uses the recorded samples: {r}"
     );
+    cleanup(&[&path, &copy]);
 }
 
 #[test]
@@ -262,6 +272,7 @@ fn truncated_and_garbage_files_get_a_clear_error_and_exit_1_without_panicking() 
         let file = temp_path(&format!("bad-{}.mcap", label.replace(' ', "-")));
         std::fs::write(&file, &data).expect("write");
         let out = replay(&file);
+        cleanup(&[&file]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{label}: exit 1: {err}");
         assert!(!err.contains("panicked"), "{label}: no panic: {err}");
@@ -288,6 +299,7 @@ fn truncated_and_garbage_files_get_a_clear_error_and_exit_1_without_panicking() 
             out.status.code()
         );
     }
+    cleanup(&[&path, &flipped]);
 }
 
 #[test]

@@ -3,8 +3,10 @@
 //! iteration) per panel, dotted reference lines for limits and thresholds,
 //! and x–y panels for trajectories (joint space, image, the 2-D robot).
 //!
-//! `save` draws a grid of `Panel`s into one small PNG (≈ 900 × 300 px per
-//! row; line art compresses to tens of kB).
+//! `save` draws a grid of `Panel`s into one small PNG (520 × 300 px per
+//! panel; line art compresses to tens of kB). It extends `crate::plot`
+//! (stacked single-column charts) with grids, vertical reference segments
+//! and fixed axes, and uses its embedded fonts (`plot::register_fonts`).
 
 use crate::report::{Report, Table};
 use crate::scenarios::marchand1996::Run as MarchandRun;
@@ -130,6 +132,7 @@ fn padded((lo, hi): (f64, f64)) -> (f64, f64) {
 
 /// Draws `panels` on a grid of `cols` columns into a PNG at `path`.
 pub fn save(path: &Path, panels: &[Panel], cols: usize, panel_w: u32, panel_h: u32) -> anyhow::Result<()> {
+    crate::plot::register_fonts()?;
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols).max(1);
     let size = (panel_w * cols as u32, panel_h * rows as u32);

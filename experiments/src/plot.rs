@@ -96,6 +96,9 @@ pub struct Panel {
     pub x_label: String,
     pub y_label: String,
     pub series: Vec<Series>,
+    /// Fixed x range; None: fit the data (5 % margin). A wider range leaves
+    /// room for the legend, drawn in the upper right corner.
+    pub x_range: Option<(f64, f64)>,
     /// Fixed y range; None: fit the data and the guides (5 % margin).
     pub y_range: Option<(f64, f64)>,
     /// Horizontal grey reference lines at these y.
@@ -111,6 +114,11 @@ impl Panel {
             series,
             ..Self::default()
         }
+    }
+
+    pub fn x_range(mut self, lo: f64, hi: f64) -> Self {
+        self.x_range = Some((lo, hi));
+        self
     }
 
     pub fn y_range(mut self, lo: f64, hi: f64) -> Self {
@@ -145,7 +153,11 @@ pub fn lines(
 /// Charts stacked vertically into one PNG at `path`.
 pub fn panels(path: &Path, charts: &[Panel]) -> anyhow::Result<()> {
     register_fonts()?;
-    anyhow::ensure!(!charts.is_empty(), "nothing to plot into {}", path.display());
+    anyhow::ensure!(
+        !charts.is_empty(),
+        "nothing to plot into {}",
+        path.display()
+    );
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
@@ -182,7 +194,10 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-fn draw(p: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::Shift>) -> anyhow::Result<()> {
+fn draw(
+    p: &Panel,
+    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+) -> anyhow::Result<()> {
     let finite = |s: &Series| -> Vec<(f64, f64)> {
         s.points
             .iter()
@@ -190,7 +205,9 @@ fn draw(p: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::Shift>) ->
             .filter(|(x, y)| x.is_finite() && y.is_finite())
             .collect()
     };
-    let x = range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0)));
+    let x = p
+        .x_range
+        .unwrap_or_else(|| range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0))));
     let y = p.y_range.unwrap_or_else(|| {
         range(
             p.series
@@ -261,11 +278,27 @@ mod tests {
 
     fn demo(dir: &Path, name: &str) -> std::path::PathBuf {
         let path = dir.join(name);
-        let a = Series::new("sin", (0..200).map(|k| (k as f64 * 0.05, (k as f64 * 0.05).sin())).collect());
-        let b = Series::new("cos", (0..200).map(|k| (k as f64 * 0.05, (k as f64 * 0.05).cos())).collect())
-            .dashed();
-        let bottom = Panel::new("two", "t (s)", "y", vec![a.clone()]).y_range(-1.5, 1.5).guide(1.0);
-        panels(&path, &[Panel::new("one", "t (s)", "y", vec![a, b]), bottom]).unwrap();
+        let a = Series::new(
+            "sin",
+            (0..200)
+                .map(|k| (k as f64 * 0.05, (k as f64 * 0.05).sin()))
+                .collect(),
+        );
+        let b = Series::new(
+            "cos",
+            (0..200)
+                .map(|k| (k as f64 * 0.05, (k as f64 * 0.05).cos()))
+                .collect(),
+        )
+        .dashed();
+        let bottom = Panel::new("two", "t (s)", "y", vec![a.clone()])
+            .y_range(-1.5, 1.5)
+            .guide(1.0);
+        panels(
+            &path,
+            &[Panel::new("one", "t (s)", "y", vec![a, b]), bottom],
+        )
+        .unwrap();
         path
     }
 
@@ -274,21 +307,37 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("experiments-plot-{}", std::process::id()));
         let first = std::fs::read(demo(&dir.join("a/b"), "x.png")).unwrap();
         let second = std::fs::read(demo(&dir, "y.png")).unwrap();
-        assert_eq!(&first[..8], b"\x89PNG\r\n\x1a\n", "the file starts with the PNG signature");
+        assert_eq!(
+            &first[..8],
+            b"\x89PNG\r\n\x1a\n",
+            "the file starts with the PNG signature"
+        );
         // IHDR: width and height, big-endian, at bytes 16..24.
         let w = u32::from_be_bytes(first[16..20].try_into().unwrap());
         let h = u32::from_be_bytes(first[20..24].try_into().unwrap());
-        assert_eq!((w, h), (WIDTH_PX, 2 * PANEL_HEIGHT_PX), "two stacked charts");
+        assert_eq!(
+            (w, h),
+            (WIDTH_PX, 2 * PANEL_HEIGHT_PX),
+            "two stacked charts"
+        );
         assert!(first == second, "the same data gives the same bytes");
-        assert!(first.len() < 200_000, "a line plot stays small ({} bytes)", first.len());
+        assert!(
+            first.len() < 200_000,
+            "a line plot stays small ({} bytes)",
+            first.len()
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
     fn an_empty_figure_is_an_error_not_a_blank_file() {
-        let path = std::env::temp_dir().join(format!("experiments-plot-empty-{}.png", std::process::id()));
+        let path =
+            std::env::temp_dir().join(format!("experiments-plot-empty-{}.png", std::process::id()));
         let err = panels(&path, &[]).unwrap_err();
-        assert!(err.to_string().contains("nothing to plot"), "message: {err}");
+        assert!(
+            err.to_string().contains("nothing to plot"),
+            "message: {err}"
+        );
         assert!(!path.exists(), "no file is written");
     }
 }

@@ -10,7 +10,6 @@
 //!   takes target points out of the image (the 2014 paper's case 0, §V-A);
 //!   `weighted` with the eye-in-hand visibility constraints (ρ = 5 %) keeps
 //!   all four in view (case 1, §V-B).
-//! - Local minimum: see the last test.
 
 use daemon::task::TaskKind;
 use experiments::{Outcome, Sim, SimConfig, StepRow};
@@ -78,11 +77,11 @@ fn fusion_and_weighted_reach_the_goal_inside_narrow_joint_limits_where_classic_h
         min_limit_distance(&classic_rows)
     );
     let first_hit = classic_rows.iter().position(|r| r.limit_hit);
-    let stopped = first_hit.map(|k| classic_rows[k].joint_limit_distance[1]);
+    let stopped = first_hit.map(|k| classic_rows[k].q[1]);
     assert_eq!(
         stopped,
-        Some(0.0),
-        "joint 2 is the one stopped on its limit"
+        Some(Q_MIN[1]),
+        "joint 2 is the one stopped on its lower limit"
     );
 
     for scheme in ["fusion", "weighted"] {
@@ -91,8 +90,7 @@ fn fusion_and_weighted_reach_the_goal_inside_narrow_joint_limits_where_classic_h
         assert!(
             o.converged,
             "{scheme} converges ({:.3} px after {} ticks)",
-            o.final_error_px,
-            o.ticks
+            o.final_error_px, o.ticks
         );
         assert!(!o.limit_hit, "{scheme} never touches a joint limit");
         assert_eq!(o.fault_ticks, 0, "{scheme} runs without a fault");
@@ -151,7 +149,9 @@ fn weighted_keeps_every_point_in_the_image_where_classic_pbvs_loses_two() {
     let (classic_margin, weighted_margin) = (worst(&classic_rows), worst(&weighted_rows));
     summary("classic", &classic, &classic_rows);
     summary("weighted", &weighted, &weighted_rows);
-    println!("worst border margin: classic {classic_margin:.1} px, weighted {weighted_margin:.1} px");
+    println!(
+        "worst border margin: classic {classic_margin:.1} px, weighted {weighted_margin:.1} px"
+    );
 
     assert_eq!(
         classic_rows.first().map(|r| r.visible_points),
@@ -175,8 +175,7 @@ fn weighted_keeps_every_point_in_the_image_where_classic_pbvs_loses_two() {
     assert!(
         weighted.converged,
         "weighted converges ({:.3} px after {} ticks)",
-        weighted.final_error_px,
-        weighted.ticks
+        weighted.final_error_px, weighted.ticks
     );
     assert_eq!(weighted.fault_ticks, 0, "weighted runs without a fault");
     assert_eq!(

@@ -25,7 +25,14 @@ use sim_plant::{PlantConfig, TargetLayout};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 /// Schemes drawn at random (every scheme of the registry).
-const SCHEMES: [&str; 6] = ["hold", "classic", "gpm", "directional", "fusion", "weighted"];
+const SCHEMES: [&str; 6] = [
+    "hold",
+    "classic",
+    "gpm",
+    "directional",
+    "fusion",
+    "weighted",
+];
 
 /// Relative tolerance on the speed limits (rounding of the uniform scaling).
 const SPEED_TOLERANCE: f64 = 1e-9;
@@ -203,7 +210,11 @@ fn soak_run(seed: u64, ticks: u64) -> Totals {
     let fault_at: Vec<(u64, PlantFault, f64)> = (0..rng.below(3))
         .map(|_| {
             let f = PlantFault::ALL[rng.below(PlantFault::ALL.len())];
-            (rng.below(ticks as usize) as u64, f, rng.uniform(0.001, 0.08))
+            (
+                rng.below(ticks as usize) as u64,
+                f,
+                rng.uniform(0.001, 0.08),
+            )
         })
         .collect();
     let switch_at = rng.chance(0.3).then(|| rng.below(ticks as usize) as u64);
@@ -264,14 +275,14 @@ fn soak_run(seed: u64, ticks: u64) -> Totals {
             t.saturated_commands += 1;
         }
         let q = sim.plant.q();
-        for i in 0..n {
-            if !(limits.q_min[i] <= q[i] && q[i] <= limits.q_max[i]) {
+        for (i, qi) in q.iter().enumerate().take(n) {
+            if !(limits.q_min[i] <= *qi && *qi <= limits.q_max[i]) {
                 violation(
                     &mut t,
                     k,
                     format!(
-                        "joint {i} at {} beyond [{}, {}]",
-                        q[i], limits.q_min[i], limits.q_max[i]
+                        "joint {i} at {qi} beyond [{}, {}]",
+                        limits.q_min[i], limits.q_max[i]
                     ),
                 );
             }
@@ -288,10 +299,7 @@ fn soak_run(seed: u64, ticks: u64) -> Totals {
                 violation(
                     &mut t,
                     k,
-                    format!(
-                        "fault {} but command {dq:?}",
-                        fault::describe(row.fault)
-                    ),
+                    format!("fault {} but command {dq:?}", fault::describe(row.fault)),
                 );
             }
         }

@@ -50,6 +50,20 @@ impl<const N: usize> core::fmt::Display for FixedText<N> {
     }
 }
 
+/// Appends formatted text, truncating silently at capacity (never allocates).
+impl<const N: usize> core::fmt::Write for FixedText<N> {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        let len = (self.len as usize).min(N);
+        let mut end = s.len().min(N - len);
+        while !s.is_char_boundary(end) {
+            end -= 1;
+        }
+        self.bytes[len..len + end].copy_from_slice(&s.as_bytes()[..end]);
+        self.len = (len + end) as u32;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -67,19 +81,5 @@ mod tests {
             None,
             "an out-of-range length must be rejected"
         );
-    }
-}
-
-/// Appends formatted text, truncating silently at capacity (never allocates).
-impl<const N: usize> core::fmt::Write for FixedText<N> {
-    fn write_str(&mut self, s: &str) -> core::fmt::Result {
-        let len = (self.len as usize).min(N);
-        let mut end = s.len().min(N - len);
-        while !s.is_char_boundary(end) {
-            end -= 1;
-        }
-        self.bytes[len..len + end].copy_from_slice(&s.as_bytes()[..end]);
-        self.len = (len + end) as u32;
-        Ok(())
     }
 }

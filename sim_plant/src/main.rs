@@ -221,6 +221,10 @@ fn run(args: &Args, mut plant: Plant) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    // Nothing the plant creates is open to other users (as servod,
+    // `daemon::security::restrict_umask`; iceoryx2's own files are owner-only).
+    // SAFETY: umask has no preconditions; read the mask, then add 0o007.
+    unsafe { libc::umask(libc::umask(0o077) | 0o007) };
     let args = Args::parse();
     let plant = match config(&args).and_then(|cfg| Ok(Plant::new(cfg)?)) {
         Ok(p) => p,

@@ -475,7 +475,11 @@ where
             }
         });
         let subscribed = ready_rx.recv_timeout(Duration::from_secs(20)).is_ok();
-        assert!(subscribed, "service {} never appeared on {ns}", pick(&names));
+        assert!(
+            subscribed,
+            "service {} never appeared on {ns}",
+            pick(&names)
+        );
         Self {
             samples,
             stop,
@@ -635,9 +639,7 @@ impl Rig {
         );
         String::from_utf8_lossy(&out.stdout)
             .lines()
-            .map(|l| {
-                serde_json::from_str(l).unwrap_or_else(|e| panic!("watch printed {l:?}: {e}"))
-            })
+            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("watch printed {l:?}: {e}")))
             .collect()
     }
 
@@ -784,7 +786,12 @@ pub fn cpu_time_s(pid: u32) -> f64 {
     // Fields after the command name (which is in parentheses).
     let rest = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or("");
     let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<f64>().ok()).unwrap_or(0.0);
+    let ticks = |i: usize| {
+        fields
+            .get(i)
+            .and_then(|f| f.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
     // SAFETY: sysconf has no preconditions.
     let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
     (ticks(11) + ticks(12)) / hz.max(1.0)

@@ -117,6 +117,7 @@ fn two_lockstep_runs_of_the_real_binaries_record_bit_identical_command_streams()
     for p in [&pa, &pb] {
         let (code, r) = replay(p);
         assert_eq!(code, Some(0), "a lockstep recording replays exactly: {r}");
+        let _ = std::fs::remove_file(p);
     }
 }
 
@@ -154,4 +155,5 @@ fn a_real_time_run_of_the_real_binaries_replays_bit_exactly() {
         "real-time recording: {ticks} ticks, {bytes} bytes, {:.0} bytes/s at 1 kHz",
         bytes as f64 * 1000.0 / ticks as f64
     );
+    let _ = std::fs::remove_file(&path);
 }

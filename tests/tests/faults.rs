@@ -90,7 +90,11 @@ fn wait_moving(cmds: &Commands, since_ns: u64, what: &str) -> JointVelocityComma
 fn names(v: &Value) -> Vec<String> {
     v["faults"]
         .as_array()
-        .map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect())
+        .map(|a| {
+            a.iter()
+                .filter_map(|x| x.as_str().map(String::from))
+                .collect()
+        })
         .unwrap_or_default()
 }
 
@@ -341,7 +345,11 @@ fn a_killed_viper_sim_zeroes_the_commands_within_2_ticks_and_servoing_resumes_wh
     let first = cmds.wait_for(t_kill, Duration::from_secs(1), "stale inputs", |c| {
         c.fault & both == both
     });
-    assert_eq!(max_abs(&first.dq), 0.0, "zero command once the plant is gone");
+    assert_eq!(
+        max_abs(&first.dq),
+        0.0,
+        "zero command once the plant is gone"
+    );
     status_names(&rig, "joint-stale");
     let s = status_names(&rig, "sensor-stale");
     let ticks_without_plant = s["ticks"].as_u64().unwrap_or(0);
@@ -398,12 +406,9 @@ fn a_killed_servod_is_stopped_by_the_plant_watchdog_and_a_restarted_one_cleans_u
     // the publisher slots of `joint_velocity` (2) taken by dead ones.
     let mut worst_stop_ms: f64 = 0.0;
     for round in 1..=3 {
-        joints.wait_for(
-            now_ns(),
-            Duration::from_secs(10),
-            "the arm moving",
-            |j| max_abs(&j.dq) > 1e-6,
-        );
+        joints.wait_for(now_ns(), Duration::from_secs(10), "the arm moving", |j| {
+            max_abs(&j.dq) > 1e-6
+        });
         let t_kill = now_ns();
         let pid = Rig::kill(&mut rig.daemon);
         assert!(
@@ -482,7 +487,11 @@ fn a_second_servod_on_the_same_namespace_refuses_to_start_with_a_clear_message()
     );
     std::thread::sleep(Duration::from_millis(100));
     let after = rig.servoctl_json(&["status"]);
-    assert_eq!(after["pid"].as_u64(), Some(first_pid), "the first one still answers");
+    assert_eq!(
+        after["pid"].as_u64(),
+        Some(first_pid),
+        "the first one still answers"
+    );
     assert!(
         after["ticks"].as_u64() > before["ticks"].as_u64(),
         "the first one keeps ticking"
@@ -662,11 +671,19 @@ fn misuse(rig: &Rig, rounds: usize) -> usize {
         ),
     ];
     for pattern in [vec![0x00], vec![0xff], vec![0xa5, 0x5a]] {
-        cases.push(("garbage bytes", garbage_request(&pattern), ResponseCode::Malformed));
+        cases.push((
+            "garbage bytes",
+            garbage_request(&pattern),
+            ResponseCode::Malformed,
+        ));
     }
     for seed in 1..=5u64 {
         let size = core::mem::size_of::<ControlRequest>();
-        cases.push(("random bytes", garbage_request(&noise(seed, size)), ResponseCode::Malformed));
+        cases.push((
+            "random bytes",
+            garbage_request(&noise(seed, size)),
+            ResponseCode::Malformed,
+        ));
         // Random bytes behind a valid header: the text fields are garbage.
         let mut r = garbage_request(&noise(seed + 100, size));
         r.format_version = FORMAT_VERSION;
@@ -761,11 +778,17 @@ fn client_misuse_gets_errors_and_leaves_the_lockstep_commands_bit_for_bit_unchan
     assert_unchanged(&disturbed, 1.0);
     // Let the undisturbed rig reach the ticks the disturbed one made.
     let last_a = cmds_a.latest().expect("commands of the disturbed rig").tick;
-    cmds_b.wait_for(0, Duration::from_secs(60), "the quiet rig catching up", |c| {
-        c.tick >= last_a
-    });
-    let a: std::collections::HashMap<u64, JointVelocityCommand> =
-        cmds_a.snapshot().into_iter().map(|s| (s.value.tick, s.value)).collect();
+    cmds_b.wait_for(
+        0,
+        Duration::from_secs(60),
+        "the quiet rig catching up",
+        |c| c.tick >= last_a,
+    );
+    let a: std::collections::HashMap<u64, JointVelocityCommand> = cmds_a
+        .snapshot()
+        .into_iter()
+        .map(|s| (s.value.tick, s.value))
+        .collect();
     let mut compared = 0;
     for s in cmds_b.snapshot() {
         let b = s.value;
@@ -795,7 +818,10 @@ fn client_misuse_gets_errors_and_leaves_the_lockstep_commands_bit_for_bit_unchan
         "compared {compared} of {last_a} ticks (watchers lost too many)"
     );
     let moving = a.values().filter(|c| max_abs(&c.dq) > 1e-6).count();
-    assert!(moving > 100, "the compared run was servoing ({moving} moving ticks)");
+    assert!(
+        moving > 100,
+        "the compared run was servoing ({moving} moving ticks)"
+    );
     drop(quiet);
     matrix_row(
         "client misuse (lockstep)",
@@ -923,7 +949,11 @@ fn cpu_stress_on_both_cores_causes_no_fault_and_no_motion_beyond_the_speed_limit
         .into_iter()
         .filter(|c| c.stamp_ns <= t1)
         .collect();
-    assert!(during.len() > 1000, "commands recorded under stress: {}", during.len());
+    assert!(
+        during.len() > 1000,
+        "commands recorded under stress: {}",
+        during.len()
+    );
     let max = dq_max();
     for c in &during {
         assert_eq!(
@@ -933,23 +963,19 @@ fn cpu_stress_on_both_cores_causes_no_fault_and_no_motion_beyond_the_speed_limit
             c.tick,
             fault::describe(c.fault)
         );
-        for i in 0..6 {
+        for (i, (v, m)) in c.dq.iter().zip(&max).enumerate() {
             assert!(
-                c.dq[i].abs() <= max[i] * (1.0 + 1e-9),
-                "tick {}: joint {i} commanded {} beyond {} rad/s",
-                c.tick,
-                c.dq[i],
-                max[i]
+                v.abs() <= m * (1.0 + 1e-9),
+                "tick {}: joint {i} commanded {v} beyond {m} rad/s",
+                c.tick
             );
         }
     }
     for j in joints.since(t0) {
-        for i in 0..6 {
+        for (i, (v, m)) in j.dq.iter().zip(&max).enumerate() {
             assert!(
-                j.dq[i].abs() <= max[i] * (1.0 + 1e-9),
-                "joint {i} moved at {} beyond {} rad/s",
-                j.dq[i],
-                max[i]
+                v.abs() <= m * (1.0 + 1e-9),
+                "joint {i} moved at {v} beyond {m} rad/s"
             );
             assert!(
                 j.q_min[i] <= j.q[i] && j.q[i] <= j.q_max[i],
@@ -1025,11 +1051,108 @@ fn the_shared_memory_of_a_rig_is_private_to_its_user_and_another_user_cannot_rea
         rig.servoctl_json(&["status"]);
         println!(
             "security: {checked} shared-memory files private; servoctl as uid {nobody} refused: {}",
-            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
         );
     } else {
         println!(
             "security: {checked} shared-memory files private; the other-user check needs root (skipped)"
         );
     }
+}
+
+// ------------------------------------------------------------------ lockstep
+
+/// In lockstep the daemon answers a joint sample only together with the
+/// camera sample of the same instant. A camera dropout or a frozen camera
+/// must still get an answer (a zero command flagged sensor-stale), or the
+/// plant waits for ever and the fault, timed in simulated time, never ends.
+fn lockstep_camera_fault_case(label: &str, test: &str, fault: PlantFault) {
+    let mut rig = Rig::new(label);
+    rig.start_plant(&["--lockstep"]);
+    let cmds = watch_commands(&rig.ns);
+    rig.start_daemon(&["--lockstep", "--scheme", "classic"]);
+    rig.wait_ready(Duration::from_secs(20));
+    wait_moving(&cmds, now_ns(), "lockstep servoing");
+    let t_inject = now_ns();
+    inject_fault(&rig.ns, fault, 0.02);
+    let first = cmds.wait_for(t_inject, Duration::from_secs(5), "sensor-stale", |c| {
+        c.fault & fault::SENSOR_STALE != 0
+    });
+    assert_eq!(max_abs(&first.dq), 0.0, "zero command while stale");
+    let back = cmds.wait_for(
+        t_inject,
+        Duration::from_secs(10),
+        "lockstep servoing after 20 ms of simulated fault",
+        |c| c.tick > first.tick && healthy_and_moving(c),
+    );
+    assert_zero_while_faulted(&cmds.since(t_inject));
+    matrix_row(
+        &format!("{fault:?} in lockstep → sensor-stale"),
+        0,
+        &format!(
+            "yes, by itself, {} ticks after the first flagged one",
+            back.tick - first.tick
+        ),
+        test,
+    );
+}
+
+#[test]
+#[ignore = "lockstep deadlock: servod answers only matching joint/camera pairs (daemon/src/rt/mod.rs, see issue 6 report)"]
+fn in_lockstep_a_camera_dropout_is_answered_with_zero_velocity_and_servoing_resumes() {
+    let _serial = one_at_a_time();
+    lockstep_camera_fault_case(
+        "lockstep-dropout",
+        "in_lockstep_a_camera_dropout_is_answered_with_zero_velocity_and_servoing_resumes",
+        PlantFault::SensorDropout,
+    );
+}
+
+#[test]
+#[ignore = "lockstep deadlock: servod answers only matching joint/camera pairs (daemon/src/rt/mod.rs, see issue 6 report)"]
+fn in_lockstep_a_frozen_camera_is_answered_with_zero_velocity_and_servoing_resumes() {
+    let _serial = one_at_a_time();
+    lockstep_camera_fault_case(
+        "lockstep-frozen",
+        "in_lockstep_a_frozen_camera_is_answered_with_zero_velocity_and_servoing_resumes",
+        PlantFault::SensorFrozen,
+    );
+}
+
+// ------------------------------------------------------------------ service
+
+#[test]
+fn sigterm_stops_servod_with_zero_velocity_before_the_watchdog_and_exit_code_0() {
+    let _serial = one_at_a_time();
+    let (mut rig, cmds) = servoing_rig("sigterm", &[]);
+    let joints = watch_joints(&rig.ns);
+    joints.wait_for(now_ns(), Duration::from_secs(10), "the arm moving", |j| {
+        max_abs(&j.dq) > 1e-6
+    });
+    let t_term = now_ns();
+    let mut daemon = rig.daemon.take().expect("daemon");
+    daemon.signal(libc::SIGTERM);
+    let status = daemon
+        .wait_exit(Duration::from_secs(5))
+        .expect("servod stops on SIGTERM");
+    assert_eq!(status.code(), Some(0), "a clean stop exits 0");
+    std::thread::sleep(Duration::from_millis(20));
+    let last = cmds.latest().expect("commands");
+    assert_eq!(
+        max_abs(&last.dq),
+        0.0,
+        "the last command servod published is zero velocity"
+    );
+    // The plant stopped because of that command, not because of its watchdog.
+    let stopped = joints.wait_for(t_term, Duration::from_secs(1), "the arm stopping", |j| {
+        max_abs(&j.dq) == 0.0
+    });
+    assert_eq!(
+        stopped.plant_flags & shm_types::plant_flag::WATCHDOG,
+        0,
+        "the arm stopped on servod's zero command, before the watchdog tripped"
+    );
 }

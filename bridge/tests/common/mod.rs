@@ -38,6 +38,13 @@ impl Bridge {
     /// Starts `servod-bridge --namespace <ns> --listen tcp/127.0.0.1:<free>
     /// --no-multicast-scouting extra…` and waits until it answers.
     pub fn start(rig: &Rig, extra: &[&str]) -> Self {
+        let bridge = Self::spawn(rig, extra);
+        bridge.wait_ready(rig, Duration::from_secs(30));
+        bridge
+    }
+
+    /// Starts the bridge without waiting for it (nor for servod).
+    pub fn spawn(rig: &Rig, extra: &[&str]) -> Self {
         let endpoint = format!("tcp/127.0.0.1:{}", free_port());
         let mut args: Vec<String> = [
             "--namespace",
@@ -50,12 +57,10 @@ impl Bridge {
         .map(|s| s.to_string())
         .collect();
         args.extend(extra.iter().map(|s| s.to_string()));
-        let bridge = Self {
+        Self {
             proc: Proc::spawn("servod-bridge", &args),
             endpoint,
-        };
-        bridge.wait_ready(rig, Duration::from_secs(30));
-        bridge
+        }
     }
 
     /// Polls `servoctl --remote <endpoint> status --json` until it answers.

@@ -45,6 +45,13 @@ pub fn percentile_curve(h: &hdrhistogram::Histogram<u64>) -> Vec<(f64, f64)> {
     points
 }
 
+/// The percentile at `x` nines, with as many decimals as it needs
+/// (0 → "0%", 2 → "99%", 4 → "99.99%").
+pub fn nines_label(x: f64) -> String {
+    let decimals = (x.round().max(0.0) as usize).saturating_sub(2);
+    format!("{:.*}%", decimals, 100.0 * (1.0 - 10f64.powf(-x)))
+}
+
 /// −log10(1 − k/n), capped at `x_last` for k = n.
 fn nines(k: u64, n: u64, x_last: f64) -> f64 {
     if k >= n {
@@ -111,7 +118,7 @@ fn draw_with(path: &Path, title: &str, series: &[Named<'_>], text: bool) -> Resu
             .x_desc("percentile")
             .y_desc("latency (µs)")
             .x_labels(x_max as usize + 1)
-            .x_label_formatter(&|x| format!("{}%", 100.0 * (1.0 - 10f64.powf(-x))))
+            .x_label_formatter(&|x| nines_label(*x))
             .y_label_formatter(&|y| format!("{y}"))
             .draw()
             .map_err(|e| e.to_string())?;
@@ -176,6 +183,16 @@ mod tests {
             (last.1 - 1000.0).abs() < 1.0,
             "ends at 1000 µs, got {}",
             last.1
+        );
+    }
+
+    #[test]
+    fn the_nines_axis_is_labelled_in_percent() {
+        let labels: Vec<String> = (0..=5).map(|k| nines_label(k as f64)).collect();
+        assert_eq!(
+            labels,
+            ["0%", "90%", "99%", "99.9%", "99.99%", "99.999%"],
+            "one label per nine"
         );
     }
 

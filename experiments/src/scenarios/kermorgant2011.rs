@@ -99,10 +99,8 @@ impl SimRun {
         let h = self.weight(i);
         t.iter()
             .zip(&h)
-            .filter(|(_, &w)| w > 0.0)
-            .map(|(t, _)| *t)
-            .last()
-            .unwrap_or(f64::NAN)
+            .rfind(|(_, &w)| w > 0.0)
+            .map_or(f64::NAN, |(t, _)| *t)
     }
 }
 
@@ -196,7 +194,11 @@ fn run_logged(
 }
 
 /// The plant and task of the gantry rotation runs.
-pub fn gantry_rotation_config(scheme: &str, q_min: [f64; MAX_DOF], q_max: [f64; MAX_DOF]) -> SimConfig {
+pub fn gantry_rotation_config(
+    scheme: &str,
+    q_min: [f64; MAX_DOF],
+    q_max: [f64; MAX_DOF],
+) -> SimConfig {
     let mut plant = PlantConfig {
         robot: "gantry6".into(),
         q0: Some(GANTRY_Q0.to_vec()),
@@ -220,9 +222,7 @@ pub fn gantry_rotation_config(scheme: &str, q_min: [f64; MAX_DOF], q_max: [f64; 
     };
     let mut cfg = SimConfig::new(scheme).param("lambda", LAMBDA);
     if scheme == "fusion" {
-        cfg = cfg
-            .choice("strategy", "close")
-            .choice("progress", "off");
+        cfg = cfg.choice("strategy", "close").choice("progress", "off");
     }
     cfg.plant = plant;
     cfg.task = task;
@@ -266,11 +266,20 @@ pub fn rotation(quick: bool) -> anyhow::Result<RotationRuns> {
     let max_t = 80.0;
     let every = 10;
     let (lo, hi) = wide_limits();
-    let free = run_sim("free", gantry_rotation_config("classic", lo, hi), max_t, CONVERGED_PX, every)?;
+    let free = run_sim(
+        "free",
+        gantry_rotation_config("classic", lo, hi),
+        max_t,
+        CONVERGED_PX,
+        every,
+    )?;
     let (q1_lo, _) = free.joint_extremes(0);
     let retreat = GANTRY_Q0[0] - q1_lo;
     let (mut lo1, mut hi1) = (lo, hi);
-    let frac: f64 = std::env::var("FRAC").ok().and_then(|v| v.parse().ok()).unwrap_or(JOINT1_LIMIT_FRACTION);
+    let frac: f64 = std::env::var("FRAC")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(JOINT1_LIMIT_FRACTION);
     lo1[0] = GANTRY_Q0[0] - frac * retreat;
     hi1[0] = GANTRY_Q0[0] + 1.2 * retreat;
     let no_avoidance = run_sim(
@@ -338,7 +347,11 @@ pub(crate) fn rotation_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
     ));
     r.setup.push("fusion: close-to avoidance (eq. 24), ε = 0.2, ρ = 0.1, ρ_a = 0.05, no progress parameter (the desired pose is safe)".into());
     for run in [&runs.no_avoidance, &runs.one_limit, &runs.two_limits] {
-        r.write_csv(&opts.out_dir, &format!("{}.csv", run.name.replace(' ', "_")), &run.trace)?;
+        r.write_csv(
+            &opts.out_dir,
+            &format!("{}.csv", run.name.replace(' ', "_")),
+            &run.trace,
+        )?;
     }
     let n = &runs.no_avoidance;
     r.compare(Comparison::new(
@@ -365,7 +378,11 @@ pub(crate) fn rotation_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             "closest approach {:.1} % of the range from q⁻, limit {}, {}",
             100.0 * a1,
             if one.limit_hit { "hit" } else { "not hit" },
-            if one.converged { "converged" } else { "not converged" }
+            if one.converged {
+                "converged"
+            } else {
+                "not converged"
+            }
         ),
         if a1 >= 0.05 && !one.limit_hit && one.converged {
             Verdict::Reproduced
@@ -400,7 +417,11 @@ pub(crate) fn rotation_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             "joint 2 unsafe: {}, limits {}, {}",
             zone(q2_lo) || zone(q2_hi),
             if two.limit_hit { "hit" } else { "not hit" },
-            if two.converged { "converged" } else { "not converged" }
+            if two.converged {
+                "converged"
+            } else {
+                "not converged"
+            }
         ),
         if (zone(q2_lo) || zone(q2_hi)) && !two.limit_hit && two.converged {
             Verdict::Reproduced
@@ -424,7 +445,11 @@ pub(crate) fn rotation_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
     Ok(r)
 }
 
-fn rotation_figure(r: &mut Report, dir: &std::path::Path, runs: &RotationRuns) -> anyhow::Result<()> {
+fn rotation_figure(
+    r: &mut Report,
+    dir: &std::path::Path,
+    runs: &RotationRuns,
+) -> anyhow::Result<()> {
     let all = [&runs.no_avoidance, &runs.one_limit, &runs.two_limits];
     let mut a = Panel::new("(a) joints 1 (—) and 2 (- -), normalized", "t (s)", "")
         .y_range(-1.05, 1.05)
@@ -437,20 +462,36 @@ fn rotation_figure(r: &mut Report, dir: &std::path::Path, runs: &RotationRuns) -
         let t = run.trace.column("t_s");
         a = a
             .with(Series::new(run.name.as_str(), t.clone(), run.normalized_joint(0)).color(c + 1))
-            .with(Series::new("", t.clone(), run.normalized_joint(1)).color(c + 1).dashed());
+            .with(
+                Series::new("", t.clone(), run.normalized_joint(1))
+                    .color(c + 1)
+                    .dashed(),
+            );
         if c > 0 {
             b = b
                 .with(Series::new(run.name.as_str(), t.clone(), run.weight(0)).color(c + 1))
-                .with(Series::new("", t.clone(), run.weight(1)).color(c + 1).dashed());
+                .with(
+                    Series::new("", t.clone(), run.weight(1))
+                        .color(c + 1)
+                        .dashed(),
+                );
         }
     }
     let two = &runs.two_limits;
     let t = two.trace.column("t_s");
     let mut c = Panel::new("(c) run 3: image error", "t (s)", "px");
-    c = c.with(Series::new("RMS error", t.clone(), two.trace.column("error_px")));
+    c = c.with(Series::new(
+        "RMS error",
+        t.clone(),
+        two.trace.column("error_px"),
+    ));
     let mut d = Panel::new("(d) run 3: joint velocities", "t (s)", "m/s, rad/s");
     for i in 0..6 {
-        d = d.with(Series::new(format!("dq{}", i + 1), t.clone(), two.trace.column(&format!("dq{}", i + 1))));
+        d = d.with(Series::new(
+            format!("dq{}", i + 1),
+            t.clone(),
+            two.trace.column(&format!("dq{}", i + 1)),
+        ));
     }
     save_into(
         r,
@@ -474,8 +515,22 @@ pub const SWEEP_DEPTH_M: f64 = 0.6;
 pub fn sweep_limits() -> ([f64; MAX_DOF], [f64; MAX_DOF]) {
     let s = SWEEP_Q_STAR;
     (
-        [s[0] - 0.8, s[1] - 0.5, s[2] - 0.5, s[3] - deg(120.0), deg(-75.0), deg(-180.0)],
-        [s[0] + 0.4, s[1] + 0.5, s[2] + 0.5, s[3] + deg(120.0), deg(75.0), deg(180.0)],
+        [
+            s[0] - 0.8,
+            s[1] - 0.5,
+            s[2] - 0.5,
+            s[3] - deg(120.0),
+            deg(-75.0),
+            deg(-180.0),
+        ],
+        [
+            s[0] + 0.4,
+            s[1] + 0.5,
+            s[2] + 0.5,
+            s[3] + deg(120.0),
+            deg(75.0),
+            deg(180.0),
+        ],
     )
 }
 
@@ -656,7 +711,11 @@ fn sweep_one(index: usize, q0: &[f64; MAX_DOF]) -> SweepRun {
 
 /// Runs the sweep (`SWEEP_COUNT` initial positions, or the quick sample).
 pub fn sweep(quick: bool, threads: usize, progress: bool) -> Vec<SweepRun> {
-    let count = if quick { SWEEP_QUICK_COUNT } else { SWEEP_COUNT };
+    let count = if quick {
+        SWEEP_QUICK_COUNT
+    } else {
+        SWEEP_COUNT
+    };
     let q0s: Vec<(usize, [f64; MAX_DOF])> = sweep_initial_positions(count)
         .into_iter()
         .enumerate()
@@ -690,8 +749,20 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
     ));
     r.setup.push("direct: converged without Algorithm 1 triggering; local minimum: α rose above 1 (stall detected); escaped: local minimum then converged".into());
     let mut table = Table::new(&[
-        "index", "q1", "q2", "q3", "q4", "q5", "q6", "converged", "local_minimum", "limit_hit",
-        "max_weight", "max_alpha", "time_s", "final_error_px",
+        "index",
+        "q1",
+        "q2",
+        "q3",
+        "q4",
+        "q5",
+        "q6",
+        "converged",
+        "local_minimum",
+        "limit_hit",
+        "max_weight",
+        "max_alpha",
+        "time_s",
+        "final_error_px",
     ]);
     for run in &runs {
         let mut v = vec![run.index as f64];
@@ -781,13 +852,301 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             runs.iter().map(|x| x.max_weight).collect(),
         ))
     };
-    save_into(&mut r, &opts.out_dir, "sweep.png", "Sweep: convergence time and largest weight of every run", &[p1, p2], 2)?;
+    save_into(
+        &mut r,
+        &opts.out_dir,
+        "sweep.png",
+        "Sweep: convergence time and largest weight of every run",
+        &[p1, p2],
+        2,
+    )?;
     Ok(r)
 }
 
 // ---------------------------------------------------------------- viper ---
 
+/// Gain of the Viper runs, 1/s.
+pub const VIPER_LAMBDA: f64 = 0.3;
+/// Start of the pure rotation: joints 2, 5 and 6 unsafe (ρ = 0.1), joint 6
+/// near its lower limit (−6.28 rad).
+pub const VIPER_Q0_ROTATION: [f64; MAX_DOF] = [0.0, 0.42, 2.9, 0.0, 1.75, -5.5];
+/// Start of the complex motion: every joint but 4 unsafe, joint 1 near its
+/// upper limit (2.97 rad).
+pub const VIPER_Q0_COMPLEX: [f64; MAX_DOF] = [2.85, 0.45, -0.15, 0.0, 1.8, -5.4];
+
+/// One Viper run of §V: the target placed from its initial pose c0Mo, the
+/// desired pose `depth_m` ahead.
+pub fn viper_config(
+    q0: [f64; MAX_DOF],
+    c_t_o: [f64; 3],
+    c_tu_o: [f64; 3],
+    depth_m: f64,
+) -> SimConfig {
+    let mut plant = PlantConfig {
+        q0: Some(q0.to_vec()),
+        ..PlantConfig::default()
+    };
+    plant.fixed_camera.enabled = false;
+    plant.target.c_t_o_m = c_t_o;
+    plant.target.c_thetau_o_rad = c_tu_o;
+    let task = TaskConfig {
+        kind: TaskKind::Ibvs,
+        e_m_c: kinematics::Viper850::e_m_c_default(),
+        cd_m_o: twist::pose([0.0, 0.0, depth_m], [0.0; 3]),
+        min_visible_points: 0,
+        visibility_constraints: false,
+        eye_to_hand_constraints: false,
+    };
+    let mut cfg = SimConfig::new("fusion")
+        .param("lambda", VIPER_LAMBDA)
+        .choice("strategy", "strict")
+        .choice("progress", "on")
+        .param("e_0", VIPER_E_0)
+        .param("e_1", VIPER_E_1)
+        .choice("escape", "on");
+    cfg.plant = plant;
+    cfg.task = task;
+    cfg
+}
+
+/// e₀, e₁ of the progress parameter (eq. 27), in ‖e_s‖ units (normalized
+/// image coordinates of 4 points: 0.02 ≈ 6 px RMS); not given in the paper.
+pub const VIPER_E_0: f64 = 0.02;
+pub const VIPER_E_1: f64 = 0.1;
+
+/// Joints (1-based) outside their safe interval (ρ = 0.1) at q.
+pub fn unsafe_joints(q: &[f64], q_min: &[f64; MAX_DOF], q_max: &[f64; MAX_DOF]) -> Vec<usize> {
+    (0..q.len().min(6))
+        .filter(|&i| {
+            let z = daemon::control::weights::Zones::new(q_min[i], q_max[i], 0.1, 0.05);
+            q[i] < z.safe_lower || q[i] > z.safe_upper
+        })
+        .map(|i| i + 1)
+        .collect()
+}
+
+/// The two Viper runs.
+#[derive(Debug, Clone)]
+pub struct ViperRuns {
+    pub rotation: SimRun,
+    pub complex: SimRun,
+}
+
+pub fn viper(quick: bool) -> anyhow::Result<ViperRuns> {
+    let _ = quick;
+    let rotation = run_sim(
+        "pure rotation",
+        viper_config(
+            VIPER_Q0_ROTATION,
+            [0.0, 0.0, 0.6],
+            [0.0, 0.0, deg(150.0)],
+            0.6,
+        ),
+        90.0,
+        CONVERGED_PX,
+        10,
+    )?;
+    let complex = run_sim(
+        "complex motion",
+        viper_config(
+            VIPER_Q0_COMPLEX,
+            [0.08, -0.06, 0.75],
+            [0.3, -0.25, deg(140.0)],
+            0.5,
+        ),
+        90.0,
+        CONVERGED_PX,
+        10,
+    )?;
+    Ok(ViperRuns { rotation, complex })
+}
+
+fn first_row(run: &SimRun) -> Vec<f64> {
+    run.trace.rows.first().cloned().unwrap_or_default()
+}
+
+fn last_q(run: &SimRun) -> Vec<f64> {
+    (1..=6)
+        .map(|i| {
+            run.trace
+                .column(&format!("q{i}"))
+                .last()
+                .copied()
+                .unwrap_or(f64::NAN)
+        })
+        .collect()
+}
+
+/// Largest weight of joint `i` over the first second of the run.
+fn early_weight(run: &SimRun, i: usize) -> f64 {
+    let t = run.trace.column("t_s");
+    let h = run.weight(i);
+    t.iter()
+        .zip(&h)
+        .filter(|(t, _)| **t <= 1.0)
+        .fold(0.0f64, |m, (_, h)| m.max(*h))
+}
+
+/// Time after which every joint weight stays zero.
+fn weights_off_s(run: &SimRun) -> f64 {
+    (0..6)
+        .map(|i| run.last_active_s(i))
+        .filter(|t| t.is_finite())
+        .fold(0.0f64, f64::max)
+}
+
 pub(crate) fn viper_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
-    let _ = (opts, max_abs);
-    anyhow::bail!("viper scenario not yet written")
+    let runs = viper(opts.quick)?;
+    let mut r = Report::new(
+        VIPER,
+        1,
+        "Viper s850: pure rotation and complex motion from unsafe joint positions (§V, Fig. 5–6)",
+        super::KERMORGANT11,
+        opts.quick,
+    );
+    r.setup.push("robot: Viper s850 (ViSP's limits), its eye-in-hand camera; 4-point IBVS of a 0.2 m square (desired 0.6 m ahead for the rotation, 0.5 m for the complex motion); plant at 1 kHz".into());
+    r.setup.push(format!(
+        "fusion: strict avoidance (eq. 25–26), progress parameter on (e₀ = 0.02, e₁ = 0.1), escape on, ρ = 0.1, ρ_a = 0.05, λ = {VIPER_LAMBDA} 1/s"
+    ));
+    r.setup.push(format!(
+        "pure rotation: start q = {:?} rad, target turned by 150° about the optical axis",
+        VIPER_Q0_ROTATION
+    ));
+    r.setup.push(format!(
+        "complex motion: start q = {:?} rad, target at (0.08, −0.06, 0.75) m turned by θu = (0.3, −0.25, 2.44) rad",
+        VIPER_Q0_COMPLEX
+    ));
+    for run in [&runs.rotation, &runs.complex] {
+        r.write_csv(
+            &opts.out_dir,
+            &format!("{}.csv", run.name.replace(' ', "_")),
+            &run.trace,
+        )?;
+    }
+    for (run, q0, paper_unsafe, paper_weight, paper_desired) in [
+        (
+            &runs.rotation,
+            VIPER_Q0_ROTATION,
+            "2, 5, 6",
+            "joint 6: 0.8, then quickly decreasing",
+            "2, 3",
+        ),
+        (
+            &runs.complex,
+            VIPER_Q0_COMPLEX,
+            "all but 4",
+            "joint 1: 3.7",
+            "—",
+        ),
+    ] {
+        let start = unsafe_joints(&q0, &run.q_min, &run.q_max);
+        let end = unsafe_joints(&last_q(run), &run.q_min, &run.q_max);
+        r.compare(Comparison::new(
+            format!("{}: unsafe joints at the start", run.name),
+            paper_unsafe,
+            format!("{start:?}"),
+            Verdict::Partly,
+            "start positions chosen to match the paper's description; the paper's exact joint values are not given",
+        ));
+        let (wi, wv) = (0..6)
+            .map(|i| (i, early_weight(run, i)))
+            .fold((0, 0.0), |b, x| if x.1 > b.1 { x } else { b });
+        r.compare(Comparison::new(
+            format!("{}: largest initial weight", run.name),
+            paper_weight,
+            format!("joint {}: {:.2}", wi + 1, wv),
+            Verdict::Partly,
+            "weights depend on the units of the task (normalized coordinates here) and on the start",
+        ));
+        r.compare(Comparison::new(
+            format!("{}: converged without reaching a limit", run.name),
+            "yes",
+            format!(
+                "{} in {:.1} s, limit {}, every weight 0 after {:.1} s",
+                if run.converged {
+                    "converged"
+                } else {
+                    "not converged"
+                },
+                run.time_s,
+                if run.limit_hit {
+                    "reached"
+                } else {
+                    "not reached"
+                },
+                weights_off_s(run)
+            ),
+            if run.converged && !run.limit_hit {
+                Verdict::Reproduced
+            } else {
+                Verdict::NotReproduced
+            },
+            "",
+        ));
+        r.compare(Comparison::new(
+            format!(
+                "{}: desired position unsafe for joints (progress parameter needed)",
+                run.name
+            ),
+            paper_desired,
+            format!("{end:?}"),
+            if end.is_empty() {
+                Verdict::NotReproduced
+            } else {
+                Verdict::Partly
+            },
+            "",
+        ));
+    }
+    let e = &runs.complex.trace;
+    let err = e.column("error_px");
+    let first = err.first().copied().unwrap_or(f64::NAN);
+    let peak = err.iter().copied().fold(f64::NAN, f64::max);
+    r.compare(Comparison::new(
+        "complex motion: the visual error increases first",
+        "yes (first 100 iterations)",
+        format!("start {first:.0} px, peak {peak:.0} px"),
+        if peak > first + 1.0 {
+            Verdict::Reproduced
+        } else {
+            Verdict::NotReproduced
+        },
+        "",
+    ));
+    let _ = first_row;
+    for (run, file) in [
+        (&runs.rotation, "viper_rotation.png"),
+        (&runs.complex, "viper_complex.png"),
+    ] {
+        let t = run.trace.column("t_s");
+        let mut a =
+            Panel::new("(a) joints, normalized to their limits", "t (s)", "").y_range(-1.05, 1.05);
+        for v in [-0.9, -0.8, 0.8, 0.9] {
+            a = a.hline(v);
+        }
+        let mut b = Panel::new("(b) visual error", "t (s)", "px");
+        b = b.with(Series::new("RMS", t.clone(), run.trace.column("error_px")));
+        let mut c = Panel::new("(c) image points", "u (px)", "v (px)")
+            .x_range(0.0, 640.0)
+            .y_range(0.0, 480.0);
+        let mut d = Panel::new("(d) joint weights", "t (s)", "h");
+        for i in 0..6 {
+            a = a.with(Series::new(
+                format!("q{}", i + 1),
+                t.clone(),
+                run.normalized_joint(i),
+            ));
+            d = d.with(Series::new(format!("h{}", i + 1), t.clone(), run.weight(i)));
+        }
+        for k in 1..=4 {
+            c = c.with(Series::new(
+                format!("P{k}"),
+                run.trace.column(&format!("u{k}")),
+                run.trace.column(&format!("v{k}")),
+            ));
+        }
+        save_into(&mut r, &opts.out_dir, file, &format!("{}: (a) joints (±0.8 safe, ±0.9 activation), (b) error, (c) image trajectories, (d) weights", run.name), &[a, b, c, d], 2)?;
+    }
+    let _ = max_abs;
+    Ok(r)
 }

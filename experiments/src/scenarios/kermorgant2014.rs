@@ -22,9 +22,7 @@ use crate::figures::{save_into, Panel, Series};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use crate::sim::{Sim, SimConfig};
 use daemon::control::weighted::WeightedLaw;
-use daemon::control::{
-    ConstraintKind, Constraints, ControlLaw, Dims, RobotState, Task, TickInput,
-};
+use daemon::control::{ConstraintKind, Constraints, ControlLaw, Dims, RobotState, Task, TickInput};
 use daemon::task::{TaskConfig, TaskKind};
 use faer::Mat;
 use kinematics::{twist, Cartesian2d, Gantry6, Robot, MAX_DOF};
@@ -124,8 +122,15 @@ pub fn wall_run(setup: &WallSetup) -> anyhow::Result<WallRun> {
         let t = law.params_mut();
         let err = |e| anyhow::anyhow!("weighted: {e:?}");
         t.set("lambda", setup.lambda).map_err(err)?;
-        t.set_choice("gain", if setup.adaptive { "adaptive" } else { "constant" })
-            .map_err(err)?;
+        t.set_choice(
+            "gain",
+            if setup.adaptive {
+                "adaptive"
+            } else {
+                "constant"
+            },
+        )
+        .map_err(err)?;
         t.set("rho_joint", setup.rho).map_err(err)?;
         t.set("rho_a_joint", setup.rho_a).map_err(err)?;
         t.set_choice(
@@ -356,7 +361,10 @@ pub(crate) fn wall_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         &runs.corridor_constant,
         &runs.corridor_adaptive,
     ] {
-        let file = format!("{}.csv", run.setup.name.replace([' ', ','], "_").replace("__", "_"));
+        let file = format!(
+            "{}.csv",
+            run.setup.name.replace([' ', ','], "_").replace("__", "_")
+        );
         r.write_csv(&opts.out_dir, &file, &run.trace)?;
     }
     let m1 = &runs.minimal_x1;
@@ -447,11 +455,7 @@ pub(crate) fn wall_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
     r.compare(Comparison::new(
         "corridor: walls never crossed",
         "yes",
-        format!(
-            "constant: {}, adaptive: {}",
-            walls_ok(cc),
-            walls_ok(ca)
-        ),
+        format!("constant: {}, adaptive: {}", walls_ok(cc), walls_ok(ca)),
         if walls_ok(cc) && walls_ok(ca) {
             Verdict::Reproduced
         } else {
@@ -465,7 +469,12 @@ pub(crate) fn wall_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
 
 fn wall_figures(r: &mut Report, dir: &std::path::Path, runs: &WallRuns) -> anyhow::Result<()> {
     let traj = |run: &WallRun, c: usize, dashed: bool| {
-        let s = Series::new(run.setup.name.as_str(), run.trace.column("x"), run.trace.column("y")).color(c);
+        let s = Series::new(
+            run.setup.name.as_str(),
+            run.trace.column("x"),
+            run.trace.column("y"),
+        )
+        .color(c);
         if dashed {
             s.dashed()
         } else {
@@ -481,7 +490,11 @@ fn wall_figures(r: &mut Report, dir: &std::path::Path, runs: &WallRuns) -> anyho
     a.vlines.push((-2.0, 3.5, 10.0));
     let t = runs.minimal_x1.trace.column("t_s");
     let b = Panel::new("(b) weight to x1", "t (s)", "h")
-        .with(Series::new("minimal h", t.clone(), runs.minimal_x1.trace.column("h1")))
+        .with(Series::new(
+            "minimal h",
+            t.clone(),
+            runs.minimal_x1.trace.column("h1"),
+        ))
         .with(Series::new("h_min", t, runs.minimal_x1.trace.column("h_min1")).dashed())
         .with(
             Series::new(
@@ -501,17 +514,30 @@ fn wall_figures(r: &mut Report, dir: &std::path::Path, runs: &WallRuns) -> anyho
     c.vlines.push((-0.5, 2.0, 8.0));
     c.vlines.push((0.5, 2.0, 8.0));
     let d = Panel::new("(b) gain λ", "t (s)", "1/s")
-        .with(Series::new(
-            "constant",
-            runs.corridor_constant.trace.column("t_s"),
-            runs.corridor_constant.trace.column("lambda"),
-        ).color(2))
-        .with(Series::new(
-            "adaptive",
-            runs.corridor_adaptive.trace.column("t_s"),
-            runs.corridor_adaptive.trace.column("lambda"),
-        ).color(1));
-    save_into(r, dir, "corridor.png", "Fig. 9: corridor with a constant gain (—) and the adaptive gain (- -); walls in black", &[c, d], 2)
+        .with(
+            Series::new(
+                "constant",
+                runs.corridor_constant.trace.column("t_s"),
+                runs.corridor_constant.trace.column("lambda"),
+            )
+            .color(2),
+        )
+        .with(
+            Series::new(
+                "adaptive",
+                runs.corridor_adaptive.trace.column("t_s"),
+                runs.corridor_adaptive.trace.column("lambda"),
+            )
+            .color(1),
+        );
+    save_into(
+        r,
+        dir,
+        "corridor.png",
+        "Fig. 9: corridor with a constant gain (—) and the adaptive gain (- -); walls in black",
+        &[c, d],
+        2,
+    )
 }
 
 // ---------------------------------------------------------------- sweep ---
@@ -537,19 +563,48 @@ impl Variant {
     }
 }
 
-/// Poses of the object in the camera (translation m, θu rad): 100 of a
-/// Halton design around 0.55 m ahead.
+/// Poses of the object in the camera (translation m, θu rad): the first
+/// `count` points of a Halton design (t within ±0.1 m laterally, 0.5–0.7 m
+/// ahead, θu within ±20°, ±20°, ±90°) whose 12 nodes all lie inside the
+/// safe region of the eye-in-hand image (5 % from the borders).
 pub fn sweep_poses(count: usize) -> Vec<([f64; 3], [f64; 3])> {
-    (1..=count as u64)
-        .map(|i| {
-            let h = halton(i, 6);
-            let c = |k: usize, half: f64| (2.0 * h[k] - 1.0) * half;
-            (
-                [c(0, 0.05), c(1, 0.05), 0.6 + c(2, 0.1)],
-                [c(3, deg(15.0)), c(4, deg(15.0)), c(5, deg(60.0))],
-            )
-        })
-        .collect()
+    let cam = kinematics::Camera::viper_default();
+    let nodes = sim_plant::scene::target_points(&sweep_target());
+    let mut out = Vec::with_capacity(count);
+    let mut i = 1u64;
+    while out.len() < count && i < 100_000 {
+        let h = halton(i, 6);
+        i += 1;
+        let c = |k: usize, half: f64| (2.0 * h[k] - 1.0) * half;
+        let pose = (
+            [c(0, 0.1), c(1, 0.1), 0.6 + c(2, 0.1)],
+            [c(3, deg(20.0)), c(4, deg(20.0)), c(5, deg(90.0))],
+        );
+        let c_m_o = twist::pose(pose.0, pose.1);
+        let inside = nodes.iter().all(|p| {
+            let q = cam.project_from(&c_m_o, &kinematics::nalgebra::Point3::new(p[0], p[1], p[2]));
+            q.z > 0.0
+                && q.u > 0.05 * cam.width
+                && q.u < 0.95 * cam.width
+                && q.v > 0.05 * cam.height
+                && q.v < 0.95 * cam.height
+        });
+        if inside {
+            out.push(pose);
+        }
+    }
+    out
+}
+
+/// The observed object: 12 nodes on a 0.2 m wide 3 × 4 grid.
+pub fn sweep_target() -> sim_plant::config::TargetConfig {
+    sim_plant::config::TargetConfig {
+        layout: TargetLayout::Grid,
+        rows: 3,
+        cols: 4,
+        size_m: 0.2,
+        ..sim_plant::config::TargetConfig::default()
+    }
 }
 
 /// Gantry start of the sweep; optical axis along +x of the base.
@@ -563,7 +618,11 @@ pub const SWEEP_POSES: usize = 100;
 pub const SWEEP_QUICK_POSES: usize = 4;
 
 /// The `SimConfig` of one servoing of the sweep.
-pub fn sweep_config(variant: Variant, start: ([f64; 3], [f64; 3]), goal: ([f64; 3], [f64; 3])) -> SimConfig {
+pub fn sweep_config(
+    variant: Variant,
+    start: ([f64; 3], [f64; 3]),
+    goal: ([f64; 3], [f64; 3]),
+) -> SimConfig {
     let mut plant = PlantConfig {
         robot: "gantry6".into(),
         q0: Some(SWEEP_Q0.to_vec()),
@@ -573,17 +632,24 @@ pub fn sweep_config(variant: Variant, start: ([f64; 3], [f64; 3]), goal: ([f64; 
     };
     plant.camera.e_t_c_m = [0.0; 3];
     plant.camera.e_thetau_c_rad = [0.0; 3];
-    plant.target.layout = TargetLayout::Grid;
-    plant.target.rows = 3;
-    plant.target.cols = 4;
-    plant.target.size_m = 0.16;
+    // Table 1's translations and q4; q5 ∈ ±60° (q0 has q5 = 0, 5° from Table
+    // 1's −5°), q6 ∈ ±180° (pose pairs differ by up to 180° about z).
+    let mut q_min = Gantry6::default().q_min;
+    let mut q_max = Gantry6::default().q_max;
+    q_min[4] = deg(-60.0);
+    q_max[4] = deg(60.0);
+    q_min[5] = deg(-180.0);
+    q_max[5] = deg(180.0);
+    plant.limits.q_min = Some(q_min.to_vec());
+    plant.limits.q_max = Some(q_max.to_vec());
+    plant.target = sweep_target();
     plant.target.c_t_o_m = start.0;
     plant.target.c_thetau_o_rad = start.1;
-    // The eye-to-hand camera, 1.5 m to the side, the flange 0.25 m above its
-    // optical axis (near the top of its image, as in Fig. 12b).
+    // The eye-to-hand camera, 1.5 m to the side, the flange 0.1 m above its
+    // optical axis (in the upper half of its image, as in Fig. 12b).
     plant.fixed_camera.enabled = true;
     plant.fixed_camera.position_m = [0.3, -1.5, 0.0];
-    plant.fixed_camera.look_at_m = [0.3, 0.0, -0.25];
+    plant.fixed_camera.look_at_m = [0.3, 0.0, -0.1];
     let task = TaskConfig {
         kind: TaskKind::Pbvs,
         e_m_c: Gantry6::e_m_c_default(),
@@ -703,7 +769,11 @@ impl VariantCounts {
 
 /// Every servoing of the sweep for the three variants.
 pub fn sweep(quick: bool, threads: usize, progress: bool) -> Vec<SweepRun> {
-    let n = if quick { SWEEP_QUICK_POSES } else { SWEEP_POSES };
+    let n = if quick {
+        SWEEP_QUICK_POSES
+    } else {
+        SWEEP_POSES
+    };
     let poses = sweep_poses(n);
     let mut items = Vec::new();
     for v in [Variant::Pbvs, Variant::Visibility, Variant::All] {
@@ -729,20 +799,31 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         super::KERMORGANT14,
         opts.quick,
     );
-    let n = if opts.quick { SWEEP_QUICK_POSES } else { SWEEP_POSES };
+    let n = if opts.quick {
+        SWEEP_QUICK_POSES
+    } else {
+        SWEEP_POSES
+    };
     r.setup.push(format!(
-        "{n} object poses (Halton design: t within ±5 cm laterally, 0.5–0.7 m ahead, θu within ±15°, ±15°, ±60°); every ordered pair (start ≠ goal): {} servoings per variant",
+        "{n} object poses (Halton design: t within ±0.1 m laterally, 0.5–0.7 m ahead, θu within ±20°, ±20°, ±90°, kept when all 12 nodes are 5 % inside the image); every ordered pair (start ≠ goal): {} servoings per variant",
         n * (n - 1)
     ));
-    r.setup.push("robot: the gantry (Table 1 limits, progress parameter on the joints as §V-D); eye-in-hand camera 640 × 480, object = 12 nodes on a 0.16 m wide 3 × 4 grid; eye-to-hand camera 1.5 m away watching the 30 landmark dots".into());
+    r.setup.push("robot: the gantry (Table 1 limits but q5 ∈ ±60°, q6 ∈ ±180°, progress parameter on the joints as §V-D); eye-in-hand camera 640 × 480, object = 12 nodes on a 0.2 m wide 3 × 4 grid; eye-to-hand camera 1.5 m away watching the 30 landmark dots".into());
     r.setup.push("variants: PBVS alone (classic, λ = 1), PBVS + eye-in-hand visibility (weighted, case 1: 6 + 24 features, generic weights, ρ = 5 %), all constraints (weighted, case 3: 6 + 24 + 60 + 6 = 96 features, joints ρ = 10 %, ρ_a = 5 %); adaptive gain λ₀ = 1, λ∞ = 0.1, λ₀′ = 0.5".into());
     r.setup.push(format!(
         "success = converged (RMS node error < 0.5 px) within {SWEEP_MAX_TIME_S} s with every node in the eye-in-hand image the whole run; plant at {:.0} Hz",
         1.0 / SWEEP_PERIOD_S
     ));
     let mut table = Table::new(&[
-        "variant", "start", "goal", "converged", "visible", "markers_visible", "limit_hit",
-        "max_weight", "time_s",
+        "variant",
+        "start",
+        "goal",
+        "converged",
+        "visible",
+        "markers_visible",
+        "limit_hit",
+        "max_weight",
+        "time_s",
     ]);
     for x in &runs {
         table.push(vec![
@@ -775,7 +856,12 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
     r.compare(Comparison::new(
         "converge keeping the visibility (PBVS + eye-in-hand visibility)",
         "98 %",
-        format!("{:.1} % ({} / {})", 100.0 * vis.rate(), vis.success, vis.runs),
+        format!(
+            "{:.1} % ({} / {})",
+            100.0 * vis.rate(),
+            vis.success,
+            vis.runs
+        ),
         if vis.rate() >= 0.98 {
             Verdict::Reproduced
         } else {
@@ -797,7 +883,13 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
     r.compare(Comparison::new(
         "converge keeping the visibility, PBVS alone",
         "— (case 0 loses the object in the experiment)",
-        format!("{:.1} % ({} / {}); converged regardless of visibility {}", 100.0 * pb.rate(), pb.success, pb.runs, pb.converged),
+        format!(
+            "{:.1} % ({} / {}); converged regardless of visibility {}",
+            100.0 * pb.rate(),
+            pb.success,
+            pb.runs,
+            pb.converged
+        ),
         Verdict::NoPaperValue,
         "",
     ));
@@ -819,11 +911,19 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
     let bars = |c: &VariantCounts| 100.0 * c.rate();
     let p = Panel {
         legend: true,
-        ..Panel::new("success rate per variant", "variant (0: PBVS, 1: + eye-in-hand, 2: 96 features)", "%")
-            .with(Series::new("success", vec![0.0, 1.0, 2.0], vec![bars(&pb), bars(&vis), bars(&all)]))
-            .with(Series::new("paper, case 1", vec![0.9, 1.1], vec![98.0, 98.0]).color(6))
-            .y_range(0.0, 105.0)
-            .x_range(-0.3, 2.3)
+        ..Panel::new(
+            "success rate per variant",
+            "variant (0: PBVS, 1: + eye-in-hand, 2: 96 features)",
+            "%",
+        )
+        .with(Series::new(
+            "success",
+            vec![0.0, 1.0, 2.0],
+            vec![bars(&pb), bars(&vis), bars(&all)],
+        ))
+        .with(Series::new("paper, case 1", vec![0.9, 1.1], vec![98.0, 98.0]).color(6))
+        .y_range(0.0, 105.0)
+        .x_range(-0.3, 2.3)
     };
     save_into(&mut r, &opts.out_dir, "sweep.png", "Success rate (converged with the object kept in view) per variant; the paper's 98 % for case 1", &[p], 1)?;
     Ok(r)

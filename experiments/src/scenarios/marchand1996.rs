@@ -62,6 +62,8 @@ pub const K: f64 = 0.0005;
 pub const EPSILON: f64 = 0.05;
 /// Decay α of the velocity specification (eq. 10), rad/s (not in the paper).
 pub const ALPHA: f64 = 1.0;
+/// Longest run, s.
+pub const MAX_TIME_S: f64 = 90.0;
 /// Stop criterion, pixels.
 pub const STOP_PX: f64 = 1.0;
 /// Position of the point in the camera frame at the start, m (the paper
@@ -384,7 +386,8 @@ fn log_row(
 /// The runs of the point experiment (Table 1): no avoidance, then the three
 /// joint-limit strategies.
 pub fn point(quick: bool) -> anyhow::Result<Vec<Run>> {
-    let max_t = if quick { 40.0 } else { 60.0 };
+    let _ = quick;
+    let max_t = MAX_TIME_S;
     [
         Strategy::None,
         Strategy::Position,
@@ -399,7 +402,8 @@ pub fn point(quick: bool) -> anyhow::Result<Vec<Run>> {
 /// The runs of the object experiment (Table 2): no avoidance, then
 /// thresholds + singularity avoidance.
 pub fn object(quick: bool) -> anyhow::Result<Vec<Run>> {
-    let max_t = if quick { 40.0 } else { 60.0 };
+    let _ = quick;
+    let max_t = MAX_TIME_S;
     [Strategy::None, Strategy::Global]
         .iter()
         .map(|&s| servo(s, &Q_INIT_TABLE2, POINT_TABLE2_C_M, max_t))
