@@ -131,7 +131,13 @@ fn padded((lo, hi): (f64, f64)) -> (f64, f64) {
 }
 
 /// Draws `panels` on a grid of `cols` columns into a PNG at `path`.
-pub fn save(path: &Path, panels: &[Panel], cols: usize, panel_w: u32, panel_h: u32) -> anyhow::Result<()> {
+pub fn save(
+    path: &Path,
+    panels: &[Panel],
+    cols: usize,
+    panel_w: u32,
+    panel_h: u32,
+) -> anyhow::Result<()> {
     crate::plot::register_fonts()?;
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols).max(1);
@@ -148,7 +154,10 @@ pub fn save(path: &Path, panels: &[Panel], cols: usize, panel_w: u32, panel_h: u
     Ok(())
 }
 
-fn draw_panel(p: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::Shift>) -> anyhow::Result<()> {
+fn draw_panel(
+    p: &Panel,
+    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+) -> anyhow::Result<()> {
     let err = |e: DrawingAreaErrorKind<_>| anyhow::anyhow!("{e:?}");
     let x = p
         .x_range
@@ -201,28 +210,35 @@ fn draw_panel(p: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::Shif
         let a = if y_from.is_finite() { y_from } else { y.0 };
         let b = if y_to.is_finite() { y_to } else { y.1 };
         chart
-            .draw_series(LineSeries::new(vec![(vx, a), (vx, b)], BLACK.stroke_width(3)))
+            .draw_series(LineSeries::new(
+                vec![(vx, a), (vx, b)],
+                BLACK.stroke_width(3),
+            ))
             .map_err(err)?;
     }
     for (k, s) in p.series.iter().enumerate() {
         let color = PALETTE[s.color.unwrap_or(k) % PALETTE.len()];
-        let pts: Vec<(f64, f64)> = s
-            .x
-            .iter()
-            .zip(&s.y)
-            .filter(|(a, b)| a.is_finite() && b.is_finite())
-            .map(|(a, b)| (*a, *b))
-            .collect();
+        let pts: Vec<(f64, f64)> =
+            s.x.iter()
+                .zip(&s.y)
+                .filter(|(a, b)| a.is_finite() && b.is_finite())
+                .map(|(a, b)| (*a, *b))
+                .collect();
         let style = color.stroke_width(2);
         let anno = if s.dashed {
-            let dashes: Vec<Vec<(f64, f64)>> = pts.chunks(6).step_by(2).map(|c| c.to_vec()).collect();
+            let dashes: Vec<Vec<(f64, f64)>> =
+                pts.chunks(6).step_by(2).map(|c| c.to_vec()).collect();
             let mut last = None;
             for d in dashes {
                 last = Some(chart.draw_series(LineSeries::new(d, style)).map_err(err)?);
             }
             last
         } else {
-            Some(chart.draw_series(LineSeries::new(pts, style)).map_err(err)?)
+            Some(
+                chart
+                    .draw_series(LineSeries::new(pts, style))
+                    .map_err(err)?,
+            )
         };
         if p.legend && !s.label.is_empty() {
             if let Some(a) = anno {
@@ -279,14 +295,18 @@ pub fn marchand_runs(report: &mut Report, dir: &Path, runs: &[MarchandRun]) -> a
             .fold(Panel::new("(a) error P − P_d", "t (s)", "px"), Panel::with);
         let b = Panel {
             legend: false,
-            ..series_of(t, "t_s", &[("h_s", "h_s")])
-                .into_iter()
-                .fold(Panel::new("(b) secondary cost h_s", "t (s)", "h_s"), Panel::with)
+            ..series_of(t, "t_s", &[("h_s", "h_s")]).into_iter().fold(
+                Panel::new("(b) secondary cost h_s", "t (s)", "h_s"),
+                Panel::with,
+            )
         };
         let joints: Vec<(String, String)> = (1..=6)
             .map(|i| (format!("distance{i}"), format!("q{i}")))
             .collect();
-        let refs: Vec<(&str, &str)> = joints.iter().map(|(a, b)| (a.as_str(), b.as_str())).collect();
+        let refs: Vec<(&str, &str)> = joints
+            .iter()
+            .map(|(a, b)| (a.as_str(), b.as_str()))
+            .collect();
         let c = series_of(t, "t_s", &refs).into_iter().fold(
             Panel::new("(c) (q − q_end)/(q_max − q_end)", "t (s)", "")
                 .hline(0.8)

@@ -225,7 +225,11 @@ impl Report {
     /// The whole report in Markdown.
     pub fn markdown(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "# {} — {} (v{})\n", self.scenario, self.title, self.version);
+        let _ = writeln!(
+            s,
+            "# {} — {} (v{})\n",
+            self.scenario, self.title, self.version
+        );
         let _ = writeln!(s, "Paper: {}\n", self.paper);
         let _ = writeln!(s, "Command: `{}`", self.command);
         if self.quick {

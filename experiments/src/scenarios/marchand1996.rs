@@ -266,12 +266,22 @@ pub fn servo(
         q[..6].copy_from_slice(&joint.q[..6]);
         last_q.copy_from_slice(&q[..6]);
         for (i, hit) in hit_joints.iter_mut().enumerate() {
-            *hit |= joint.limit_flags[i] & (shm_types::limit::AT_LOWER | shm_types::limit::AT_UPPER)
+            *hit |= joint.limit_flags[i]
+                & (shm_types::limit::AT_LOWER | shm_types::limit::AT_UPPER)
                 != 0;
         }
         if err_px < STOP_PX {
             converged = true;
-            log_row(&mut trace, rig.time_s(), &joint, &dq, err_uv, h_s_end, p.z_m, None);
+            log_row(
+                &mut trace,
+                rig.time_s(),
+                &joint,
+                &dq,
+                err_uv,
+                h_s_end,
+                p.z_m,
+                None,
+            );
             break;
         }
         // eJe = cJe (eMc = I); W = L_P(x, y, Ẑ) cJe, L at P_d for `j_desired`.
@@ -327,7 +337,16 @@ pub fn servo(
             h_s_end = r.secondary_cost;
         }
         if tick % 10 == 0 {
-            log_row(&mut trace, rig.time_s(), &joint, &dq, err_uv, h_s_end, p.z_m, report);
+            log_row(
+                &mut trace,
+                rig.time_s(),
+                &joint,
+                &dq,
+                err_uv,
+                h_s_end,
+                p.z_m,
+                report,
+            );
         }
         rig.apply(&dq);
     }
@@ -378,7 +397,11 @@ fn log_row(
         (joint.plant_flags & shm_types::plant_flag::LIMIT_HIT != 0) as u8 as f64,
     ]);
     for i in 0..6 {
-        v.push(normalized_position(joint.q[i], joint.q_min[i], joint.q_max[i]));
+        v.push(normalized_position(
+            joint.q[i],
+            joint.q_min[i],
+            joint.q_max[i],
+        ));
     }
     t.push(v);
 }
@@ -428,7 +451,11 @@ pub(crate) fn point_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
     );
     setup_lines(&mut r, &Q_INIT_TABLE1, POINT_TABLE1_C_M);
     for run in &runs {
-        r.write_csv(&opts.out_dir, &format!("{}.csv", run.strategy.name()), &run.trace)?;
+        r.write_csv(
+            &opts.out_dir,
+            &format!("{}.csv", run.strategy.name()),
+            &run.trace,
+        )?;
     }
     let none = &runs[0];
     r.compare(Comparison::new(
@@ -472,7 +499,11 @@ pub(crate) fn point_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             "the final position is where the servo stops (< 1 px); it depends on the unknown gain, image position of the point and camera intrinsics, and on the real robot's dynamics",
         ));
     }
-    let t = |s: Strategy| runs.iter().find(|x| x.strategy == s).map_or(f64::NAN, |x| x.time_s);
+    let t = |s: Strategy| {
+        runs.iter()
+            .find(|x| x.strategy == s)
+            .map_or(f64::NAN, |x| x.time_s)
+    };
     r.compare(Comparison::new(
         "convergence time, thresholds vs position / velocity",
         "thresholds fastest",
@@ -509,7 +540,9 @@ pub(crate) fn point_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         format!(
             "{} (max |distance| {:.3})",
             if inside { "yes" } else { "no" },
-            thr.final_distance.iter().fold(0.0f64, |m, d| m.max(d.abs()))
+            thr.final_distance
+                .iter()
+                .fold(0.0f64, |m, d| m.max(d.abs()))
         ),
         if inside {
             Verdict::Reproduced
@@ -536,7 +569,11 @@ pub(crate) fn object_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "global cost h_s = h_thresholds + K/det(eJe) with K = {K}, β = {BETA}, ε = {EPSILON} (det eJe = cos q5 on this gantry)"
     ));
     for run in &runs {
-        r.write_csv(&opts.out_dir, &format!("{}.csv", run.strategy.name()), &run.trace)?;
+        r.write_csv(
+            &opts.out_dir,
+            &format!("{}.csv", run.strategy.name()),
+            &run.trace,
+        )?;
     }
     let none = &runs[0];
     let with = &runs[1];
@@ -608,7 +645,11 @@ fn setup_lines(r: &mut Report, q0: &[f64; 6], c_p: [f64; 3]) {
 fn outcome_text(run: &Run) -> String {
     format!(
         "{} in {:.1} s, final error {:.1} px{}",
-        if run.converged { "converged" } else { "not converged" },
+        if run.converged {
+            "converged"
+        } else {
+            "not converged"
+        },
         run.time_s,
         run.final_error_px,
         if run.limit_hit {

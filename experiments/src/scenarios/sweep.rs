@@ -23,9 +23,9 @@ where
 {
     let bar = if progress {
         let b = ProgressBar::new(items.len() as u64);
-        if let Ok(style) =
-            ProgressStyle::with_template("{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} (eta {eta})")
-        {
+        if let Ok(style) = ProgressStyle::with_template(
+            "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} (eta {eta})",
+        ) {
             b.set_style(style);
         }
         b.set_message(label.to_string());
