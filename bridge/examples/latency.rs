@@ -4,8 +4,10 @@
 //!    clock) seen by a local iceoryx2 subscriber polling like `servoctl
 //!    watch`, and by a Zenoh subscriber connected to the bridge over
 //!    loopback TCP;
-//! 2. the loop's wake-up jitter and tick time with and without a busy
-//!    bridge (Zenoh subscriber and a Foxglove client on every channel).
+//! 2. the loop's wake-up jitter, tick time and missed deadlines without the
+//!    bridge, with a busy bridge (a Zenoh subscriber and a Foxglove client
+//!    on every channel), and without it again (A-B-A, so that a drift of
+//!    the machine shows as a difference between the two A phases).
 //!
 //! It starts its own real-time rig (viper-sim + servod at 1 kHz, not
 //! lockstep) from the binaries of the same profile, so build them first:
@@ -121,8 +123,11 @@ fn main() {
     rig.wait_ready(Duration::from_secs(30));
     std::thread::sleep(Duration::from_secs(1));
 
+    let missed_at_start = rig.servoctl_json(&["status"])["missed_deadlines"]
+        .as_u64()
+        .unwrap_or(0);
     println!("phase 1: no bridge ({secs} s)");
-    let (age0, jit0, tick0, missed0a) = local_phase(&rig.ns, secs);
+    let (age0, jit0, tick0, missed0) = local_phase(&rig.ns, secs);
 
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
@@ -145,7 +150,7 @@ fn main() {
     .iter()
     .map(|s| s.to_string())
     .collect();
-    let _bridge = Proc::spawn("servod-bridge", &args);
+    let bridge = Proc::spawn("servod-bridge", &args);
     std::thread::sleep(Duration::from_secs(2));
 
     let mut config = zenoh::Config::default();
@@ -160,7 +165,7 @@ fn main() {
     let session = zenoh::open(config).wait().expect("zenoh session");
     let zenoh_age = Arc::new(Mutex::new(Vec::<f64>::new()));
     let sink = zenoh_age.clone();
-    let _sub = session
+    let subscriber = session
         .declare_subscriber(format!("servod/{}/telemetry", rig.ns))
         .callback(move |s| {
             let now = bridge::feed::now_ns();
@@ -184,6 +189,14 @@ fn main() {
     stop.store(true, Ordering::Relaxed);
     let fox_messages = fox_thread.join().unwrap_or(0);
     let zenoh_ages = zenoh_age.lock().expect("lock").clone();
+    drop(subscriber);
+    drop(session);
+    let mut bridge = bridge;
+    bridge.signal(libc::SIGTERM);
+    let _ = bridge.wait_exit(Duration::from_secs(5));
+    std::thread::sleep(Duration::from_secs(1));
+    println!("phase 3: bridge stopped again ({secs} s)");
+    let (_, jit2, tick2, missed2) = local_phase(&rig.ns, secs);
     let status = rig.servoctl_json(&["status"]);
 
     println!();
@@ -192,14 +205,19 @@ fn main() {
     println!("  local iceoryx2, bridge on   {}", percentiles(age1));
     println!("  Zenoh via bridge, loopback  {}", percentiles(zenoh_ages));
     println!("loop wake jitter, µs:");
-    println!("  no bridge                   {}", percentiles(jit0));
-    println!("  bridge on                   {}", percentiles(jit1));
+    println!("  1 no bridge                 {}", percentiles(jit0));
+    println!("  2 bridge on                 {}", percentiles(jit1));
+    println!("  3 no bridge                 {}", percentiles(jit2));
     println!("tick time (read, compute, publish), µs:");
-    println!("  no bridge                   {}", percentiles(tick0));
-    println!("  bridge on                   {}", percentiles(tick1));
+    println!("  1 no bridge                 {}", percentiles(tick0));
+    println!("  2 bridge on                 {}", percentiles(tick1));
+    println!("  3 no bridge                 {}", percentiles(tick2));
     println!(
-        "missed deadlines: {} at the end of phase 1, {} at the end of phase 2; Foxglove messages received: {}",
-        missed0a, missed1, fox_messages
+        "missed deadlines per phase: {} / {} / {}; Foxglove messages received: {}",
+        missed0.saturating_sub(missed_at_start),
+        missed1.saturating_sub(missed0),
+        missed2.saturating_sub(missed1),
+        fox_messages
     );
     println!(
         "servod: ticks {}, worst compute {} µs",

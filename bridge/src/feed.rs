@@ -29,15 +29,7 @@ const JOINT_RETRY: Duration = Duration::from_secs(1);
 pub const HANDOFF_DEPTH: usize = 32;
 
 /// Monotonic clock now, ns (the clock servod stamps telemetry with).
-pub fn now_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: a valid out-pointer; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
+pub use realtime::clock::now_ns;
 
 /// Counters of the bridge, shared by its threads.
 #[derive(Debug, Default)]

@@ -149,16 +149,7 @@ impl ConvergenceDetector {
     }
 }
 
-/// CLOCK_MONOTONIC in ns, the clock of every `stamp_ns`.
-fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
+use realtime::clock::now_ns as monotonic_ns;
 
 /// A started child process and its log file.
 struct ChildProcess {

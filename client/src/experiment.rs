@@ -16,7 +16,7 @@ use std::path::PathBuf;
 /// Options of `experiment`.
 #[derive(Debug, Args)]
 #[command(
-    after_help = "Examples:\n  servoctl experiment --list\n  servoctl experiment kermorgant2014-wall\n  servoctl experiment kermorgant2011-sweep --quick --out /tmp/sweep\n  servoctl experiment marchand1996-point --json\n\nOutputs go to experiments/output/<name>/ unless --out is given: <run>.csv (every logged signal), *.png (the paper's figures), report.md (paper vs measured)."
+    after_help = "Examples:\n  servoctl experiment --list\n  servoctl experiment kermorgant2014-wall\n  servoctl experiment kermorgant2011-sweep --quick --out /tmp/sweep\n  servoctl experiment marchand1996-point --json\n\nOutputs go to experiments/<name>/ unless --out is given: <run>.csv (every logged signal), *.png (the paper's figures), report.md (paper vs measured)."
 )]
 pub struct ExperimentArgs {
     /// Scenario name (see --list).
@@ -25,7 +25,7 @@ pub struct ExperimentArgs {
     /// List the scenarios and exit.
     #[arg(long)]
     pub list: bool,
-    /// Output folder (default: experiments/output/<name>/).
+    /// Output folder (default: experiments/<name>/).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Run the small sample used by the tests and CI instead of the full experiment.
@@ -68,7 +68,7 @@ pub fn plan(args: &ExperimentArgs) -> Result<ExperimentPlan> {
     let out_dir = args
         .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from("experiments/output").join(s.name));
+        .unwrap_or_else(|| PathBuf::from("experiments").join(s.name));
     Ok(ExperimentPlan::Run {
         name: s.name,
         options: RunOptions {

@@ -30,15 +30,7 @@ const SCHEMES: [&str; 3] = ["hold", "classic", "gpm"];
 const INITIAL_ERROR_PX: f64 = 40.0;
 const PERIOD: Duration = Duration::from_millis(1);
 
-fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: valid timespec, CLOCK_MONOTONIC exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
+use realtime::clock::now_ns as monotonic_ns;
 
 fn namespace_arg() -> Result<String> {
     let args: Vec<String> = std::env::args().collect();

@@ -13,4 +13,5 @@ pub mod instance;
 pub mod io;
 pub mod record;
 pub mod rt;
+pub mod security;
 pub mod task;

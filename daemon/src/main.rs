@@ -95,6 +95,8 @@ enum Cmd {
 }
 
 fn main() {
+    // Before any thread or file exists: the umask is process-wide.
+    daemon::security::restrict_umask();
     let args = Args::parse();
     match &args.command {
         Some(Cmd::CheckConfig { file }) => std::process::exit(check_config(file)),

@@ -3,7 +3,7 @@
 //! iteration) per panel, dotted reference lines for limits and thresholds,
 //! and x–y panels for trajectories (joint space, image, the 2-D robot).
 //!
-//! `save` draws a grid of `Panel`s into one small PNG (520 × 300 px per
+//! `save` draws a grid of `Panel`s into one small PNG (480 × 280 px per
 //! panel; line art compresses to tens of kB). It extends `crate::plot`
 //! (stacked single-column charts) with grids, vertical reference segments
 //! and fixed axes, and uses its embedded fonts (`plot::register_fonts`).
@@ -98,6 +98,9 @@ impl Panel {
         self
     }
 }
+
+/// Points drawn per curve, at most (longer series are decimated).
+pub const MAX_POINTS: usize = 400;
 
 /// Colours close to the papers' (red, blue, green, magenta, cyan, orange, black).
 pub const PALETTE: [RGBColor; 8] = [
@@ -218,9 +221,13 @@ fn draw_panel(
     }
     for (k, s) in p.series.iter().enumerate() {
         let color = PALETTE[s.color.unwrap_or(k) % PALETTE.len()];
+        // At most MAX_POINTS points per curve: the figures stay small.
+        let stride = s.x.len().div_ceil(MAX_POINTS).max(1);
         let pts: Vec<(f64, f64)> =
             s.x.iter()
                 .zip(&s.y)
+                .step_by(stride)
+                .chain(s.x.last().zip(s.y.last()))
                 .filter(|(a, b)| a.is_finite() && b.is_finite())
                 .map(|(a, b)| (*a, *b))
                 .collect();
@@ -278,7 +285,7 @@ pub fn save_into(
     panels: &[Panel],
     cols: usize,
 ) -> anyhow::Result<()> {
-    save(&dir.join(file), panels, cols, 520, 300)?;
+    save(&dir.join(file), panels, cols, 480, 280)?;
     report.figure(file, caption);
     Ok(())
 }

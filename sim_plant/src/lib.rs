@@ -14,16 +14,16 @@
 //! - `plant`: `Plant`, tying them together; requests.
 //! - `io`: the iceoryx2 ports and their QoS (`io::qos`).
 //! - `run`: real-time and lockstep loops.
-//! - `clock`, `latency`: monotonic time, absolute sleeps, HDR latency histograms.
-//! - `rt`: real-time options of the plant process (SCHED_FIFO, affinity, mlockall).
+//! - `latency`: HDR latency histograms.
+//!
+//! The clock, absolute sleeps and real-time options come from the `realtime`
+//! crate, shared with `servod`.
 
-pub mod clock;
 pub mod config;
 pub mod faults;
 pub mod io;
 pub mod latency;
 pub mod plant;
-pub mod rt;
 pub mod run;
 pub mod scene;
 pub mod servo;

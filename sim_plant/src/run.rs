@@ -20,11 +20,11 @@
 //! restart the measurement (`RunStats::reset`) through a flag checked once
 //! per tick, so the statistics cover only its window.
 
-use crate::clock::{monotonic_ns, sleep_until};
+use realtime::clock::{now_ns, sleep_until};
 use crate::io::{record_latency, PlantIo};
 use crate::latency::{HistogramExport, LatencyHistogram};
 use crate::plant::{Outputs, Plant, Stamp};
-use crate::rt::RtGrant;
+use realtime::options::RtGrant;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -99,7 +99,7 @@ fn wait_until(deadline_ns: u64, spin_ns: u64) {
         return;
     }
     sleep_until(deadline_ns.saturating_sub(spin_ns));
-    while monotonic_ns() < deadline_ns {
+    while now_ns() < deadline_ns {
         core::hint::spin_loop();
     }
 }
@@ -159,7 +159,7 @@ struct Clock {
 
 impl Clock {
     fn new(limits: &RunLimits) -> Self {
-        let start_ns = monotonic_ns();
+        let start_ns = now_ns();
         let end_ns = limits
             .duration_s
             .map(|d| start_ns.saturating_add((d.max(0.0) * 1e9) as u64));
@@ -208,7 +208,7 @@ pub fn run_realtime(
     let mut seq = 0;
     while !stop.load(Ordering::Relaxed) {
         wait_until(next, limits.spin_ns);
-        let now = monotonic_ns();
+        let now = now_ns();
         if clock.expired(now) {
             break;
         }
@@ -250,7 +250,7 @@ struct Pending {
 
 impl Pending {
     fn publish(plant: &mut Plant, io: &mut PlantIo, seq: u64) -> Self {
-        let now = monotonic_ns();
+        let now = now_ns();
         let out = plant.sample(Stamp { seq, stamp_ns: now });
         io.publish(&out);
         Self {
@@ -276,7 +276,7 @@ pub fn run_lockstep(
     let sim_end_ns = limits.sim_duration_s.map(|d| (d.max(0.0) * 1e9) as u64);
     let mut pending = Pending::publish(plant, io, 1);
     while !stop.load(Ordering::Relaxed) {
-        let now = monotonic_ns();
+        let now = now_ns();
         if clock.expired(now) || matches!(sim_end_ns, Some(end) if plant.time_ns() >= end) {
             break;
         }
@@ -324,7 +324,7 @@ fn dropout_step_due(
 /// then runs as if no command had come.
 fn answered(plant: &mut Plant, io: &mut PlantIo, seq: u64, stats: &mut RunStats) -> bool {
     let mut found = false;
-    let now = monotonic_ns();
+    let now = now_ns();
     io.drain_commands(|cmd| {
         if cmd.joint_seq != seq {
             stats.stale_commands += 1;
@@ -364,10 +364,10 @@ mod tests {
 
     #[test]
     fn spinning_waits_until_the_deadline() {
-        let deadline = monotonic_ns() + 1_000_000;
+        let deadline = now_ns() + 1_000_000;
         wait_until(deadline, 200_000);
         assert!(
-            monotonic_ns() >= deadline,
+            now_ns() >= deadline,
             "never wakes before the deadline"
         );
     }

@@ -68,34 +68,7 @@ pub trait Responder {
     fn send(&mut self, command: &JointVelocityCommand) -> Result<()>;
 }
 
-/// CLOCK_MONOTONIC now, ns.
-pub fn now_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid out-pointer; CLOCK_MONOTONIC exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
-
-/// Sleeps to the absolute CLOCK_MONOTONIC deadline (restarting on signals).
-pub fn sleep_until(deadline_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    // SAFETY: `ts` is valid; the remainder may be null with TIMER_ABSTIME.
-    while unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            core::ptr::null_mut(),
-        )
-    } == libc::EINTR
-    {}
-}
+pub use realtime::clock::{now_ns, sleep_until};
 
 /// A new histogram: 1 ns .. 60 s, 3 significant digits.
 pub fn histogram() -> Histogram<u64> {

@@ -402,7 +402,7 @@ pub(crate) fn rotation_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             one.time_s
         ),
         Verdict::Partly,
-        "time axis in seconds at λ = 0.5 1/s; the paper's iteration period and gain are not given",
+        format!("time axis in seconds at λ = {LAMBDA} 1/s; the paper's iteration period and gain are not given"),
     ));
     let two = &runs.two_limits;
     let (q2_lo, q2_hi) = two.joint_extremes(1);
@@ -784,12 +784,12 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "direct convergences",
         "636 / 690 (92.2 %)",
         format!("{} / {} ({:.1} %)", c.direct, c.runs, pct(c.direct)),
-        if pct(c.direct) >= 85.0 {
+        if (pct(c.direct) - 100.0 * 636.0 / 690.0).abs() <= 3.0 {
             Verdict::Reproduced
         } else {
             Verdict::Partly
         },
-        "the paper's joint space and design are not given: this box and its Halton design are ours",
+        "the paper's joint space and design are not given: this box and its Halton design are ours, and they hold fewer hard starting positions",
     ));
     r.compare(Comparison::new(
         "local minima (all escaped)",
@@ -822,7 +822,7 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         } else {
             Verdict::NotReproduced
         },
-        "",
+        "h∞ (eq. 26) grows without bound only in continuous time: at the sweep's 100 Hz step a fast joint can cross the activation band in one step, and the weights saturate at h_max = 100",
     ));
     r.compare(Comparison::new(
         "largest joint weight",

@@ -533,23 +533,27 @@ pub(crate) fn point_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "",
     ));
     let thr = &runs[3];
-    let inside = thr.final_distance.iter().all(|d| d.abs() <= 0.8 + 1e-3);
+    let worst = thr
+        .final_distance
+        .iter()
+        .fold(0.0f64, |m, d| m.max(d.abs()));
+    let inside = worst <= 0.8 + 1e-3;
     r.compare(Comparison::new(
-        "thresholds: joints end inside the activation thresholds (|distance| ≤ 0.8)",
-        "yes (Fig. 5c)",
-        format!(
-            "{} (max |distance| {:.3})",
-            if inside { "yes" } else { "no" },
-            thr.final_distance
-                .iter()
-                .fold(0.0f64, |m, d| m.max(d.abs()))
-        ),
+        "thresholds: joints reach the region inside the activation thresholds (|distance| ≤ 0.8)",
+        "yes (Fig. 5c; q1, q3 end on their thresholds)",
+        format!("largest |distance| at the stop {worst:.3}"),
         if inside {
             Verdict::Reproduced
+        } else if worst < 0.9 {
+            Verdict::Partly
         } else {
             Verdict::NotReproduced
         },
-        "",
+        if inside {
+            ""
+        } else {
+            "the visual task reaches 1 px before the secondary task has brought every joint back to its threshold"
+        },
     ));
     super::super::figures::marchand_runs(&mut r, &opts.out_dir, &runs)?;
     Ok(r)
@@ -589,7 +593,11 @@ pub(crate) fn object_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         } else {
             Verdict::NotReproduced
         },
-        "the residual depends on where the point is in the image and on which joints saturate",
+        if none.converged {
+            "the plant stops only the joint at its limit (the real robot stopped the servo); the free joints still complete the 2-feature task, so no residual error remains"
+        } else {
+            "the residual depends on where the point is in the image and on which joints saturate"
+        },
     ));
     r.compare(Comparison::new(
         "thresholds + K/det: task achieved, limits avoided",

@@ -1,9 +1,9 @@
-//! Real-time options of `viper-sim` (the same as `servod`'s): SCHED_FIFO
-//! priority, CPU affinity, locked and pre-faulted memory. Each one the
-//! system refuses degrades to a warning; the plant runs anyway.
+//! Real-time options of `servod` and `viper-sim`: SCHED_FIFO priority, CPU
+//! affinity, locked and pre-faulted memory. Each one the system refuses
+//! degrades to a warning; the process runs anyway.
 //!
-//! The bits match `StatusSnapshot::rt_granted` of the daemon (bit 0
-//! SCHED_FIFO, 1 mlockall, 2 affinity), so reports can show both alike.
+//! The bits are those of `StatusSnapshot::rt_granted` on the wire (bit 0
+//! SCHED_FIFO, 1 mlockall, 2 affinity), so reports show both processes alike.
 
 use serde::{Deserialize, Serialize};
 
