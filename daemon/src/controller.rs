@@ -18,7 +18,9 @@ use shm_types::{
 pub struct ControllerConfig {
     /// Control period, ns.
     pub period_ns: u64,
-    /// Samples older than this are stale (real-time mode only), ns.
+    /// Samples older than this are stale, ns. In lockstep, where samples
+    /// carry simulated time, it is the wall-time grace before a joint sample
+    /// without its camera sample is answered with zero velocity.
     pub max_sample_age_ns: u64,
     /// Blend time of a scheme switch and of the ramp after a fault, s.
     pub blend_s: f64,

@@ -51,6 +51,7 @@ struct Args {
     #[arg(long)]
     period_us: Option<u64>,
     /// Samples older than this are stale → zero velocity, ms [default: 20].
+    /// In lockstep: how long to wait for a missing camera sample.
     #[arg(long)]
     max_sample_age_ms: Option<f64>,
     /// Blend time of a scheme switch (and of the ramp after a fault), s [default: 0.1].

@@ -14,8 +14,8 @@
 
 use anyhow::Context;
 use clap::Parser;
-use sim_plant::io::{quiet_iceoryx2_logs, PlantIo};
 use realtime::options::{describe, RtGrant, RtOptions};
+use sim_plant::io::{quiet_iceoryx2_logs, PlantIo};
 use sim_plant::run::{run_lockstep, run_realtime, PlantRunReport, RunLimits, RunStats};
 use sim_plant::{Plant, PlantConfig};
 use std::io::IsTerminal;

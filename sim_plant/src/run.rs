@@ -20,10 +20,10 @@
 //! restart the measurement (`RunStats::reset`) through a flag checked once
 //! per tick, so the statistics cover only its window.
 
-use realtime::clock::{now_ns, sleep_until};
 use crate::io::{record_latency, PlantIo};
 use crate::latency::{HistogramExport, LatencyHistogram};
 use crate::plant::{Outputs, Plant, Stamp};
+use realtime::clock::{now_ns, sleep_until};
 use realtime::options::RtGrant;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -366,9 +366,6 @@ mod tests {
     fn spinning_waits_until_the_deadline() {
         let deadline = now_ns() + 1_000_000;
         wait_until(deadline, 200_000);
-        assert!(
-            now_ns() >= deadline,
-            "never wakes before the deadline"
-        );
+        assert!(now_ns() >= deadline, "never wakes before the deadline");
     }
 }

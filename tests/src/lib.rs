@@ -303,15 +303,7 @@ pub fn max_abs(v: &[f64]) -> f64 {
 }
 
 /// Monotonic clock now, ns (the same clock the processes stamp with).
-pub fn now_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: valid out-pointer.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
+pub use realtime::clock::now_ns;
 
 /// Sends one request to the plant's `<ns>/plant_control` server and waits
 /// for its answer (up to 5 s).
@@ -350,6 +342,25 @@ pub fn inject_fault(ns: &str, fault: shm_types::PlantFault, duration_s: f64) {
     };
     let r = plant_request(ns, req);
     assert_eq!(r.code, 0, "fault injection refused: {}", r.message);
+}
+
+/// [`inject_fault`], returning the plant's answer: its `joint_state` is the
+/// plant's state when it applied the fault (`seq`: the last sample it had
+/// published, taken before the fault).
+pub fn inject_fault_answered(
+    ns: &str,
+    fault: shm_types::PlantFault,
+    duration_s: f64,
+) -> shm_types::PlantResponse {
+    let req = shm_types::PlantRequest {
+        code: shm_types::PlantRequestCode::InjectFault.code(),
+        fault: fault.code(),
+        duration_s,
+        ..Default::default()
+    };
+    let r = plant_request(ns, req);
+    assert_eq!(r.code, 0, "fault injection refused: {}", r.message);
+    r
 }
 
 /// Writes a file under a per-process temporary folder; returns its path.

@@ -3,6 +3,33 @@
 //! one thread that runs it; requests are served between ticks. With a
 //! `Recorder`, each tick and request is copied into its lock-free ring
 //! (no allocation, no I/O: the writer thread does the file).
+//!
+//! # Lockstep without a camera sample
+//!
+//! In lockstep a joint sample is normally answered together with the camera
+//! sample of the same instant (`SensorSample::joint_seq == JointState::seq`).
+//! When the camera drops out (no sample) or freezes (an old sample whose
+//! `joint_seq` no longer advances), no such pair ever comes, and the plant
+//! would wait for ever. So a joint sample is also answered, with the camera
+//! sample the loop holds, which the controller flags `SENSOR_STALE` (zero
+//! velocity), once both hold:
+//!
+//! - the *lockstep grace* has passed since its first copy arrived: the
+//!   daemon's `max_sample_age_ns` (`--max-sample-age-ms`, 20 ms by
+//!   default), measured in wall time while waiting;
+//! - its copies prove that the plant finished publishing that instant: the
+//!   lockstep plant republishes an unanswered sample (joint, then camera)
+//!   every 5 ms, and [`REPUBLISHED_COPIES`] copies of one joint sample
+//!   cannot all come from its first publication. A camera sample of that
+//!   instant, had there been one, was then sent before the latest joint
+//!   copy, and is drained after it in the same pass.
+//!
+//! The matching pair is always looked for first, so a run with the camera
+//! present never takes this branch, however slow the machine: it stays
+//! bit-for-bit reproducible. Each camera-less tick costs about one grace of
+//! wall time; simulated time advances one period per tick as usual, so a
+//! camera fault timed in simulated time ends, and the first matching pair
+//! resumes servoing (with the controller's ramp).
 
 pub mod clock;
 pub mod options;
@@ -33,12 +60,62 @@ pub struct LoopSummary {
     pub record_dropped: u64,
 }
 
+/// Lockstep: copies of one joint sample after which its first publication
+/// is known to be complete. One `send` of the plant delivers at most two
+/// copies to the daemon (the publisher's history of one sample, on the
+/// first send after the daemon connected, then the sample itself), so a
+/// third copy comes from a republication, which the plant starts only after
+/// it sent the camera sample of the first.
+pub const REPUBLISHED_COPIES: u32 = 3;
+
 /// The samples the loop keeps between ticks.
 #[derive(Default)]
 struct Latest {
     joint: Option<JointState>,
     sensor: Option<SensorSample>,
     answered_seq: Option<u64>,
+    /// Lockstep: the newest joint seq received, and how and when it came.
+    arrival: Arrival,
+}
+
+/// Lockstep: copies received of the newest joint sample (by seq).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct Arrival {
+    seq: u64,
+    /// Wall time the first copy was drained, ns.
+    first_ns: u64,
+    copies: u32,
+}
+
+impl Arrival {
+    fn note(&mut self, seq: u64, now_ns: u64) {
+        if self.copies > 0 && self.seq == seq {
+            self.copies = self.copies.saturating_add(1);
+        } else {
+            *self = Self {
+                seq,
+                first_ns: now_ns,
+                copies: 1,
+            };
+        }
+    }
+}
+
+/// Why a lockstep tick runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Due {
+    /// The joint and camera samples of one instant.
+    Pair(u64),
+    /// A joint sample with no camera sample of its instant within the grace.
+    SensorMissing(u64),
+}
+
+impl Due {
+    fn seq(self) -> u64 {
+        match self {
+            Self::Pair(s) | Self::SensorMissing(s) => s,
+        }
+    }
 }
 
 /// What a tick needs besides the controller and the ports.
@@ -122,22 +199,38 @@ fn run_periodic(
 }
 
 fn run_lockstep(ctl: &mut Controller, ports: &Ports, stop: &AtomicBool, st: &mut TickState) {
+    let grace_ns = ctl.config.max_sample_age_ns;
     while !stop.load(Ordering::Relaxed) {
-        drain(&ports.joint, &mut st.latest.joint);
+        // Joints first: a camera sample sent before the joint copy just
+        // drained is then in the sensor queue (see the module docs).
+        drain_joints(ports, &mut st.latest);
         drain(&ports.sensor, &mut st.latest.sensor);
         serve_requests(ctl, ports, st);
-        let Some(seq) = matching_pair(&st.latest) else {
+        let Some(due) = lockstep_due(&st.latest, grace_ns, now_ns()) else {
             std::thread::sleep(core::time::Duration::from_micros(20));
             continue;
         };
         let t0 = now_ns();
+        // Without a pair the held camera sample is of another instant (or
+        // absent), so the controller flags it SENSOR_STALE: zero velocity.
         ctl.step(t0, st.latest.joint.as_ref(), st.latest.sensor.as_ref());
-        let compute = now_ns() - t0;
+        let compute = now_ns().saturating_sub(t0);
         st.failed_sends += !publish(&ports.command, &ctl.command) as u64;
-        st.latest.answered_seq = Some(seq);
-        ctl.record_timing(compute, now_ns() - t0, 0, false);
+        st.latest.answered_seq = Some(due.seq());
+        ctl.record_timing(compute, now_ns().saturating_sub(t0), 0, false);
         record_tick(ctl, st, t0);
         st.failed_sends += !publish(&ports.telemetry, &ctl.telemetry) as u64;
+    }
+}
+
+/// Lockstep: drains the joint samples, keeping the newest and counting the
+/// copies of its seq. Receive errors count as no sample.
+fn drain_joints(ports: &Ports, latest: &mut Latest) {
+    let now = now_ns();
+    while let Ok(Some(sample)) = ports.joint.receive() {
+        let j = *sample.payload();
+        latest.arrival.note(j.seq, now);
+        latest.joint = Some(j);
     }
 }
 
@@ -154,12 +247,23 @@ fn record_tick(ctl: &Controller, st: &mut TickState, now_ns: u64) {
     }
 }
 
-/// In lockstep, the seq of a joint/sensor pair taken at the same instant
-/// that has not been answered yet.
-fn matching_pair(latest: &Latest) -> Option<u64> {
-    let (j, s) = (latest.joint.as_ref()?, latest.sensor.as_ref()?);
-    let fresh = latest.answered_seq != Some(j.seq);
-    (fresh && s.joint_seq == j.seq).then_some(j.seq)
+/// In lockstep, whether the newest joint sample is to be answered now: with
+/// the camera sample of its instant if the loop holds it, else once the
+/// grace has passed and a republication showed the plant sent no camera
+/// sample of that instant (see the module docs). `None` once answered.
+fn lockstep_due(latest: &Latest, grace_ns: u64, now_ns: u64) -> Option<Due> {
+    let j = latest.joint.as_ref()?;
+    if latest.answered_seq == Some(j.seq) {
+        return None;
+    }
+    if latest.sensor.as_ref().is_some_and(|s| s.joint_seq == j.seq) {
+        return Some(Due::Pair(j.seq));
+    }
+    let a = &latest.arrival;
+    let given_up = a.seq == j.seq
+        && a.copies >= REPUBLISHED_COPIES
+        && now_ns.saturating_sub(a.first_ns) >= grace_ns;
+    given_up.then_some(Due::SensorMissing(j.seq))
 }
 
 /// Serves every pending request (non-blocking); each is recorded with the
@@ -191,5 +295,104 @@ fn publish_zero(ctl: &Controller, ports: &Ports, latest: &Latest) {
         cmd.stamp_ns = now_ns();
         publish(&ports.command, &cmd);
         std::thread::sleep(core::time::Duration::from_micros(500));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GRACE: u64 = 20_000_000;
+    const T0: u64 = 1_000_000_000;
+
+    /// Joint sample `seq` received `copies` times from `T0` on, and the
+    /// camera sample taken with joint sample `sensor_of` (if any).
+    fn latest(seq: u64, copies: u32, sensor_of: Option<u64>) -> Latest {
+        let mut l = Latest {
+            joint: Some(JointState {
+                seq,
+                ..JointState::default()
+            }),
+            sensor: sensor_of.map(|k| SensorSample {
+                seq: k,
+                joint_seq: k,
+                ..SensorSample::default()
+            }),
+            ..Latest::default()
+        };
+        for i in 0..copies {
+            l.arrival.note(seq, T0 + u64::from(i) * 5_000_000);
+        }
+        l
+    }
+
+    #[test]
+    fn the_camera_sample_of_the_same_instant_is_answered_at_once_and_preferred() {
+        assert_eq!(
+            lockstep_due(&latest(7, 1, Some(7)), GRACE, T0),
+            Some(Due::Pair(7)),
+            "a pair is answered without waiting"
+        );
+        assert_eq!(
+            lockstep_due(&latest(7, 9, Some(7)), GRACE, T0 + 10 * GRACE),
+            Some(Due::Pair(7)),
+            "a pair is a pair however long it took"
+        );
+        let mut answered = latest(7, 9, Some(7));
+        answered.answered_seq = Some(7);
+        assert_eq!(
+            lockstep_due(&answered, GRACE, T0 + 10 * GRACE),
+            None,
+            "each joint sample is answered once"
+        );
+    }
+
+    #[test]
+    fn without_a_camera_sample_the_joint_sample_is_answered_after_the_grace_and_a_republication() {
+        for sensor_of in [None, Some(6), Some(3)] {
+            let what = format!("camera sample of {sensor_of:?} for joint sample 7");
+            assert_eq!(
+                lockstep_due(&latest(7, 5, sensor_of), GRACE, T0 + GRACE - 1),
+                None,
+                "{what}: not within the grace"
+            );
+            assert_eq!(
+                lockstep_due(&latest(7, 2, sensor_of), GRACE, T0 + 10 * GRACE),
+                None,
+                "{what}: two copies may both come from the first publication"
+            );
+            assert_eq!(
+                lockstep_due(&latest(7, 3, sensor_of), GRACE, T0 + GRACE),
+                Some(Due::SensorMissing(7)),
+                "{what}: answered (stale) after the grace and a republication"
+            );
+        }
+    }
+
+    #[test]
+    fn the_copies_are_counted_per_joint_sample() {
+        let mut a = Arrival::default();
+        a.note(4, T0);
+        a.note(4, T0 + 5);
+        a.note(5, T0 + 9);
+        assert_eq!(
+            a,
+            Arrival {
+                seq: 5,
+                first_ns: T0 + 9,
+                copies: 1
+            },
+            "a new seq starts a new count and a new grace"
+        );
+        let mut l = latest(8, 3, None);
+        l.joint = Some(JointState {
+            seq: 9,
+            ..JointState::default()
+        });
+        assert_eq!(
+            lockstep_due(&l, GRACE, T0 + 10 * GRACE),
+            None,
+            "copies of another joint sample prove nothing"
+        );
     }
 }
