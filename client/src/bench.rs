@@ -21,9 +21,10 @@
 //!   with `--compare-svd` the classic law timed with faer and with nalgebra.
 //!
 //! `--csv DIR` writes the histograms, `--plot FILE.png` draws them.
-//! Module map: `rig` (children), `collect` (streams → figures), `floor`
-//! (bare loop), `svd` (compare-svd), `stats` (HDR summaries, CSV), `plot`,
-//! `machine`, `report` (JSON struct, table, warnings).
+//! Module map: `rig` (what the children are started with; they run under
+//! `crate::children`), `collect` (streams → figures), `floor` (bare loop),
+//! `svd` (compare-svd), `stats` (HDR summaries, CSV), `plot`, `machine`,
+//! `report` (JSON struct, table, warnings).
 
 mod collect;
 mod floor;
@@ -34,6 +35,9 @@ mod rig;
 mod stats;
 mod svd;
 
+use crate::check_interrupt;
+use crate::children::{self, Children};
+use crate::cli::PairBinaries;
 use crate::rpc::{self, Refused, Session};
 use anyhow::{anyhow, Context, Result};
 use clap::Args;
@@ -46,7 +50,7 @@ use report::{
     round3, Baselines, BenchConfig, BenchReport, FloorReport, MachineReport, PlantFigures,
     RateReport, SampleReport, TelemetryReport, WarningInputs, SCHEMA,
 };
-use rig::{Rig, RtArgs};
+use rig::RtArgs;
 use shm_types::{
     ControlRequest, FixedText, JointState, JointVelocityCommand, RequestCode, SensorSample,
     Telemetry, MAX_POINTS,
@@ -123,12 +127,9 @@ pub struct BenchArgs {
     /// Draw the latency distributions (percentile curves) into FILE.png.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
-    /// servod binary (default: next to servoctl).
-    #[arg(long, value_name = "PATH")]
-    pub servod: Option<PathBuf>,
-    /// viper-sim binary (default: next to servoctl).
-    #[arg(long, value_name = "PATH")]
-    pub viper_sim: Option<PathBuf>,
+    // --servod, --viper-sim
+    #[command(flatten)]
+    pub binaries: PairBinaries,
     /// Directory for the children's logs and the plant's report (default: a
     /// temporary directory, removed after a successful run).
     #[arg(long, value_name = "DIR")]
@@ -191,17 +192,7 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
     let (servod, viper_sim) = if args.attach {
         (PathBuf::new(), PathBuf::new())
     } else {
-        let servod = match &args.servod {
-            Some(p) => p.clone(),
-            None => crate::demo::sibling_binary("servod")?,
-        };
-        let viper_sim = match &args.viper_sim {
-            Some(p) => p.clone(),
-            None => crate::demo::sibling_binary("viper-sim")?,
-        };
-        crate::demo::check_binary(&servod, "--servod")?;
-        crate::demo::check_binary(&viper_sim, "--viper-sim")?;
-        (servod, viper_sim)
+        crate::demo::resolve_binaries(&args.binaries)?
     };
     Ok(BenchPlan {
         args: args.clone(),
@@ -262,7 +253,7 @@ impl Readers {
 /// Retries `open` until it succeeds or `STARTUP_TIMEOUT` passes.
 fn open_when_ready<T>(
     what: &str,
-    rig: &mut Rig,
+    rig: &mut Children,
     started: Instant,
     mut open: impl FnMut() -> Result<T>,
 ) -> Result<T> {
@@ -277,14 +268,6 @@ fn open_when_ready<T>(
             }
             Err(e) => return Err(e.context(format!("{what} did not come up"))),
         }
-    }
-}
-
-fn check_interrupt() -> Result<()> {
-    if crate::interrupted() {
-        Err(crate::Interrupted.into())
-    } else {
-        Ok(())
     }
 }
 
@@ -333,16 +316,10 @@ pub fn run(plan: &BenchPlan, namespace: &str, json: bool) -> Result<()> {
     } else {
         format!("bench-{}", std::process::id())
     };
-    let (log_dir, temporary) = match &a.log_dir {
-        Some(d) => (d.clone(), false),
-        None => (
-            std::env::temp_dir().join(format!("servoctl-bench-{}", std::process::id())),
-            true,
-        ),
-    };
+    let (log_dir, temporary) = children::log_dir(a.log_dir.as_deref(), "bench");
     std::fs::create_dir_all(&log_dir)
         .with_context(|| format!("cannot create the log directory {}", log_dir.display()))?;
-    let mut rig = Rig::default();
+    let mut rig = Children::new(rig::STOP_GRACE);
     let measured = measure(plan, &ns, &log_dir, &mut rig);
     rig.stop_all();
     let measured = match measured {
@@ -365,58 +342,28 @@ pub fn run(plan: &BenchPlan, namespace: &str, json: bool) -> Result<()> {
     let mut measured = measured;
     let (report, e2e) = assemble(plan, &ns, &mut measured, compare.as_ref());
     let mut report = report;
+    let col = &measured.collector;
     let hists = [
-        Named {
-            name: "end_to_end_latency",
-            label: "end-to-end latency",
-            hist: &e2e,
-        },
-        Named {
-            name: "tick",
-            label: "whole tick",
-            hist: &measured.collector.tick,
-        },
-        Named {
-            name: "compute",
-            label: "tick compute",
-            hist: &measured.collector.compute,
-        },
-        Named {
-            name: "wake_jitter",
-            label: "wake-up jitter (servod)",
-            hist: &measured.collector.wake_jitter,
-        },
-        Named {
-            name: "bare_loop_wake_jitter",
-            label: "wake-up jitter (bare loop)",
-            hist: &measured.floor.wake_jitter,
-        },
-        Named {
-            name: "period",
-            label: "period",
-            hist: &measured.collector.period,
-        },
+        Named::new("end_to_end_latency", "end-to-end latency", &e2e),
+        Named::new("tick", "whole tick", &col.tick),
+        Named::new("compute", "tick compute", &col.compute),
+        Named::new("wake_jitter", "wake-up jitter (servod)", &col.wake_jitter),
+        Named::new(
+            "bare_loop_wake_jitter",
+            "wake-up jitter (bare loop)",
+            &measured.floor.wake_jitter,
+        ),
+        Named::new("period", "period", &col.period),
     ];
     if let Some(dir) = &a.csv {
-        let mut all: Vec<Named<'_>> = hists
-            .iter()
-            .map(|h| Named {
-                name: h.name,
-                label: h.label,
-                hist: h.hist,
-            })
-            .collect();
+        let mut all = hists.to_vec();
         if let Some(c) = &compare {
-            all.push(Named {
-                name: "compare_svd_faer",
-                label: "classic, faer SVD",
-                hist: &c.faer,
-            });
-            all.push(Named {
-                name: "compare_svd_nalgebra",
-                label: "classic, nalgebra SVD",
-                hist: &c.nalgebra,
-            });
+            all.push(Named::new("compare_svd_faer", "classic, faer SVD", &c.faer));
+            all.push(Named::new(
+                "compare_svd_nalgebra",
+                "classic, nalgebra SVD",
+                &c.nalgebra,
+            ));
         }
         stats::write_csv(dir, &all)?;
     }
@@ -445,7 +392,7 @@ fn measure(
     plan: &BenchPlan,
     ns: &str,
     log_dir: &std::path::Path,
-    rig: &mut Rig,
+    rig: &mut Children,
 ) -> Result<Measured> {
     let a = &plan.args;
     let started = Instant::now();
@@ -626,7 +573,7 @@ fn measure(
 /// Polls `Status` until servod answers.
 fn wait_for_status(
     control: &rpc::ControlClient,
-    rig: &mut Rig,
+    rig: &mut Children,
     started: Instant,
     attach: bool,
 ) -> Result<()> {
@@ -651,7 +598,7 @@ fn wait_for_status(
 }
 
 /// Waits for a telemetry record without fault (the loop is servoing).
-fn wait_healthy(readers: &mut Readers, rig: &mut Rig, started: Instant) -> Result<Telemetry> {
+fn wait_healthy(readers: &mut Readers, rig: &mut Children, started: Instant) -> Result<Telemetry> {
     let mut last_fault = None;
     loop {
         if let Some(t) = readers.drain(None)? {

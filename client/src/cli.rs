@@ -174,15 +174,24 @@ pub struct DemoArgs {
     /// ... for this long (ms).
     #[arg(long, default_value_t = 200.0, value_name = "MS")]
     pub settle_ms: f64,
+    // --servod, --viper-sim
+    #[command(flatten)]
+    pub binaries: PairBinaries,
+    /// Directory for the children's logs (default: a temporary directory).
+    #[arg(long, value_name = "DIR")]
+    pub log_dir: Option<PathBuf>,
+}
+
+/// The binaries of the pair `demo` and `bench` start, one spelling for
+/// both commands.
+#[derive(Debug, Clone, Args)]
+pub struct PairBinaries {
     /// servod binary (default: next to servoctl).
     #[arg(long, value_name = "PATH")]
     pub servod: Option<PathBuf>,
     /// viper-sim binary (default: next to servoctl).
     #[arg(long, value_name = "PATH")]
     pub viper_sim: Option<PathBuf>,
-    /// Directory for the children's logs (default: a temporary directory).
-    #[arg(long, value_name = "DIR")]
-    pub log_dir: Option<PathBuf>,
 }
 
 #[cfg(test)]

@@ -3,21 +3,20 @@
 //! to a target pose with one scheme, stop when the feature error has settled,
 //! report.
 //!
-//! The children live in their own process group (so a terminal Ctrl-C reaches
-//! only `servoctl`, which then stops them in order) and get `SIGTERM` if
-//! `servoctl` dies. `Children` stops them on drop: `SIGTERM`, up to 2 s, then
-//! `SIGKILL` — on success, on error, on Ctrl-C and on panic alike.
+//! The children are supervised by `crate::children::Children`: their own
+//! process group, logs in `--log-dir`, stopped on drop with `SIGTERM`, up to
+//! `STOP_GRACE`, then `SIGKILL`.
 
+use crate::check_interrupt;
+use crate::children::{self, Children};
+use crate::cli::PairBinaries;
 use crate::output::DemoSummary;
 use crate::rpc::{self, ControlClient, NotRunning, Refused, Session};
 use crate::telemetry::{self, Reader};
 use anyhow::{anyhow, Context, Result};
 use shm_types::{ControlRequest, FixedText, PlantRequestCode, PlantState, RequestCode, Telemetry};
-use std::fs::File;
 use std::io::{IsTerminal, Write};
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// How long the daemon and the plant get to come up.
@@ -117,6 +116,22 @@ pub fn check_binary(path: &Path, flag: &str) -> Result<()> {
     }
 }
 
+/// The `servod` and `viper-sim` binaries to start: as given, else next to
+/// servoctl; both must exist.
+pub fn resolve_binaries(given: &PairBinaries) -> Result<(PathBuf, PathBuf)> {
+    let servod = match &given.servod {
+        Some(p) => p.clone(),
+        None => sibling_binary("servod")?,
+    };
+    let viper_sim = match &given.viper_sim {
+        Some(p) => p.clone(),
+        None => sibling_binary("viper-sim")?,
+    };
+    check_binary(&servod, "--servod")?;
+    check_binary(&viper_sim, "--viper-sim")?;
+    Ok((servod, viper_sim))
+}
+
 /// Decides when the error has settled: `error_px < threshold_px` on every
 /// sample for `settle` of sample time (`stamp_ns`). A NaN error (fault, no
 /// image task) or one sample above the threshold restarts the window.
@@ -150,135 +165,6 @@ impl ConvergenceDetector {
 }
 
 use realtime::clock::now_ns as monotonic_ns;
-
-/// A started child process and its log file.
-struct ChildProcess {
-    name: &'static str,
-    child: Child,
-    log: PathBuf,
-}
-
-/// The demo's children. Dropping it stops them (SIGTERM, grace, SIGKILL).
-#[derive(Default)]
-pub struct Children {
-    procs: Vec<ChildProcess>,
-}
-
-impl Children {
-    /// Starts `path args…` with stdout and stderr into `log`.
-    fn spawn(
-        &mut self,
-        name: &'static str,
-        path: &Path,
-        args: &[String],
-        log: PathBuf,
-    ) -> Result<()> {
-        let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
-        let err = out.try_clone().context("cannot duplicate the log file")?;
-        let mut command = Command::new(path);
-        command
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(out)
-            .stderr(err)
-            .process_group(0);
-        // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
-        unsafe {
-            command.pre_exec(|| {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-                Ok(())
-            });
-        }
-        let child = command
-            .spawn()
-            .with_context(|| format!("cannot start {} ({})", name, path.display()))?;
-        tracing::info!(name, pid = child.id(), log = %log.display(), "started");
-        self.procs.push(ChildProcess { name, child, log });
-        Ok(())
-    }
-
-    /// Fails when a child has exited, quoting the end of its log.
-    fn check_alive(&mut self) -> Result<()> {
-        for p in &mut self.procs {
-            if let Some(status) = p.child.try_wait().context("cannot poll a child")? {
-                return Err(anyhow!(
-                    "{} exited early ({status}); end of {}:\n{}",
-                    p.name,
-                    p.log.display(),
-                    log_tail(&p.log, 15)
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    /// Stops the children one by one in start order — the daemon first, so it
-    /// publishes zero velocity while the plant still listens: SIGTERM, wait up
-    /// to `STOP_GRACE`, then SIGKILL.
-    pub fn stop_all(&mut self) {
-        for p in &mut self.procs {
-            if let Ok(None) = p.child.try_wait() {
-                // SAFETY: plain kill(2) on the pid of a child we have not reaped yet.
-                unsafe { libc::kill(p.child.id() as libc::pid_t, libc::SIGTERM) };
-            }
-            let deadline = Instant::now() + STOP_GRACE;
-            loop {
-                match p.child.try_wait() {
-                    Ok(Some(status)) => {
-                        tracing::info!(name = p.name, %status, "stopped");
-                        break;
-                    }
-                    Ok(None) if Instant::now() < deadline => {
-                        std::thread::sleep(Duration::from_millis(10))
-                    }
-                    _ => {
-                        eprintln!(
-                            "warning: {} ignored SIGTERM for {} s; killing it",
-                            p.name,
-                            STOP_GRACE.as_secs()
-                        );
-                        let _ = p.child.kill();
-                        let _ = p.child.wait();
-                        break;
-                    }
-                }
-            }
-        }
-        self.procs.clear();
-    }
-}
-
-impl Drop for Children {
-    fn drop(&mut self) {
-        self.stop_all();
-    }
-}
-
-/// The last `n` lines of a log file.
-fn log_tail(path: &Path, n: usize) -> String {
-    match std::fs::read_to_string(path) {
-        Ok(text) => {
-            let lines: Vec<&str> = text.lines().collect();
-            let start = lines.len().saturating_sub(n);
-            let tail = lines[start..].join("\n");
-            if tail.is_empty() {
-                "(empty)".to_string()
-            } else {
-                tail
-            }
-        }
-        Err(e) => format!("(cannot read: {e})"),
-    }
-}
-
-/// Fails when Ctrl-C was pressed.
-fn check_interrupt() -> Result<()> {
-    if crate::interrupted() {
-        Err(crate::Interrupted.into())
-    } else {
-        Ok(())
-    }
-}
 
 /// Polls `Status` until the daemon answers (children checked meanwhile).
 fn wait_for_daemon(control: &ControlClient, children: &mut Children, ns: &str) -> Result<()> {
@@ -472,8 +358,10 @@ pub fn run(plan: &DemoPlan) -> Result<DemoSummary> {
     let ns = format!("demo-{}", std::process::id());
     std::fs::create_dir_all(&plan.log_dir)
         .with_context(|| format!("cannot create the log directory {}", plan.log_dir.display()))?;
-    let mut children = Children::default();
+    let mut children = Children::new(STOP_GRACE);
     let result = run_with(plan, &ns, &mut children);
+    // In start order, so the daemon goes first and publishes zero velocity
+    // while the plant still listens.
     children.stop_all();
     match &result {
         Ok(_) if plan.log_dir_is_temporary => {
@@ -581,26 +469,11 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
             }
         }
     }
-    if args.servod.is_none() && args.viper_sim.is_none() {
+    if args.binaries.servod.is_none() && args.binaries.viper_sim.is_none() {
         build_siblings_under_cargo()?;
     }
-    let servod = match &args.servod {
-        Some(p) => p.clone(),
-        None => sibling_binary("servod")?,
-    };
-    let viper_sim = match &args.viper_sim {
-        Some(p) => p.clone(),
-        None => sibling_binary("viper-sim")?,
-    };
-    check_binary(&servod, "--servod")?;
-    check_binary(&viper_sim, "--viper-sim")?;
-    let (log_dir, log_dir_is_temporary) = match &args.log_dir {
-        Some(d) => (d.clone(), false),
-        None => (
-            std::env::temp_dir().join(format!("servoctl-demo-{}", std::process::id())),
-            true,
-        ),
-    };
+    let (servod, viper_sim) = resolve_binaries(&args.binaries)?;
+    let (log_dir, log_dir_is_temporary) = children::log_dir(args.log_dir.as_deref(), "demo");
     Ok(DemoPlan {
         scheme: args.scheme.clone(),
         servod,
@@ -666,103 +539,5 @@ mod tests {
             msg.contains("/nonexistent/servod") && msg.contains("--servod"),
             "{msg}"
         );
-    }
-
-    #[test]
-    fn children_are_stopped_when_the_guard_drops() {
-        let dir = std::env::temp_dir().join(format!("servoctl-guard-test-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
-        let mut children = Children::default();
-        children
-            .spawn(
-                "sleep",
-                Path::new("/bin/sleep"),
-                &["30".to_string()],
-                dir.join("sleep.log"),
-            )
-            .expect("spawn sleep");
-        let pid = children.procs[0].child.id() as libc::pid_t;
-        let t0 = Instant::now();
-        drop(children);
-        assert!(
-            t0.elapsed() < STOP_GRACE,
-            "sleep obeys SIGTERM at once: {:?}",
-            t0.elapsed()
-        );
-        // SAFETY: signal 0 only checks whether the pid exists.
-        let alive = unsafe { libc::kill(pid, 0) } == 0;
-        assert!(!alive, "the child must be gone (and reaped) after drop");
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    #[test]
-    fn a_child_that_ignores_sigterm_is_killed_after_the_grace_time() {
-        let dir = std::env::temp_dir().join(format!("servoctl-kill-test-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
-        let mut children = Children::default();
-        let script = "trap '' TERM; echo ready; while true; do sleep 0.05; done".to_string();
-        children
-            .spawn(
-                "stubborn",
-                Path::new("/bin/sh"),
-                &["-c".to_string(), script],
-                dir.join("s.log"),
-            )
-            .expect("spawn sh");
-        // Let the shell install its trap before we signal it.
-        let log = dir.join("s.log");
-        let t_wait = Instant::now();
-        while !std::fs::read_to_string(&log)
-            .unwrap_or_default()
-            .contains("ready")
-            && t_wait.elapsed() < Duration::from_secs(5)
-        {
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        let t0 = Instant::now();
-        children.stop_all();
-        let took = t0.elapsed();
-        assert!(
-            took >= STOP_GRACE,
-            "SIGKILL only after the grace time: {took:?}"
-        );
-        assert!(
-            took < STOP_GRACE + Duration::from_secs(1),
-            "then at once: {took:?}"
-        );
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    #[test]
-    fn an_exited_child_is_reported_with_its_log() {
-        let dir = std::env::temp_dir().join(format!("servoctl-exit-test-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
-        let mut children = Children::default();
-        let script = "echo 'bad config: no such key'; exit 4".to_string();
-        children
-            .spawn(
-                "servod",
-                Path::new("/bin/sh"),
-                &["-c".to_string(), script],
-                dir.join("d.log"),
-            )
-            .expect("spawn sh");
-        let t0 = Instant::now();
-        let err = loop {
-            if let Err(e) = children.check_alive() {
-                break e;
-            }
-            assert!(
-                t0.elapsed() < Duration::from_secs(5),
-                "the child should exit"
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        };
-        let msg = err.to_string();
-        assert!(
-            msg.contains("servod exited early") && msg.contains("bad config"),
-            "{msg}"
-        );
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -9,6 +9,7 @@
 //! 130 interrupted.
 
 mod bench;
+mod children;
 mod cli;
 mod demo;
 mod experiment;
@@ -45,6 +46,16 @@ static STOP: AtomicBool = AtomicBool::new(false);
 /// True once Ctrl-C or SIGTERM was received.
 pub fn interrupted() -> bool {
     STOP.load(Ordering::Relaxed)
+}
+
+/// Fails with `Interrupted` once Ctrl-C or SIGTERM was received: the check
+/// the waiting loops of `demo` and `bench` make between polls.
+pub fn check_interrupt() -> Result<()> {
+    if interrupted() {
+        Err(Interrupted.into())
+    } else {
+        Ok(())
+    }
 }
 
 /// The run was interrupted by Ctrl-C / SIGTERM.

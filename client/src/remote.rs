@@ -17,7 +17,7 @@ use crate::telemetry::{self, Decimator};
 use crate::{Action, Outcome};
 use anyhow::{anyhow, Context, Result};
 use client::wire::{HelperLine, RequestJson};
-use shm_types::{ControlRequest, ControlResponse, FixedText, ParamInfo, RequestCode, Telemetry};
+use shm_types::{ControlRequest, ControlResponse, ParamInfo, RequestCode, Telemetry};
 use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
@@ -34,9 +34,6 @@ const HELPER_ENV: &str = "SERVOCTL_BRIDGE";
 /// How long one answer may take: connection and bridge check (the helper's
 /// 5 s each), then servod's answer.
 const ANSWER_TIMEOUT: Duration = Duration::from_secs(15);
-
-/// Largest parameter count accepted (guards the `params` loop).
-const MAX_PARAMS: u32 = 256;
 
 /// Where `servoctl --remote` sends its commands.
 #[derive(Debug, Clone)]
@@ -226,24 +223,7 @@ impl Helper {
 
     /// Every parameter of `scheme` (empty: the current scheme).
     fn params(&mut self, scheme: &str) -> Result<Vec<ParamInfo>> {
-        let mut out = Vec::new();
-        let mut count = 1;
-        let mut index = 0;
-        while index < count {
-            let mut request = ControlRequest::new(RequestCode::GetParam);
-            request.name = FixedText::new(scheme);
-            request.index = index;
-            let param = self.request(request)?.param;
-            if index == 0 {
-                count = param.count.min(MAX_PARAMS);
-            }
-            if param.count == 0 {
-                break;
-            }
-            out.push(param);
-            index += 1;
-        }
-        Ok(out)
+        rpc::read_params(scheme, |request| self.request(request))
     }
 }
 

@@ -28,7 +28,7 @@ pub const RESPONSE_TIMEOUT: Duration = Duration::from_millis(1500);
 /// Poll period while waiting for a response.
 const POLL: Duration = Duration::from_micros(200);
 
-/// Largest parameter count accepted from a daemon (guards the `params` loop).
+/// Largest parameter count accepted from a daemon (guards `read_params`).
 const MAX_PARAMS: u32 = 256;
 
 /// A request that was refused: by servod (with its response code) or by
@@ -267,25 +267,37 @@ impl ControlClient {
 
     /// Every parameter of `scheme` (empty: the current scheme), `GetParam` i = 0..count.
     pub fn params(&self, scheme: &str) -> Result<Vec<ParamInfo>> {
-        let mut out = Vec::new();
-        let mut count = 1;
-        let mut index = 0;
-        while index < count {
-            let mut request = ControlRequest::new(RequestCode::GetParam);
-            request.name = FixedText::new(scheme);
-            request.index = index;
-            let param = self.request(request)?.param;
-            if index == 0 {
-                count = param.count.min(MAX_PARAMS);
-            }
-            if param.count == 0 {
-                break;
-            }
-            out.push(param);
-            index += 1;
-        }
-        Ok(out)
+        read_params(scheme, |request| self.request(request))
     }
+}
+
+/// Every parameter of `scheme` (empty: the current scheme): `GetParam` for
+/// i = 0..count, the count taken from the first answer. `request` sends one
+/// request and refuses any code but `Ok`; it is a parameter because the
+/// remote client (`servoctl --remote`) walks the list the same way over its
+/// own transport.
+pub fn read_params(
+    scheme: &str,
+    mut request: impl FnMut(ControlRequest) -> Result<ControlResponse>,
+) -> Result<Vec<ParamInfo>> {
+    let mut out = Vec::new();
+    let mut count = 1;
+    let mut index = 0;
+    while index < count {
+        let mut get = ControlRequest::new(RequestCode::GetParam);
+        get.name = FixedText::new(scheme);
+        get.index = index;
+        let param = request(get)?.param;
+        if index == 0 {
+            count = param.count.min(MAX_PARAMS);
+        }
+        if param.count == 0 {
+            break;
+        }
+        out.push(param);
+        index += 1;
+    }
+    Ok(out)
 }
 
 /// `Ok` passes; any other code becomes `Refused` with the daemon's message.

@@ -1,20 +1,14 @@
-//! The pair a benchmark starts: `servod` and `viper-sim` on a private
-//! namespace in real-time mode, with the pass-through real-time options,
-//! the plant's target chosen by `--points`, and the plant's run report
-//! (`viper-sim --latency-out`) read back when it stops.
-//!
-//! The children live in their own process group (a terminal Ctrl-C reaches
-//! only `servoctl`) and get SIGTERM if `servoctl` dies. Dropping the `Rig`
-//! stops what still runs: SIGTERM, a grace time, then SIGKILL.
+//! What a benchmark starts `servod` and `viper-sim` with (the children
+//! themselves are `crate::children::Children`): the pass-through real-time
+//! options, the plant's target chosen by `--points`, the grace time before
+//! SIGKILL, and the plant's run report (`viper-sim --latency-out`) read back
+//! when it stops.
 
 use anyhow::{anyhow, Context, Result};
 use sim_plant::run::{PlantRunReport, RUN_REPORT_FORMAT};
 use sim_plant::{PlantConfig, TargetLayout};
-use std::fs::File;
-use std::os::unix::process::CommandExt;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::time::{Duration, Instant};
+use std::path::Path;
+use std::time::Duration;
 
 /// How long a child gets between SIGTERM and SIGKILL.
 pub const STOP_GRACE: Duration = Duration::from_secs(3);
@@ -76,145 +70,6 @@ pub fn plant_config(points: Option<usize>) -> PlantConfig {
         }
     }
     cfg
-}
-
-struct Proc {
-    name: &'static str,
-    child: Child,
-    log: PathBuf,
-}
-
-/// The started children, in start order.
-#[derive(Default)]
-pub struct Rig {
-    procs: Vec<Proc>,
-}
-
-impl Rig {
-    /// Starts `path args…`, stdout and stderr into `log`.
-    pub fn spawn(
-        &mut self,
-        name: &'static str,
-        path: &Path,
-        args: &[String],
-        log: PathBuf,
-    ) -> Result<u32> {
-        let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
-        let err = out.try_clone().context("cannot duplicate the log file")?;
-        let mut command = Command::new(path);
-        command
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(out)
-            .stderr(err)
-            .process_group(0);
-        // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
-        unsafe {
-            command.pre_exec(|| {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-                Ok(())
-            });
-        }
-        let child = command
-            .spawn()
-            .with_context(|| format!("cannot start {name} ({})", path.display()))?;
-        let pid = child.id();
-        tracing::info!(name, pid, log = %log.display(), "started");
-        self.procs.push(Proc { name, child, log });
-        Ok(pid)
-    }
-
-    /// Fails when a child has exited, quoting the end of its log.
-    pub fn check_alive(&mut self) -> Result<()> {
-        for p in &mut self.procs {
-            if let Some(status) = p.child.try_wait().context("cannot poll a child")? {
-                return Err(anyhow!(
-                    "{} exited early ({status}); end of {}:\n{}",
-                    p.name,
-                    p.log.display(),
-                    log_tail(&p.log, 15)
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    /// Sends `signal` to the child called `name`.
-    pub fn signal(&self, name: &str, signal: libc::c_int) -> Result<()> {
-        let p = self
-            .procs
-            .iter()
-            .find(|p| p.name == name)
-            .ok_or_else(|| anyhow!("no child called {name}"))?;
-        // SAFETY: kill(2) on the pid of a child we have not reaped yet.
-        if unsafe { libc::kill(p.child.id() as libc::pid_t, signal) } != 0 {
-            return Err(anyhow!(
-                "cannot signal {name}: {}",
-                std::io::Error::last_os_error()
-            ));
-        }
-        Ok(())
-    }
-
-    /// Stops the child called `name`: SIGTERM, up to `STOP_GRACE`, SIGKILL.
-    pub fn stop(&mut self, name: &str) -> Option<ExitStatus> {
-        let i = self.procs.iter().position(|p| p.name == name)?;
-        let mut p = self.procs.remove(i);
-        stop_one(&mut p)
-    }
-
-    /// Stops every child still running, in start order.
-    pub fn stop_all(&mut self) {
-        for mut p in self.procs.drain(..) {
-            stop_one(&mut p);
-        }
-    }
-}
-
-impl Drop for Rig {
-    fn drop(&mut self) {
-        self.stop_all();
-    }
-}
-
-fn stop_one(p: &mut Proc) -> Option<ExitStatus> {
-    if let Ok(Some(status)) = p.child.try_wait() {
-        return Some(status);
-    }
-    // SAFETY: kill(2) on the pid of a child we have not reaped yet.
-    unsafe { libc::kill(p.child.id() as libc::pid_t, libc::SIGTERM) };
-    let deadline = Instant::now() + STOP_GRACE;
-    loop {
-        match p.child.try_wait() {
-            Ok(Some(status)) => return Some(status),
-            Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(10)),
-            _ => {
-                eprintln!(
-                    "warning: {} ignored SIGTERM for {} s; killing it",
-                    p.name,
-                    STOP_GRACE.as_secs()
-                );
-                let _ = p.child.kill();
-                return p.child.wait().ok();
-            }
-        }
-    }
-}
-
-/// The last `n` lines of a log file.
-pub fn log_tail(path: &Path, n: usize) -> String {
-    match std::fs::read_to_string(path) {
-        Ok(text) => {
-            let lines: Vec<&str> = text.lines().collect();
-            let tail = lines[lines.len().saturating_sub(n)..].join("\n");
-            if tail.is_empty() {
-                "(empty)".to_string()
-            } else {
-                tail
-            }
-        }
-        Err(e) => format!("(cannot read: {e})"),
-    }
 }
 
 /// Reads the report `viper-sim --latency-out` wrote.

@@ -70,12 +70,19 @@ pub fn ratio(a: u64, b: u64) -> Option<f64> {
 }
 
 /// A named histogram, as written by `--csv` and drawn by `--plot`.
+#[derive(Clone, Copy)]
 pub struct Named<'a> {
     /// File-name friendly name, e.g. `end_to_end_latency`.
     pub name: &'static str,
     /// Legend text.
     pub label: &'static str,
     pub hist: &'a Histogram<u64>,
+}
+
+impl<'a> Named<'a> {
+    pub fn new(name: &'static str, label: &'static str, hist: &'a Histogram<u64>) -> Self {
+        Self { name, label, hist }
+    }
 }
 
 /// Writes `<dir>/<name>.csv` for every histogram (one row per recorded
