@@ -10,22 +10,32 @@ use daemon::task::{TaskConfig, TaskKind};
 use shm_types::{ControlRequest, ControlResponse, RequestCode};
 use sim_plant::{Plant, PlantConfig, Stamp, TargetLayout};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::cell::Cell;
 
 struct Counting;
 
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+thread_local! {
+    // Per thread: the libtest harness's own threads allocate while the
+    // ticks run, and those are not the tick's. Const-initialised, so reading
+    // it allocates nothing.
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn count_one() {
+    // `try_with`: the slot is gone while a thread is being torn down.
+    let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_one();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_one();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -87,7 +97,7 @@ fn count_ticks(plant: &mut Plant, ctl: &mut Controller, first_seq: u64, ticks: u
             seq,
             stamp_ns: seq * 1_000_000,
         });
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = ALLOCATIONS.with(Cell::get);
         let cmd = *ctl.step(seq * 1_000_000, out.joint.as_ref(), out.sensor.as_ref());
         assert_eq!(
             ctl.fault(),
@@ -98,7 +108,7 @@ fn count_ticks(plant: &mut Plant, ctl: &mut Controller, first_seq: u64, ticks: u
         if k % 100 == 0 {
             ctl.handle(&status, &mut resp);
         }
-        inside += ALLOCATIONS.load(Ordering::Relaxed) - before;
+        inside += ALLOCATIONS.with(Cell::get) - before;
         plant.step(Some(&cmd), 1e-3);
     }
     inside

@@ -105,6 +105,8 @@ impl Sim {
         plant.set_lockstep(true);
         let ccfg = ControllerConfig {
             lockstep: true,
+            // The laws' dt (escape rates, blend ramp) is the plant's step.
+            period_ns: (plant.period_s() * 1e9).round() as u64,
             initial_scheme: cfg.scheme.clone(),
             blend_s: cfg.blend_s,
             ..ControllerConfig::default()

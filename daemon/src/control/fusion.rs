@@ -23,9 +23,14 @@
 //! Choices made where the paper leaves room:
 //! - h_min of each joint is computed as if it were the only unsafe joint
 //!   (N_ii = N_s,ii, eq. 20–21); the paper offers no closed form for several.
-//! - The "measured" end-effector velocity of Algorithm 1 is eJe times the
-//!   joint velocity this law commanded at the previous tick (none after
-//!   `reset`, so the first tick never counts as stalled).
+//! - The end-effector velocity of Algorithm 1 is eJe times the joint
+//!   velocity this law commands at this tick, computed with the α in
+//!   effect (the velocity the robot is about to have: the listing measures
+//!   it on the robot); α is then updated for the next tick.
+//! - α⁺ and α⁻ are per reference iteration of T = 10 ms
+//!   (`weights::ESCAPE_PERIOD_S`), scaled to the tick period dt of the
+//!   input, so the escape runs at the same pace at 1 kHz and at 100 Hz; the
+//!   listing's α ← α⁺ is read as α ← α⁺ α (the 2014 listing).
 //! - Every weight is saturated at `h_max` and α at `alpha_max`, so HJ stays
 //!   finite. Joints are read from `input.robot` (q, q_min, q_max); D_q = I.
 
@@ -36,7 +41,7 @@ use super::params::{ParamSpec, ParamTable};
 use super::weights::{
     activation, adjugate, check_constraints, h_infinity, h_min_fusion, progress,
     task_jacobian_into, ConstraintRows, Escape, EscapeGains, Side, StackedSolver, TaskRows, Zones,
-    INTERACTION_CHOICES,
+    ESCAPE_PERIOD_S, INTERACTION_CHOICES,
 };
 use super::{check_input, mat_finite, norm, ControlLaw, Dims, LawError, TickInput, TickReport};
 
@@ -64,8 +69,9 @@ pub const DEFAULT_E_1: f64 = 0.05;
 pub const DEFAULT_ALPHA_PLUS: f64 = 1.05;
 pub const DEFAULT_ALPHA_MINUS: f64 = 0.99;
 /// v_0 of Algorithm 1: end-effector speed (m/s and rad/s) under which the
-/// robot counts as stopped.
-pub const DEFAULT_V_0: f64 = 1e-4;
+/// robot counts as stopped. α grows only while the commanded speed is under
+/// v_0, so the robot leaves a minimum at about that speed: 1 cm/s.
+pub const DEFAULT_V_0: f64 = 1e-2;
 pub const DEFAULT_ALPHA_MAX: f64 = 1e3;
 
 /// Indices of the parameters in [`SPECS`].
@@ -172,7 +178,7 @@ pub const SPECS: &[ParamSpec] = &[
     ParamSpec::real(
         "alpha_plus",
         "",
-        "α⁺ > 1 of Algorithm 1",
+        "α⁺ > 1 of Algorithm 1: growth of α per 10 ms of stall",
         DEFAULT_ALPHA_PLUS,
         1.0,
         10.0,
@@ -180,7 +186,7 @@ pub const SPECS: &[ParamSpec] = &[
     ParamSpec::real(
         "alpha_minus",
         "",
-        "α⁻ < 1 of Algorithm 1",
+        "α⁻ < 1 of Algorithm 1: decay of α − 1 per 10 ms otherwise",
         DEFAULT_ALPHA_MINUS,
         0.0,
         1.0,
@@ -233,8 +239,6 @@ pub struct FusionLaw {
     e_q: Vec<f64>,
     terms: Vec<JointTerm>,
     h: Vec<f64>,
-    last_dq: Vec<f64>,
-    has_last: bool,
     n_last: usize,
     solver: StackedSolver,
     escape: Escape,
@@ -256,8 +260,6 @@ impl FusionLaw {
             e_q: vec![0.0; n],
             terms: vec![JointTerm::default(); n],
             h: vec![0.0; n],
-            last_dq: vec![0.0; n],
-            has_last: false,
             n_last: 0,
             solver: StackedSolver::new(dims.max_task + dims.dof, n),
             escape: Escape::new(),
@@ -374,8 +376,13 @@ impl FusionLaw {
             } else {
                 epsilon
             };
-            // h_i = ξ μ_i h_i^opt, eq. (10) and (27).
-            let h_base = (xi * mu * h_opt).min(h_max);
+            // h_i = ξ μ_i h_i^opt, eq. (10) and (27) (0 where ξ μ_i = 0, even
+            // for an unbounded h_opt).
+            let h_base = if xi * mu > 0.0 {
+                (xi * mu * h_opt).min(h_max)
+            } else {
+                0.0
+            };
             any_active |= h_base > 0.0;
             self.terms[i] = JointTerm {
                 mu,
@@ -387,32 +394,16 @@ impl FusionLaw {
             };
         }
 
-        // Algorithm 1: stalled when ‖v_e‖ < v_0 while H̃ ≠ 0.
+        // Algorithm 1: the law is applied with α H̃, α from the previous
+        // ticks (1 without escape).
         let alpha = if escape_on {
-            let stalled = self.has_last && any_active && {
-                let e_j_e = robot.e_j_e;
-                let v_sq: f64 = (0..e_j_e.nrows())
-                    .map(|r| {
-                        (0..n)
-                            .map(|k| e_j_e[(r, k)] * self.last_dq[k])
-                            .sum::<f64>()
-                            .powi(2)
-                    })
-                    .sum();
-                v_sq.sqrt() < p.get(param::V_0)
-            };
-            let gains = EscapeGains {
-                alpha_plus: p.get(param::ALPHA_PLUS),
-                alpha_minus: p.get(param::ALPHA_MINUS),
-                alpha_max: p.get(param::ALPHA_MAX),
-            };
-            self.escape.update(stalled, &gains)
+            self.escape.alpha()
         } else {
+            self.escape.reset();
             1.0
         };
         for i in 0..n {
-            // Control law applied with α H̃.
-            self.h[i] = (alpha * self.terms[i].h_base).min(h_max);
+            self.h[i] = escape_weight(alpha, &self.terms[i], h_max);
         }
 
         // q̇ = −λ (HJ)⁺ H e, eq. (8).
@@ -428,12 +419,26 @@ impl FusionLaw {
                 DEFAULT_RCOND,
             )
             .map_err(|_| LawError::Svd)?;
-        let x = self.solver.x();
-        for ((d, last), xk) in dq.iter_mut().zip(self.last_dq.iter_mut()).zip(x) {
+        for (d, xk) in dq.iter_mut().zip(self.solver.x()) {
             *d = -lambda * xk;
-            *last = *d;
         }
-        self.has_last = true;
+        if escape_on {
+            // Stalled when ‖v_e‖ < v_0 while H̃ ≠ 0, v_e = eJe q̇ of the
+            // command just computed (the velocity the robot is about to have).
+            let e_j_e = robot.e_j_e;
+            let v_sq: f64 = (0..e_j_e.nrows())
+                .map(|r| (0..n).map(|k| e_j_e[(r, k)] * dq[k]).sum::<f64>().powi(2))
+                .sum();
+            let stalled = any_active && v_sq.sqrt() < p.get(param::V_0);
+            let gains = EscapeGains {
+                alpha_plus: p.get(param::ALPHA_PLUS),
+                alpha_minus: p.get(param::ALPHA_MINUS),
+                alpha_max: p.get(param::ALPHA_MAX),
+                period_s: ESCAPE_PERIOD_S,
+            };
+            // α for the next tick.
+            self.escape.update(stalled, input.dt_s, &gains);
+        }
         self.n_last = n;
         Ok(TickReport {
             error_norm: e_norm,
@@ -445,6 +450,19 @@ impl FusionLaw {
             alpha,
         })
     }
+}
+
+/// The weight of joint i under the escape factor α (Algorithm 1): the law
+/// is applied with α H̃, H̃ = Diag(ξ μ_i h_i^opt) (eq. 10, 27), "the computed
+/// joint weights are artificially increased by a multiplicative factor α"
+/// (§III-C2); saturated at `h_max`.
+///
+/// A known limit of this form: in joint units μ (eq. 12) is almost a step
+/// in the middle of [q^s, q^a] (for a 0.05 rad band it rises from 0.01 to
+/// 0.99 within 3 % of the band), so α can push a joint back only to about
+/// the middle of its band, where α multiplies μ ≈ 0.
+pub fn escape_weight(alpha: f64, t: &JointTerm, h_max: f64) -> f64 {
+    (alpha * t.h_base).min(h_max)
 }
 
 impl ControlLaw for FusionLaw {
@@ -463,8 +481,6 @@ impl ControlLaw for FusionLaw {
     fn compute(&mut self, input: &TickInput, dq: &mut [f64]) -> Result<TickReport, LawError> {
         let out = self.step(input, dq);
         if out.is_err() {
-            // The loop commands zero velocity: nothing was applied.
-            self.has_last = false;
             self.n_last = 0;
         }
         out
@@ -477,9 +493,7 @@ impl ControlLaw for FusionLaw {
 
     fn reset(&mut self) {
         self.escape.reset();
-        self.has_last = false;
         self.n_last = 0;
-        self.last_dq.fill(0.0);
     }
 }
 
@@ -764,6 +778,11 @@ mod tests {
         0.5 * (lo + hi)
     }
 
+    /// α⁺ and α⁻ over one tick of the scenes' dt = 1 ms (T = 10 ms).
+    fn per_tick(factor: f64) -> f64 {
+        factor.powf(1e-3 / ESCAPE_PERIOD_S)
+    }
+
     #[test]
     fn algorithm_1_raises_alpha_while_the_task_stalls_and_lowers_it_when_motion_resumes() {
         let mut law = law("close");
@@ -773,10 +792,7 @@ mod tests {
         let stuck = Planar::new([-2e-5, 0.0], [q_rest, 0.0]);
         let mut dq = [0.0; 2];
         let first = law.compute(&stuck.input(), &mut dq).expect("valid input");
-        assert_eq!(
-            first.alpha, 1.0,
-            "no measured velocity yet on the first tick"
-        );
+        assert_eq!(first.alpha, 1.0, "α = 1 until a stall has been seen");
         assert!(
             dq[0].abs() < 1e-16 && dq[1] == 0.0,
             "the scheme is at rest with e ≠ 0: {dq:?}"
@@ -785,10 +801,10 @@ mod tests {
         let mut alpha = 1.0;
         for k in 1..=8 {
             let rep = law.compute(&stuck.input(), &mut dq).expect("valid input");
-            alpha *= DEFAULT_ALPHA_PLUS;
+            alpha *= per_tick(DEFAULT_ALPHA_PLUS);
             assert!(
                 close(rep.alpha, alpha, 1e-12),
-                "tick {k}: α = α⁺^k = {alpha}, got {}",
+                "tick {k} after the stall: α = α⁺^(k dt/T) = {alpha}, got {}",
                 rep.alpha
             );
             assert!(
@@ -801,27 +817,84 @@ mod tests {
                 "still under v_0, so still stalled"
             );
         }
+        let t = law.joint_terms()[0];
         assert!(
-            close(law.weights()[0], alpha * law.joint_terms()[0].h_base, 1e-15),
-            "weights are α h"
+            close(
+                law.weights()[0],
+                escape_weight(alpha, &t, DEFAULT_H_MAX),
+                1e-15
+            ),
+            "weights are α ξ μ h^opt"
         );
-        // Motion resumes: joints safe, large error.
+        assert!(
+            close(law.weights()[0], alpha * t.h_base, 1e-15) && t.h_base > 0.0,
+            "α scales the weight of the unsafe joint: {} vs α h = {}",
+            law.weights()[0],
+            alpha * t.h_base
+        );
+        // Motion resumes: joints safe, large error. The last stuck tick
+        // raised α once more, for the next tick.
         let free = Planar::new([0.3, 0.3], [0.0, 0.0]);
-        let mut last = alpha;
+        let mut next = alpha * per_tick(DEFAULT_ALPHA_PLUS);
         for k in 1..=5 {
             let rep = law.compute(&free.input(), &mut dq).expect("valid input");
-            let want = 1.0 + DEFAULT_ALPHA_MINUS * (last - 1.0);
             assert!(
-                close(rep.alpha, want, 1e-12),
-                "tick {k}: α ← 1 + α⁻(α − 1) = {want}, got {}",
+                close(rep.alpha, next, 1e-12),
+                "tick {k} of motion: α = {next}, got {}",
                 rep.alpha
             );
-            assert!(rep.alpha < last, "α decreases back towards 1");
-            last = rep.alpha;
+            let relaxed = 1.0 + per_tick(DEFAULT_ALPHA_MINUS) * (next - 1.0);
+            assert!(relaxed < next, "α decreases back towards 1");
+            next = relaxed;
         }
         law.reset();
         let rep = law.compute(&free.input(), &mut dq).expect("valid input");
         assert_eq!(rep.alpha, 1.0, "reset forgets α");
+    }
+
+    #[test]
+    fn escape_weight_is_alpha_times_the_weight_saturated_and_zero_where_mu_is_zero() {
+        // Range 1 rad, ρ = 0.1, ρ_a = 0.05: q^{s+} = 0.4, q^{a+} = 0.45.
+        let z = Zones::new(-0.5, 0.5, 0.1, 0.05);
+        let mu = activation(0.426, &z);
+        assert!(mu > 0.5 && mu < 1.0, "μ(0.426) inside the band, got {mu}");
+        let t = JointTerm {
+            mu,
+            h_min: 1.0,
+            h_opt: 2.0,
+            xi: 1.0,
+            h_base: 2.0 * mu,
+            q_star: 0.4,
+        };
+        assert_eq!(
+            escape_weight(1.0, &t, DEFAULT_H_MAX),
+            t.h_base,
+            "α = 1: the weight of eq. (10)"
+        );
+        assert!(
+            close(
+                escape_weight(10.0, &t, DEFAULT_H_MAX),
+                10.0 * t.h_base,
+                1e-15
+            ),
+            "α H̃ (Algorithm 1)"
+        );
+        assert_eq!(
+            escape_weight(1e9, &t, DEFAULT_H_MAX),
+            DEFAULT_H_MAX,
+            "saturated at h_max"
+        );
+        let at_safe = JointTerm {
+            mu: 0.0,
+            h_opt: f64::INFINITY,
+            h_base: 0.0,
+            ..t
+        };
+        assert_eq!(
+            escape_weight(1000.0, &at_safe, DEFAULT_H_MAX),
+            0.0,
+            "still 0 where μ = 0 (continuity at the safe bound), even with h^opt = ∞"
+        );
     }
 
     #[test]

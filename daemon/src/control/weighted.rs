@@ -38,10 +38,18 @@
 //! - ‖H‖ in eq. (50) is the Euclidean norm of the constraint weights α H_c,
 //!   so that λ = λ₀ when no constraint is active ("λ₀ is the gain for very
 //!   small weights", §IV-C); `lambda` is λ₀ in adaptive mode.
-//! - Algorithm 1 computes v_e = eJe q̇ from eq. (17) with α = 1 each tick,
-//!   then applies α; a second solve is made only while α ≠ 1. A stall counts
-//!   only while some constraint is active (H_c ≠ 0, the 2011 listing's test):
-//!   α scales nothing else, and must not grow while no constraint is active.
+//! - Algorithm 1 tests eq. (46) on the velocity actually commanded,
+//!   v_e = eJe q̇ with q̇ from eq. (17) with Diag(α H_c, H_t), and updates α
+//!   for the next tick. The listing computes v_e with α = 1, but while α > 1
+//!   the robot settles where the α-weighted law is at rest, where the α = 1
+//!   velocity is not small: α would relax, the robot return, α rise again,
+//!   and α would only oscillate near 1. ‖H(s − s*)‖ is taken with α = 1.
+//!   A stall counts only while some constraint is active (H_c ≠ 0, the 2011
+//!   listing's test): α scales nothing else, and must not grow while no
+//!   constraint is active.
+//! - α⁺ and α⁻ are per reference iteration of T = 10 ms
+//!   ([`ESCAPE_PERIOD_S`]), scaled to the tick period dt of the input, so the
+//!   escape runs at the same pace at 1 kHz and at 100 Hz.
 //! - Weights are saturated at `h_max`, α at `alpha_max`, so HJ stays finite.
 
 use faer::Mat;
@@ -51,7 +59,7 @@ use super::params::{ParamSpec, ParamTable};
 use super::weights::{
     activation, adaptive_gain, adjugate, check_constraints, generic_weight, h_infinity,
     h_min_weighted, progress, task_jacobian_into, ConstraintRows, Escape, EscapeGains, Side,
-    StackedSolver, TaskRows, Zones, INTERACTION_CHOICES,
+    StackedSolver, TaskRows, Zones, ESCAPE_PERIOD_S, INTERACTION_CHOICES,
 };
 use super::{
     check_input, mat_finite, norm, ConstraintKind, ControlLaw, Dims, LawError, TickInput,
@@ -85,11 +93,13 @@ pub const DEFAULT_H_MAX: f64 = 100.0;
 /// e_0, e_1 of eq. (49), in task-error units.
 pub const DEFAULT_E_0: f64 = 0.005;
 pub const DEFAULT_E_1: f64 = 0.05;
-/// α⁺ = 1.05, α⁻ = 0.99 (§IV-A).
+/// α⁺ = 1.05, α⁻ = 0.99 (§IV-A), per [`ESCAPE_PERIOD_S`] = 10 ms.
 pub const DEFAULT_ALPHA_PLUS: f64 = 1.05;
 pub const DEFAULT_ALPHA_MINUS: f64 = 0.99;
-/// v_ε (m/s and rad/s) and e_ε (task units) of eq. (46).
-pub const DEFAULT_V_EPSILON: f64 = 1e-4;
+/// v_ε (m/s and rad/s) and e_ε (task units) of eq. (46). α grows only while
+/// the commanded speed is under v_ε, so the robot leaves a minimum at about
+/// that speed: 1 cm/s, not the paper's unstated "almost null".
+pub const DEFAULT_V_EPSILON: f64 = 1e-2;
 pub const DEFAULT_E_EPSILON: f64 = 1e-2;
 pub const DEFAULT_ALPHA_MAX: f64 = 1e3;
 
@@ -273,7 +283,7 @@ pub const SPECS: &[ParamSpec] = &[
     ParamSpec::real(
         "alpha_plus",
         "",
-        "α⁺ > 1 of Algorithm 1",
+        "α⁺ > 1 of Algorithm 1: growth of α per 10 ms of stall",
         DEFAULT_ALPHA_PLUS,
         1.0,
         10.0,
@@ -281,7 +291,7 @@ pub const SPECS: &[ParamSpec] = &[
     ParamSpec::real(
         "alpha_minus",
         "",
-        "α⁻ < 1 of Algorithm 1",
+        "α⁻ < 1 of Algorithm 1: decay of α − 1 per 10 ms otherwise",
         DEFAULT_ALPHA_MINUS,
         0.0,
         1.0,
@@ -526,39 +536,48 @@ impl WeightedLaw {
             };
         }
 
-        let task = TaskRows { j: j_t, e, h: h_t };
-        // Eq. (17) with α = 1: the velocity Algorithm 1 tests.
-        let mut rank = self
+        // Algorithm 1: the law is applied with Diag(α H_c, H_t), α from the
+        // previous ticks (1 without escape).
+        let alpha = if escape_on {
+            self.escape.alpha()
+        } else {
+            self.escape.reset();
+            1.0
+        };
+        for i in 0..p {
+            self.h[i] = (alpha * self.h_base[i]).min(h_max);
+        }
+        // Eq. (17).
+        let rank = self
             .solver
             .solve(
-                task,
+                TaskRows { j: j_t, e, h: h_t },
                 ConstraintRows {
                     j: cons.j,
                     e: &self.e_c[..p],
-                    h: &self.h_base[..p],
+                    h: &self.h[..p],
                 },
                 DEFAULT_RCOND,
             )
             .map_err(|_| LawError::Svd)?;
-        let mut lambda = self.gain(&self.h_base[..p]);
-        let any_active = self.h_base[..p].iter().any(|&h| h > 0.0);
-        let alpha = if escape_on {
-            let x = self.solver.x();
+        let lambda = self.gain(&self.h[..p]);
+        for (d, x) in dq.iter_mut().zip(self.solver.x()) {
+            *d = -lambda * x;
+        }
+        if escape_on {
+            // v_e = eJe q̇ of the command just computed, with the α in effect.
             let v_sq: f64 = (0..e_j_e.nrows())
-                .map(|r| {
-                    (0..n)
-                        .map(|k| e_j_e[(r, k)] * lambda * x[k])
-                        .sum::<f64>()
-                        .powi(2)
-                })
+                .map(|r| (0..n).map(|k| e_j_e[(r, k)] * dq[k]).sum::<f64>().powi(2))
                 .sum();
-            // ‖H(s − s*)‖ over the task and constraint rows.
+            // ‖H(s − s*)‖ over the task and constraint rows, with the optimal
+            // weights (α = 1) as in the listing.
             let he_sq = h_t2 * e_norm * e_norm
                 + self.h_base[..p]
                     .iter()
                     .zip(&self.e_c[..p])
                     .map(|(h, e)| (h * e) * (h * e))
                     .sum::<f64>();
+            let any_active = self.h_base[..p].iter().any(|&h| h > 0.0);
             // Local minimum, eq. (46), with some constraint active (H_c ≠ 0, as
             // in the 2011 listing: α only scales H_c, so it has nothing to do otherwise).
             let stalled = any_active
@@ -568,32 +587,10 @@ impl WeightedLaw {
                 alpha_plus: self.params.get(param::ALPHA_PLUS),
                 alpha_minus: self.params.get(param::ALPHA_MINUS),
                 alpha_max: self.params.get(param::ALPHA_MAX),
+                period_s: ESCAPE_PERIOD_S,
             };
-            self.escape.update(stalled, &gains)
-        } else {
-            1.0
-        };
-        for i in 0..p {
-            self.h[i] = (alpha * self.h_base[i]).min(h_max);
-        }
-        if alpha != 1.0 && any_active {
-            // Apply the law with Diag(α H_c, H_t) (Algorithm 1).
-            rank = self
-                .solver
-                .solve(
-                    task,
-                    ConstraintRows {
-                        j: cons.j,
-                        e: &self.e_c[..p],
-                        h: &self.h[..p],
-                    },
-                    DEFAULT_RCOND,
-                )
-                .map_err(|_| LawError::Svd)?;
-            lambda = self.gain(&self.h[..p]);
-        }
-        for (d, x) in dq.iter_mut().zip(self.solver.x()) {
-            *d = -lambda * x;
+            // α for the next tick.
+            self.escape.update(stalled, input.dt_s, &gains);
         }
         self.p_last = p;
         Ok(TickReport {
@@ -904,24 +901,47 @@ mod tests {
         );
     }
 
-    #[test]
-    fn algorithm_1_raises_alpha_at_a_local_minimum_and_lowers_it_when_progress_resumes() {
-        // Eye-in-hand feature d = 7.8 near its upper limit 8 (generic weight), task
-        // error chosen so that H²e ∈ Ker Jᵀ: e_x = (−h² e_d, 0) — the scheme is at rest.
-        let mut law = law();
+    /// The eye-in-hand feature d = 7.8 near its upper limit 8 (generic weight
+    /// h^c = 1), with the task error e_x = (−α² h² e_d, 0) that puts the
+    /// α-weighted law at rest: H²e ∈ Ker Jᵀ for Diag(α h, 1, 1).
+    fn stuck_at(alpha: f64) -> (Scene, f64) {
         let z = Zones::new(0.0, 8.0, DEFAULT_RHO_IMAGE, DEFAULT_RHO_A_IMAGE);
         let d = 7.8;
         let h = generic_weight(d, &z, DEFAULT_H_MAX);
         let e_d = d - 4.0;
-        let stuck = Scene::cartesian([-h * h * e_d, 0.0], d, ConstraintKind::ImageEyeInHand);
+        let e_x = -alpha * alpha * h * h * e_d;
+        (
+            Scene::cartesian([e_x, 0.0], d, ConstraintKind::ImageEyeInHand),
+            h,
+        )
+    }
+
+    /// α⁺ and α⁻ over one tick of the scenes' dt = 1 ms (T = 10 ms).
+    fn per_tick(factor: f64) -> f64 {
+        factor.powf(1e-3 / ESCAPE_PERIOD_S)
+    }
+
+    #[test]
+    fn algorithm_1_raises_alpha_at_a_local_minimum_and_lowers_it_when_progress_resumes() {
+        let mut law = law();
+        // A large v_ε, so that the escape motion of this fixed scene still
+        // counts as a stall (|q̇| < 0.3 m/s for α < 1.3).
+        law.params_mut().set("v_epsilon", 1.0).expect("in range");
+        let (stuck, h) = stuck_at(1.0);
         let mut dq = [0.0; 2];
+        let rep = law.compute(&stuck.input(), &mut dq).expect("valid input");
+        assert_eq!(rep.alpha, 1.0, "α = 1 until a stall has been seen");
+        assert!(
+            dq.iter().all(|v| v.abs() < 1e-12),
+            "the scheme is at rest with e ≠ 0: {dq:?}"
+        );
         let mut alpha = 1.0;
         for k in 1..=10 {
             let rep = law.compute(&stuck.input(), &mut dq).expect("valid input");
-            alpha *= DEFAULT_ALPHA_PLUS;
+            alpha *= per_tick(DEFAULT_ALPHA_PLUS);
             assert!(
                 close(rep.alpha, alpha, 1e-12),
-                "tick {k}: α = α⁺^k = {alpha}, got {}",
+                "tick {k} after the stall: α = α⁺^(k dt/T) = {alpha}, got {}",
                 rep.alpha
             );
             assert!(
@@ -934,22 +954,84 @@ mod tests {
             close(law.weights()[0], (alpha * h).min(DEFAULT_H_MAX), 1e-12),
             "weights are α h^c"
         );
+        // The last stuck tick raised α once more, for the next tick.
+        let mut next = alpha * per_tick(DEFAULT_ALPHA_PLUS);
         let moving = Scene::cartesian([0.5, 0.5], 4.0, ConstraintKind::ImageEyeInHand);
-        let mut last = alpha;
         for k in 1..=5 {
             let rep = law.compute(&moving.input(), &mut dq).expect("valid input");
-            let want = 1.0 + DEFAULT_ALPHA_MINUS * (last - 1.0);
             assert!(
-                close(rep.alpha, want, 1e-12),
-                "tick {k}: α ← 1 + α⁻(α − 1) = {want}, got {}",
+                close(rep.alpha, next, 1e-12),
+                "tick {k} of motion: α = {next}, got {}",
                 rep.alpha
             );
-            assert!(rep.alpha < last, "α decreases back to 1");
-            last = rep.alpha;
+            let relaxed = 1.0 + per_tick(DEFAULT_ALPHA_MINUS) * (next - 1.0);
+            assert!(relaxed < next, "α decreases back to 1");
+            next = relaxed;
         }
         law.reset();
         let rep = law.compute(&moving.input(), &mut dq).expect("valid input");
         assert_eq!(rep.alpha, 1.0, "reset forgets α");
+    }
+
+    #[test]
+    fn algorithm_1_tests_the_stall_on_the_velocity_commanded_with_the_current_alpha() {
+        // Build α up on the α = 1 minimum, then put the robot where the
+        // α-weighted law is at rest: there the α = 1 velocity is large
+        // (q̇_x ≈ −0.4 m/s), the commanded one is zero, and α must keep growing.
+        let mut law = law();
+        law.params_mut().set("v_epsilon", 1.0).expect("in range");
+        let (stuck, _) = stuck_at(1.0);
+        let mut dq = [0.0; 2];
+        for _ in 0..50 {
+            law.compute(&stuck.input(), &mut dq).expect("valid input");
+        }
+        law.params_mut()
+            .set("v_epsilon", DEFAULT_V_EPSILON)
+            .expect("in range");
+        // α for the next tick.
+        let next = law.escape.alpha();
+        assert!(next > 1.2, "α has grown on the α = 1 minimum: {next}");
+        let (rest, _) = stuck_at(next);
+        let rep = law.compute(&rest.input(), &mut dq).expect("valid input");
+        assert!(close(rep.alpha, next, 1e-12), "α in effect: {next}");
+        assert!(
+            dq.iter().all(|v| v.abs() < 1e-9),
+            "the law is at rest with α H_c: {dq:?}"
+        );
+        let rep = law.compute(&rest.input(), &mut dq).expect("valid input");
+        assert!(
+            close(rep.alpha, next * per_tick(DEFAULT_ALPHA_PLUS), 1e-12),
+            "the stall is seen on the commanded velocity: α keeps growing, {} → {}",
+            next,
+            rep.alpha
+        );
+    }
+
+    #[test]
+    fn algorithm_1_grows_alpha_at_the_same_pace_whatever_the_tick_period() {
+        let (stuck, _) = stuck_at(1.0);
+        let (mut fast, mut slow) = (law(), law());
+        for l in [&mut fast, &mut slow] {
+            l.params_mut().set("v_epsilon", 10.0).expect("in range");
+        }
+        let mut dq = [0.0; 2];
+        // 50 ms: 50 ticks of 1 ms or 5 of 10 ms.
+        for _ in 0..50 {
+            fast.compute(&stuck.input(), &mut dq).expect("valid input");
+        }
+        let mut input = stuck.input();
+        input.dt_s = 0.01;
+        for _ in 0..5 {
+            slow.compute(&input, &mut dq).expect("valid input");
+        }
+        let want = DEFAULT_ALPHA_PLUS.powi(5);
+        for (name, l) in [("1 kHz", &fast), ("100 Hz", &slow)] {
+            assert!(
+                close(l.escape.alpha(), want, 1e-12),
+                "{name}: α = α⁺^(50 ms / T) = {want} after 50 ms of stall, got {}",
+                l.escape.alpha()
+            );
+        }
     }
 
     #[test]

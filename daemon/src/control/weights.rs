@@ -270,15 +270,38 @@ pub fn adaptive_gain(h_norm: f64, lambda_0: f64, lambda_inf: f64, lambda_0_prime
     span * (-lambda_0_prime * h_norm / span).exp() + lambda_inf
 }
 
+/// Reference iteration period T of α⁺ and α⁻, s (see [`EscapeGains`]).
+///
+/// The papers give α⁺ = 1.05 and α⁻ = 0.99 per iteration of a loop whose
+/// period they do not state; applied per tick of the 1 kHz daemon they would
+/// mean α × 1000 within 0.14 s of stall and a relaxation of α − 1 with a time
+/// constant of 0.1 s, much faster than the servoing itself (1/λ = 1–2 s at
+/// the default gains). With T = 10 ms the same numbers give α × 1000 after
+/// 1.4 s of stall and a relaxation time constant of −T / ln α⁻ ≈ 1 s: α builds
+/// up and relaxes on the time scale of the closed loop, the weights rise
+/// quickly and fall slowly as in Fig. 8 of the 2014 paper, and 10 ms is also
+/// the period of the experiments' 100 Hz lockstep runs, so their per-tick
+/// behaviour is the papers' per-iteration one.
+pub const ESCAPE_PERIOD_S: f64 = 0.01;
+
 /// Tuning of the local-minimum escape (Algorithm 1 of both papers).
+///
+/// α⁺ and α⁻ are the papers' per-iteration factors; they are applied per
+/// `period_s` of time, whatever the tick period dt: over a tick α is
+/// multiplied by (α⁺)^(dt/T) while stalled, and α − 1 by (α⁻)^(dt/T)
+/// otherwise, so a run behaves the same at 1 kHz and at 100 Hz, and
+/// α⁺α⁻ > 1 (the papers' condition for an escape) still means that α grows
+/// faster than it relaxes over the same time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EscapeGains {
-    /// α⁺ > 1: growth per step while stalled.
+    /// α⁺ > 1: growth per reference period T while stalled.
     pub alpha_plus: f64,
-    /// α⁻ < 1: decay of α − 1 per step otherwise.
+    /// α⁻ < 1: decay of α − 1 per reference period T otherwise.
     pub alpha_minus: f64,
     /// Saturation of α, so weights stay finite (not in the papers).
     pub alpha_max: f64,
+    /// The reference iteration period T, s (> 0; [`ESCAPE_PERIOD_S`]).
+    pub period_s: f64,
 }
 
 /// The escape factor α of Algorithm 1, which multiplies the constraint
@@ -310,16 +333,23 @@ impl Escape {
         self.alpha = 1.0;
     }
 
-    /// One pass of Algorithm 1: when `stalled` (a local minimum is detected),
-    /// α ← α⁺ α (capped at `alpha_max`), else α ← 1 + α⁻ (α − 1).
+    /// One pass of Algorithm 1 over a tick of `dt_s` seconds: when `stalled`
+    /// (a local minimum is detected), α ← (α⁺)^(dt/T) α (capped at
+    /// `alpha_max`), else α ← 1 + (α⁻)^(dt/T) (α − 1); with dt = T this is
+    /// the papers' α ← α⁺ α and α ← 1 + α⁻ (α − 1). A non-finite or negative
+    /// dt, or a period T that is not positive, leaves α unchanged.
     ///
     /// The 2014 listing multiplies (α ← α⁺ α); the 2011 listing prints α ← α⁺,
     /// which could never raise α past α⁺, so both laws use the 2014 form.
-    pub fn update(&mut self, stalled: bool, g: &EscapeGains) -> f64 {
+    pub fn update(&mut self, stalled: bool, dt_s: f64, g: &EscapeGains) -> f64 {
+        let r = dt_s / g.period_s;
+        if !(r.is_finite() && r >= 0.0) {
+            return self.alpha;
+        }
         let next = if stalled {
-            (g.alpha_plus * self.alpha).min(g.alpha_max)
+            (g.alpha_plus.powf(r) * self.alpha).min(g.alpha_max)
         } else {
-            1.0 + g.alpha_minus * (self.alpha - 1.0)
+            1.0 + g.alpha_minus.powf(r) * (self.alpha - 1.0)
         };
         self.alpha = if !next.is_finite() || next - 1.0 < Self::SNAP {
             1.0
@@ -869,10 +899,12 @@ mod tests {
             alpha_plus: 1.05,
             alpha_minus: 0.99,
             alpha_max: 1e3,
+            period_s: 0.01,
         };
         let mut esc = Escape::new();
         for k in 1..=20 {
-            let a = esc.update(true, &g);
+            // dt = T: one tick is one iteration of the papers.
+            let a = esc.update(true, 0.01, &g);
             assert!(
                 (a - 1.05f64.powi(k)).abs() < 1e-12,
                 "α = α⁺^k while stalled, step {k}: {a}"
@@ -881,7 +913,7 @@ mod tests {
         let peak = esc.alpha();
         let mut last = peak;
         for k in 1..=50 {
-            let a = esc.update(false, &g);
+            let a = esc.update(false, 0.01, &g);
             let want = 1.0 + 0.99f64.powi(k) * (peak - 1.0);
             assert!(
                 (a - want).abs() < 1e-12,
@@ -891,11 +923,69 @@ mod tests {
             last = a;
         }
         for _ in 0..1000 {
-            esc.update(true, &g);
+            esc.update(true, 0.01, &g);
         }
         assert_eq!(esc.alpha(), 1e3, "α saturates at alpha_max");
         esc.reset();
         assert_eq!(esc.alpha(), 1.0, "reset forgets α");
+    }
+
+    #[test]
+    fn algorithm_1_rates_are_per_reference_period_whatever_the_tick_period() {
+        let g = EscapeGains {
+            alpha_plus: 1.05,
+            alpha_minus: 0.99,
+            alpha_max: 1e3,
+            period_s: 0.01,
+        };
+        // 1 s of stall: 1000 ticks at 1 kHz, 100 at 100 Hz, one of 1 s.
+        let (mut fast, mut slow, mut one) = (Escape::new(), Escape::new(), Escape::new());
+        for _ in 0..1000 {
+            fast.update(true, 1e-3, &g);
+        }
+        for _ in 0..100 {
+            slow.update(true, 1e-2, &g);
+        }
+        one.update(true, 1.0, &g);
+        let want = 1.05f64.powi(100);
+        for (name, e) in [("1 kHz", fast), ("100 Hz", slow), ("1 s", one)] {
+            assert!(
+                (e.alpha() - want).abs() < 1e-9 * want,
+                "{name}: α = α⁺^(1 s / T) = {want}, got {}",
+                e.alpha()
+            );
+        }
+        // 0.5 s of relaxation.
+        for _ in 0..500 {
+            fast.update(false, 1e-3, &g);
+        }
+        for _ in 0..50 {
+            slow.update(false, 1e-2, &g);
+        }
+        let want = 1.0 + 0.99f64.powi(50) * (1.05f64.powi(100) - 1.0);
+        for (name, e) in [("1 kHz", fast), ("100 Hz", slow)] {
+            assert!(
+                (e.alpha() - want).abs() < 1e-9 * want,
+                "{name}: α − 1 decays by α⁻^(0.5 s / T): {want}, got {}",
+                e.alpha()
+            );
+        }
+        // α⁺α⁻ > 1 still means growth: alternate stalled and moving ticks at 1 kHz.
+        let mut alt = Escape::new();
+        for k in 0..2000 {
+            alt.update(k % 2 == 0, 1e-3, &g);
+        }
+        assert!(
+            alt.alpha() > 2.0,
+            "half the time stalled, α⁺α⁻ = 1.0395 > 1: α still grows, got {}",
+            alt.alpha()
+        );
+        let before = fast.alpha();
+        for dt in [f64::NAN, -1e-3, f64::INFINITY] {
+            assert_eq!(fast.update(true, dt, &g), before, "dt = {dt}: α unchanged");
+        }
+        let bad = EscapeGains { period_s: 0.0, ..g };
+        assert_eq!(fast.update(true, 1e-3, &bad), before, "T = 0: α unchanged");
     }
 
     #[test]
