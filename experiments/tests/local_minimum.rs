@@ -6,8 +6,8 @@
 //!   that the robot stops short of the goal. A run that gets stuck in this
 //!   local minimum escapes it: α rises while the robot is stalled, the task
 //!   then converges with no constraint violated, and α returns towards 1.
-//!   The test builds the law's `TickInput` itself, as `kermorgant2014-wall`
-//!   does, at the daemon's 1 kHz (dt = 1 ms).
+//!   The test runs the loop of `kermorgant2014-wall` (`wall_run`) with
+//!   Algorithm 1 on or off, at the daemon's 1 kHz (dt = 1 ms).
 //! - `fusion` (2011 §III-C2): the one stall of the 2011 sweep (gantry, IBVS,
 //!   strict avoidance, 100 Hz with dt = 10 ms in the law's input), through
 //!   the daemon's controller (`Sim`): α rises and pushes the joints that
@@ -21,15 +21,10 @@
 //! out of a local minimum at about that speed, and at 0.1 mm/s a
 //! metre-scale scene would take hours.
 
-use daemon::control::weighted::WeightedLaw;
 use daemon::control::weights::Zones;
-use daemon::control::{ConstraintKind, Constraints, ControlLaw, Dims, RobotState, Task, TickInput};
 use experiments::scenarios::kermorgant2011;
-use experiments::scenarios::kermorgant2014::Wall;
-use experiments::scenarios::rig::Rig;
+use experiments::scenarios::kermorgant2014::{wall_run, Wall, WallSetup};
 use experiments::{Sim, StepRow};
-use faer::Mat;
-use sim_plant::PlantConfig;
 
 /// The daemon's period, s.
 const PERIOD_S: f64 = 1e-3;
@@ -82,7 +77,6 @@ fn shelf_and_ramp() -> Scene2d {
 }
 
 /// What a run logged, one entry per tick.
-#[derive(Default)]
 struct Trace {
     t_s: Vec<f64>,
     error: Vec<f64>,
@@ -113,104 +107,45 @@ impl Trace {
     }
 }
 
-/// Runs the `weighted` law on the 2-D Cartesian robot for `max_time_s`.
+/// Runs the `weighted` law on the 2-D Cartesian robot for `max_time_s`
+/// (`kermorgant2014::wall_run`, on past convergence).
 fn run_weighted(scene: &Scene2d, escape: bool, max_time_s: f64) -> Trace {
-    let mut plant = PlantConfig {
-        robot: "cartesian2d".into(),
-        q0: Some(scene.start.to_vec()),
+    let run = wall_run(&WallSetup {
+        name: "shelf and ramp".into(),
+        start: scene.start,
+        goal: scene.goal,
+        walls: scene.walls.clone(),
+        rho: RHO,
+        rho_a: RHO_A,
+        minimal: true,
+        adaptive: false,
+        lambda: 1.0,
         period_s: PERIOD_S,
-        watchdog_s: 2.5 * PERIOD_S,
-        ..PlantConfig::default()
-    };
-    // As in `kermorgant2014-wall`: the law's velocity, not the plant's
-    // saturation, shapes the path.
-    plant.limits.dq_max = Some(vec![100.0, 100.0]);
-    plant.fixed_camera.enabled = false;
-    let mut rig = Rig::new(plant).expect("valid cartesian2d plant");
-    let p = scene.walls.len();
-    let mut law = WeightedLaw::new(Dims {
-        max_task: 2,
-        max_constraints: p,
-        dof: 2,
-    });
-    {
-        let t = law.params_mut();
-        t.set("lambda", 1.0).expect("in range");
-        t.set_choice("gain", "constant").expect("known choice");
-        t.set("rho_joint", RHO).expect("in range");
-        t.set("rho_a_joint", RHO_A).expect("in range");
-        t.set_choice("weighting_joint", "minimal")
-            .expect("known choice");
-        t.set_choice("progress", "off").expect("known choice");
-        t.set_choice("escape", if escape { "on" } else { "off" })
-            .expect("known choice");
-        t.set("v_epsilon", V_EPSILON_2D).expect("in range");
+        max_time_s,
+        escape_v_epsilon: Some(V_EPSILON_2D).filter(|_| escape),
+        stop_when_converged: false,
+    })
+    .expect("valid 2-D run");
+    let col = |c| run.trace.column(c);
+    let (t_s, error) = (col("t_s"), col("error_m"));
+    let speed = col("dx")
+        .iter()
+        .zip(col("dy"))
+        .map(|(x, y)| x.hypot(y))
+        .collect();
+    let converged_s = error
+        .iter()
+        .zip(&t_s)
+        .find(|(e, _)| **e < CONVERGED_M)
+        .map(|(_, t)| *t);
+    Trace {
+        t_s,
+        error,
+        speed,
+        alpha: run.alpha,
+        min_distance: run.min_distance,
+        converged_s,
     }
-    let j = Mat::<f64>::identity(2, 2);
-    let mut e_j_e = Mat::<f64>::zeros(6, 2);
-    e_j_e[(0, 0)] = 1.0;
-    e_j_e[(1, 1)] = 1.0;
-    let mut c_j = Mat::<f64>::zeros(p, 2);
-    let mut s = vec![0.0; p];
-    let lower = vec![0.0; p];
-    let upper: Vec<f64> = scene.walls.iter().map(|w| 2.0 * w.d_star).collect();
-    let kinds = vec![ConstraintKind::Joint; p];
-    let mut trace = Trace {
-        min_distance: vec![f64::INFINITY; p],
-        ..Trace::default()
-    };
-    let mut dq = [0.0; 2];
-    let ticks = (max_time_s / PERIOD_S).round() as u64;
-    for _ in 0..ticks {
-        let (joint, _) = rig.observe();
-        let q = [joint.q[0], joint.q[1]];
-        let e = [q[0] - scene.goal[0], q[1] - scene.goal[1]];
-        for (k, w) in scene.walls.iter().enumerate() {
-            // One-sided, as in `kermorgant2014-wall`: past d* the feature
-            // stays at its reference (s = d*, ∂s/∂q = 0).
-            let (d, g) = w.distance(q);
-            let far = d >= w.d_star;
-            s[k] = d.min(w.d_star);
-            c_j[(k, 0)] = if far { 0.0 } else { g[0] };
-            c_j[(k, 1)] = if far { 0.0 } else { g[1] };
-            trace.min_distance[k] = trace.min_distance[k].min(d);
-        }
-        let input = TickInput {
-            time_s: rig.time_s(),
-            dt_s: PERIOD_S,
-            task: Task {
-                e: &e,
-                j: j.as_ref(),
-                j_desired: j.as_ref(),
-                px_per_unit: f64::NAN,
-            },
-            robot: RobotState {
-                q: &q,
-                q_min: &joint.q_min[..2],
-                q_max: &joint.q_max[..2],
-                e_j_e: e_j_e.as_ref(),
-            },
-            constraints: Constraints {
-                s: &s,
-                lower: &lower,
-                upper: &upper,
-                kind: &kinds,
-                j: c_j.as_ref(),
-            },
-            occluder: None,
-        };
-        let report = law.compute(&input, &mut dq).expect("valid 2-D input");
-        let err = e[0].hypot(e[1]);
-        trace.t_s.push(rig.time_s());
-        trace.error.push(err);
-        trace.speed.push(dq[0].hypot(dq[1]));
-        trace.alpha.push(report.alpha);
-        if err < CONVERGED_M && trace.converged_s.is_none() {
-            trace.converged_s = Some(rig.time_s());
-        }
-        rig.apply(&dq);
-    }
-    trace
 }
 
 #[test]

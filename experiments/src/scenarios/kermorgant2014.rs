@@ -78,6 +78,12 @@ pub struct WallSetup {
     /// Integration period, s (the iteration of the paper's simulation).
     pub period_s: f64,
     pub max_time_s: f64,
+    /// Algorithm 1 (local-minimum escape) with this stall threshold v_ε,
+    /// m/s; `None`: off.
+    pub escape_v_epsilon: Option<f64>,
+    /// Stop once converged (error < 1 mm for 5 ticks); `false` runs on to
+    /// `max_time_s`.
+    pub stop_when_converged: bool,
 }
 
 /// What a 2-D run measured.
@@ -98,6 +104,8 @@ pub struct WallRun {
     pub h_end: Vec<f64>,
     pub final_error_m: f64,
     pub trace: Table,
+    /// α of Algorithm 1 at each row of `trace` (1 with the escape off).
+    pub alpha: Vec<f64>,
 }
 
 /// Runs one 2-D servoing with the `weighted` law.
@@ -109,6 +117,7 @@ pub fn wall_run(setup: &WallSetup) -> anyhow::Result<WallRun> {
         watchdog_s: 2.5 * setup.period_s,
         ..PlantConfig::default()
     };
+    // The law's velocity, not the plant's saturation, shapes the path.
     plant.limits.dq_max = Some(vec![100.0, 100.0]);
     plant.fixed_camera.enabled = false;
     let mut rig = Rig::new(plant)?;
@@ -139,7 +148,12 @@ pub fn wall_run(setup: &WallSetup) -> anyhow::Result<WallRun> {
         )
         .map_err(err)?;
         t.set_choice("progress", "off").map_err(err)?;
-        t.set_choice("escape", "off").map_err(err)?;
+        if let Some(v_epsilon) = setup.escape_v_epsilon {
+            t.set_choice("escape", "on").map_err(err)?;
+            t.set("v_epsilon", v_epsilon).map_err(err)?;
+        } else {
+            t.set_choice("escape", "off").map_err(err)?;
+        }
     }
     let robot = Cartesian2d::default();
     let mut j = Mat::<f64>::zeros(2, 2);
@@ -180,6 +194,7 @@ pub fn wall_run(setup: &WallSetup) -> anyhow::Result<WallRun> {
         h_end: vec![0.0; p],
         final_error_m: f64::NAN,
         trace: Table::default(),
+        alpha: Vec::new(),
     };
     let mut dq = [0.0; 2];
     let mut dx_active = Vec::new();
@@ -243,11 +258,12 @@ pub fn wall_run(setup: &WallSetup) -> anyhow::Result<WallRun> {
             row.extend_from_slice(&[s[k], h[k], terms[k].h_min, terms[k].mu]);
         }
         trace.push(row);
+        run.alpha.push(report.alpha);
         run.h_end = h;
         run.final_error_m = err;
         settled = if err < 1e-3 { settled + 1 } else { 0 };
-        if settled >= 5 {
-            run.converged = true;
+        run.converged |= settled >= 5;
+        if run.converged && setup.stop_when_converged {
             break;
         }
         rig.apply(&dq);
@@ -282,6 +298,8 @@ fn wall_setup(name: &str, goal: [f64; 2], minimal: bool) -> WallSetup {
         lambda: 1.0,
         period_s: 0.01,
         max_time_s: 30.0,
+        escape_v_epsilon: None,
+        stop_when_converged: true,
     }
 }
 
@@ -311,6 +329,8 @@ fn corridor_setup(name: &str, adaptive: bool) -> WallSetup {
         lambda: CORRIDOR_LAMBDA,
         period_s: CORRIDOR_PERIOD_S,
         max_time_s: 120.0,
+        escape_v_epsilon: None,
+        stop_when_converged: true,
     }
 }
 
