@@ -430,17 +430,7 @@ impl DirectionalLaw {
 }
 
 impl ControlLaw for DirectionalLaw {
-    fn name(&self) -> &'static str {
-        NAME
-    }
-
-    fn params(&self) -> &ParamTable {
-        &self.params
-    }
-
-    fn params_mut(&mut self) -> &mut ParamTable {
-        &mut self.params
-    }
+    name_and_params!();
 
     fn compute(&mut self, input: &TickInput, dq: &mut [f64]) -> Result<TickReport, LawError> {
         check_input(input, &self.dims)?;

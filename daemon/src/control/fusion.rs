@@ -466,17 +466,7 @@ pub fn escape_weight(alpha: f64, t: &JointTerm, h_max: f64) -> f64 {
 }
 
 impl ControlLaw for FusionLaw {
-    fn name(&self) -> &'static str {
-        NAME
-    }
-
-    fn params(&self) -> &ParamTable {
-        &self.params
-    }
-
-    fn params_mut(&mut self) -> &mut ParamTable {
-        &mut self.params
-    }
+    name_and_params!();
 
     fn compute(&mut self, input: &TickInput, dq: &mut [f64]) -> Result<TickReport, LawError> {
         let out = self.step(input, dq);

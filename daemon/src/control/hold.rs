@@ -34,17 +34,7 @@ impl Default for HoldLaw {
 }
 
 impl ControlLaw for HoldLaw {
-    fn name(&self) -> &'static str {
-        NAME
-    }
-
-    fn params(&self) -> &ParamTable {
-        &self.params
-    }
-
-    fn params_mut(&mut self) -> &mut ParamTable {
-        &mut self.params
-    }
+    name_and_params!();
 
     fn compute(&mut self, input: &TickInput, dq: &mut [f64]) -> Result<TickReport, LawError> {
         dq.fill(0.0);

@@ -4,6 +4,24 @@
 //! No I/O, no clock, no allocation, no panics in `ControlLaw::compute`.
 //! Every buffer is sized at construction from `Dims`.
 
+/// The accessors every law writes alike, for a law with a `params:
+/// ParamTable` field and a `NAME` constant in its module.
+macro_rules! name_and_params {
+    () => {
+        fn name(&self) -> &'static str {
+            NAME
+        }
+
+        fn params(&self) -> &ParamTable {
+            &self.params
+        }
+
+        fn params_mut(&mut self) -> &mut ParamTable {
+            &mut self.params
+        }
+    };
+}
+
 pub mod classic;
 pub mod costs;
 pub mod directional;

@@ -606,17 +606,7 @@ impl WeightedLaw {
 }
 
 impl ControlLaw for WeightedLaw {
-    fn name(&self) -> &'static str {
-        NAME
-    }
-
-    fn params(&self) -> &ParamTable {
-        &self.params
-    }
-
-    fn params_mut(&mut self) -> &mut ParamTable {
-        &mut self.params
-    }
+    name_and_params!();
 
     fn compute(&mut self, input: &TickInput, dq: &mut [f64]) -> Result<TickReport, LawError> {
         let out = self.step(input, dq);
