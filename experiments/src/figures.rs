@@ -8,6 +8,7 @@
 //! (stacked single-column charts) with grids, vertical reference segments
 //! and fixed axes, and uses its embedded fonts (`plot::register_fonts`).
 
+use crate::plot::range;
 use crate::report::{Report, Table};
 use crate::scenarios::marchand1996::Run as MarchandRun;
 use anyhow::Context;
@@ -35,6 +36,11 @@ impl Series {
             dashed: false,
             color: None,
         }
+    }
+
+    /// Column `y` of a run's table against its time column `t_s`.
+    pub fn over_time(label: impl Into<String>, t: &Table, y: &str) -> Self {
+        Self::new(label, t.column("t_s"), t.column(y))
     }
 
     pub fn dashed(mut self) -> Self {
@@ -114,25 +120,6 @@ pub const PALETTE: [RGBColor; 8] = [
     RGBColor(120, 120, 120),
 ];
 
-fn bounds(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-            (lo.min(v), hi.max(v))
-        });
-    (lo <= hi).then_some((lo, hi))
-}
-
-fn padded((lo, hi): (f64, f64)) -> (f64, f64) {
-    let span = hi - lo;
-    let pad = if span > 0.0 {
-        0.05 * span
-    } else {
-        0.5 * lo.abs().max(1.0)
-    };
-    (lo - pad, hi + pad)
-}
-
 /// Draws `panels` on a grid of `cols` columns into a PNG at `path`.
 pub fn save(
     path: &Path,
@@ -164,20 +151,15 @@ fn draw_panel(
     let err = |e: DrawingAreaErrorKind<_>| anyhow::anyhow!("{e:?}");
     let x = p
         .x_range
-        .or_else(|| bounds(p.series.iter().flat_map(|s| s.x.iter().copied())).map(padded))
-        .unwrap_or((0.0, 1.0));
-    let y = p
-        .y_range
-        .or_else(|| {
-            bounds(
-                p.series
-                    .iter()
-                    .flat_map(|s| s.y.iter().copied())
-                    .chain(p.hlines.iter().copied()),
-            )
-            .map(padded)
-        })
-        .unwrap_or((0.0, 1.0));
+        .unwrap_or_else(|| range(p.series.iter().flat_map(|s| s.x.iter().copied())));
+    let y = p.y_range.unwrap_or_else(|| {
+        range(
+            p.series
+                .iter()
+                .flat_map(|s| s.y.iter().copied())
+                .chain(p.hlines.iter().copied()),
+        )
+    });
     let mut chart = ChartBuilder::on(area)
         .caption(&p.title, ("sans-serif", 16))
         .margin(8)

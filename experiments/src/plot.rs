@@ -176,8 +176,9 @@ fn draw_error<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) ->
     anyhow::anyhow!("plotters: {e}")
 }
 
-/// (min, max) of the finite values, widened when flat, with a 5 % margin.
-fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+/// (min, max) of the finite values, widened when flat, with a 5 % margin;
+/// (0, 1) when there is none.
+pub(crate) fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {

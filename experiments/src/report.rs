@@ -94,6 +94,30 @@ pub enum Verdict {
 }
 
 impl Verdict {
+    /// `Reproduced` when the paper's claim holds, `NotReproduced` otherwise.
+    pub fn reproduced_if(holds: bool) -> Self {
+        Self::reproduced_or(holds, Self::NotReproduced)
+    }
+
+    /// `Reproduced` when the paper's claim holds, `otherwise` when it does not.
+    pub fn reproduced_or(holds: bool, otherwise: Self) -> Self {
+        if holds {
+            Self::Reproduced
+        } else {
+            otherwise
+        }
+    }
+
+    /// `Reproduced` when the claim holds, `Partly` when only `partly` does,
+    /// `NotReproduced` otherwise.
+    pub fn graded(holds: bool, partly: bool) -> Self {
+        match (holds, partly) {
+            (true, _) => Self::Reproduced,
+            (false, true) => Self::Partly,
+            (false, false) => Self::NotReproduced,
+        }
+    }
+
     pub fn label(self) -> &'static str {
         match self {
             Self::Reproduced => "reproduced",

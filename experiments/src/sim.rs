@@ -184,12 +184,25 @@ impl Sim {
 
     /// Runs until converged (`error_px` below `threshold_px`, or
     /// `error_norm` below it when the task has no pixels, for `settle` ticks)
-    /// or `max_ticks`; `on_row` sees every tick.
+    /// or `max_ticks`, or a solver fault; `on_row` sees every tick.
     pub fn run(
         &mut self,
         max_ticks: u64,
         threshold_px: f64,
         mut on_row: impl FnMut(&StepRow),
+    ) -> Outcome {
+        self.run_with(max_ticks, threshold_px, true, |_, row| on_row(row))
+    }
+
+    /// `run`, with `on_tick` seeing the sim as well (the controller's
+    /// telemetry of the same tick, for `SimLog`), and a solver fault ending
+    /// the run only when `stop_on_solver_fault`.
+    pub fn run_with(
+        &mut self,
+        max_ticks: u64,
+        threshold_px: f64,
+        stop_on_solver_fault: bool,
+        mut on_tick: impl FnMut(&Sim, &StepRow),
     ) -> Outcome {
         const SETTLE: u64 = 50;
         let mut o = Outcome {
@@ -206,7 +219,7 @@ impl Sim {
         let mut below = 0;
         for _ in 0..max_ticks {
             let row = self.step();
-            on_row(&row);
+            on_tick(self, &row);
             o.ticks += 1;
             o.final_error_px = row.error_px;
             o.final_error_norm = row.error_norm;
@@ -229,7 +242,9 @@ impl Sim {
                 o.converged = true;
                 break;
             }
-            if row.fault & !(fault::NOT_ENOUGH_POINTS) != 0 && row.fault & fault::SOLVER != 0 {
+            let solver_fault =
+                row.fault & !(fault::NOT_ENOUGH_POINTS) != 0 && row.fault & fault::SOLVER != 0;
+            if stop_on_solver_fault && solver_fault {
                 break;
             }
         }

@@ -19,15 +19,15 @@
 //! daemon), in lockstep.
 
 use super::sweep::{halton, parallel_map};
-use super::trace::{max_abs, SimLog};
-use super::{deg, RunOptions};
+use super::trace::{max_abs, numbered, SimLog};
+use super::{converged_text, deg, gantry_plant, ibvs_task, with_period, RunOptions};
 use crate::figures::{save_into, Panel, Series};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use crate::sim::{Sim, SimConfig};
-use daemon::task::{TaskConfig, TaskKind};
 use kinematics::nalgebra::{Isometry3, Point3};
 use kinematics::{twist, Gantry6, Robot, MAX_DOF};
 use sim_plant::PlantConfig;
+use std::path::Path;
 
 pub const ROTATION: &str = "kermorgant2011-rotation";
 pub const SWEEP: &str = "kermorgant2011-sweep";
@@ -104,7 +104,17 @@ impl SimRun {
     }
 }
 
-/// Runs a `Sim` to convergence (or `max_time_s`), logging every `every` ticks.
+/// Each run's trace as `<name>.csv`, spaces in the name as underscores.
+pub fn write_traces(r: &mut Report, dir: &Path, runs: &[&SimRun]) -> anyhow::Result<()> {
+    for run in runs {
+        let file = format!("{}.csv", run.name.replace(' ', "_"));
+        r.write_csv(dir, &file, &run.trace)?;
+    }
+    Ok(())
+}
+
+/// Runs a `Sim` to convergence (or `max_time_s`), logging every `every` ticks
+/// and the last one. A solver fault does not end the run.
 pub fn run_sim(
     name: &str,
     cfg: SimConfig,
@@ -112,9 +122,9 @@ pub fn run_sim(
     threshold_px: f64,
     every: u64,
 ) -> anyhow::Result<SimRun> {
-    let n = cfg.plant.joints().map_err(|e| anyhow::anyhow!("{e}"))?.dof;
-    let k = cfg.plant.target.point_count();
     let setup = cfg.plant.joints().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let n = setup.dof;
+    let k = cfg.plant.target.point_count();
     let r = setup.model.robot();
     let (q_min, q_max) = (r.q_min(), r.q_max());
     let period = cfg.plant.period_s;
@@ -122,9 +132,10 @@ pub fn run_sim(
     let mut log = SimLog::new(n, k, n, every);
     let max_ticks = (max_time_s / period).round() as u64;
     let mut last = None;
-    // `Sim::run` hides the sim from its callback, and the logger reads the
-    // controller's telemetry of the same tick: the loop is repeated here.
-    let outcome = run_logged(&mut sim, max_ticks, threshold_px, &mut log, &mut last);
+    let outcome = sim.run_with(max_ticks, threshold_px, false, |sim, row| {
+        log.log(sim, row);
+        last = Some(*row);
+    });
     if let Some(row) = last {
         log.push(&sim, &row);
     }
@@ -142,84 +153,20 @@ pub fn run_sim(
     })
 }
 
-/// `Sim::run`'s loop, with the logger reading the controller's telemetry.
-fn run_logged(
-    sim: &mut Sim,
-    max_ticks: u64,
-    threshold_px: f64,
-    log: &mut SimLog,
-    last: &mut Option<crate::sim::StepRow>,
-) -> crate::sim::Outcome {
-    const SETTLE: u64 = 50;
-    let mut o = crate::sim::Outcome {
-        converged: false,
-        ticks: 0,
-        final_error_px: f64::NAN,
-        final_error_norm: f64::NAN,
-        limit_hit: false,
-        min_visible_points: usize::MAX,
-        fault_ticks: 0,
-        max_weight: 0.0,
-        max_alpha: 1.0,
-    };
-    let mut below = 0;
-    for _ in 0..max_ticks {
-        let row = sim.step();
-        log.log(sim, &row);
-        *last = Some(row);
-        o.ticks += 1;
-        o.final_error_px = row.error_px;
-        o.final_error_norm = row.error_norm;
-        o.limit_hit |= row.limit_hit;
-        o.min_visible_points = o.min_visible_points.min(row.visible_points);
-        o.fault_ticks += (row.fault != 0) as u64;
-        o.max_weight = o.max_weight.max(row.max_weight);
-        o.max_alpha = o.max_alpha.max(row.alpha);
-        let err = if row.error_px.is_finite() {
-            row.error_px
-        } else {
-            row.error_norm
-        };
-        below = if row.fault == 0 && err < threshold_px {
-            below + 1
-        } else {
-            0
-        };
-        if below >= SETTLE {
-            o.converged = true;
-            break;
-        }
-    }
-    o
-}
-
 /// The plant and task of the gantry rotation runs.
 pub fn gantry_rotation_config(
     scheme: &str,
     q_min: [f64; MAX_DOF],
     q_max: [f64; MAX_DOF],
 ) -> SimConfig {
-    let mut plant = PlantConfig {
-        robot: "gantry6".into(),
-        q0: Some(GANTRY_Q0.to_vec()),
-        ..PlantConfig::default()
-    };
-    plant.camera.e_t_c_m = [0.0; 3];
-    plant.camera.e_thetau_c_rad = [0.0; 3];
+    let mut plant = gantry_plant(&GANTRY_Q0);
     plant.fixed_camera.enabled = false;
     plant.target.c_t_o_m = [0.0, 0.0, GANTRY_DEPTH_M];
     plant.target.c_thetau_o_rad = [0.0, 0.0, ROTATION_RAD];
     plant.limits.q_min = Some(q_min.to_vec());
     plant.limits.q_max = Some(q_max.to_vec());
     plant.limits.dq_max = Some(SIM_DQ_MAX.to_vec());
-    let task = TaskConfig {
-        kind: TaskKind::Ibvs,
-        e_m_c: Gantry6::e_m_c_default(),
-        cd_m_o: twist::pose([0.0, 0.0, GANTRY_DEPTH_M], [0.0; 3]),
-        min_visible_points: 0,
-        visibility_constraints: false,
-        eye_to_hand_constraints: false,
-    };
+    let task = ibvs_task(Gantry6::e_m_c_default(), GANTRY_DEPTH_M);
     let mut cfg = SimConfig::new(scheme).param("lambda", LAMBDA);
     if scheme == "fusion" {
         cfg = cfg.choice("strategy", "close").choice("progress", "off");
@@ -266,13 +213,12 @@ pub fn rotation(quick: bool) -> anyhow::Result<RotationRuns> {
     let max_t = 80.0;
     let every = 10;
     let (lo, hi) = wide_limits();
-    let free = run_sim(
-        "free",
-        gantry_rotation_config("classic", lo, hi),
-        max_t,
-        CONVERGED_PX,
-        every,
-    )?;
+    // Each run: to convergence or 80 s, logged every 10 ticks (100 Hz).
+    let run = |name: &str, scheme: &str, lo, hi| {
+        let cfg = gantry_rotation_config(scheme, lo, hi);
+        run_sim(name, cfg, max_t, CONVERGED_PX, every)
+    };
+    let free = run("free", "classic", lo, hi)?;
     let (q1_lo, _) = free.joint_extremes(0);
     let retreat = GANTRY_Q0[0] - q1_lo;
     let (mut lo1, mut hi1) = (lo, hi);
@@ -282,20 +228,8 @@ pub fn rotation(quick: bool) -> anyhow::Result<RotationRuns> {
         .unwrap_or(JOINT1_LIMIT_FRACTION);
     lo1[0] = GANTRY_Q0[0] - frac * retreat;
     hi1[0] = GANTRY_Q0[0] + 1.2 * retreat;
-    let no_avoidance = run_sim(
-        "no avoidance",
-        gantry_rotation_config("classic", lo1, hi1),
-        max_t,
-        CONVERGED_PX,
-        every,
-    )?;
-    let one_limit = run_sim(
-        "one limit",
-        gantry_rotation_config("fusion", lo1, hi1),
-        max_t,
-        CONVERGED_PX,
-        every,
-    )?;
+    let no_avoidance = run("no avoidance", "classic", lo1, hi1)?;
+    let one_limit = run("one limit", "fusion", lo1, hi1)?;
     let (q2_lo, q2_hi) = one_limit.joint_extremes(1);
     let up = q2_hi - GANTRY_Q0[1];
     let down = GANTRY_Q0[1] - q2_lo;
@@ -305,13 +239,7 @@ pub fn rotation(quick: bool) -> anyhow::Result<RotationRuns> {
     let (mut lo2, mut hi2) = (lo1, hi1);
     lo2[1] = GANTRY_Q0[1] - 0.5 * range;
     hi2[1] = GANTRY_Q0[1] + 0.5 * range;
-    let two_limits = run_sim(
-        "two limits",
-        gantry_rotation_config("fusion", lo2, hi2),
-        max_t,
-        CONVERGED_PX,
-        every,
-    )?;
+    let two_limits = run("two limits", "fusion", lo2, hi2)?;
     Ok(RotationRuns {
         no_avoidance,
         one_limit,
@@ -328,15 +256,8 @@ fn closest_to_lower(run: &SimRun, i: usize) -> f64 {
     (lo - run.q_min[i]) / (run.q_max[i] - run.q_min[i])
 }
 
-pub(crate) fn rotation_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
+pub(crate) fn rotation_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Result<()> {
     let runs = rotation(opts.quick)?;
-    let mut r = Report::new(
-        ROTATION,
-        1,
-        "behaviour of joints and weights, 110° about the optical axis (§IV-A, Fig. 3)",
-        super::KERMORGANT11,
-        opts.quick,
-    );
     r.setup.push("robot: 6-DOF gantry (kinematics::Gantry6), camera at the wrist centre, optical axis along +x of the base (q4 = −90°); plant at 1 kHz".into());
     r.setup.push(format!(
         "task: 4-point IBVS (0.2 m square), current interaction matrix, desired pose 0.5 m ahead, initial pose turned by 110° about the optical axis; λ = {LAMBDA} 1/s; converged when the RMS error < {CONVERGED_PX} px"
@@ -346,13 +267,11 @@ pub(crate) fn rotation_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         runs.retreat_m, runs.joint2_excursion_m
     ));
     r.setup.push("fusion: close-to avoidance (eq. 24), ε = 0.2, ρ = 0.1, ρ_a = 0.05, no progress parameter (the desired pose is safe)".into());
-    for run in [&runs.no_avoidance, &runs.one_limit, &runs.two_limits] {
-        r.write_csv(
-            &opts.out_dir,
-            &format!("{}.csv", run.name.replace(' ', "_")),
-            &run.trace,
-        )?;
-    }
+    write_traces(
+        r,
+        &opts.out_dir,
+        &[&runs.no_avoidance, &runs.one_limit, &runs.two_limits],
+    )?;
     let n = &runs.no_avoidance;
     r.compare(Comparison::new(
         "run 1, no avoidance: joint 1",
@@ -362,11 +281,7 @@ pub(crate) fn rotation_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         } else {
             "stays inside".to_string()
         },
-        if n.limit_hit {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(n.limit_hit),
         "the plant never crosses a hard limit: the joint stops at q⁻ instead of passing it",
     ));
     let one = &runs.one_limit;
@@ -378,19 +293,12 @@ pub(crate) fn rotation_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             "closest approach {:.1} % of the range from q⁻, limit {}, {}",
             100.0 * a1,
             if one.limit_hit { "hit" } else { "not hit" },
-            if one.converged {
-                "converged"
-            } else {
-                "not converged"
-            }
+            converged_text(one.converged)
         ),
-        if a1 >= 0.05 && !one.limit_hit && one.converged {
-            Verdict::Reproduced
-        } else if !one.limit_hit && one.converged {
-            Verdict::Partly
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::graded(
+            a1 >= 0.05 && !one.limit_hit && one.converged,
+            !one.limit_hit && one.converged,
+        ),
         "",
     ));
     r.compare(Comparison::new(
@@ -417,39 +325,23 @@ pub(crate) fn rotation_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             "joint 2 unsafe: {}, limits {}, {}",
             zone(q2_lo) || zone(q2_hi),
             if two.limit_hit { "hit" } else { "not hit" },
-            if two.converged {
-                "converged"
-            } else {
-                "not converged"
-            }
+            converged_text(two.converged)
         ),
-        if (zone(q2_lo) || zone(q2_hi)) && !two.limit_hit && two.converged {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if((zone(q2_lo) || zone(q2_hi)) && !two.limit_hit && two.converged),
         "",
     ));
     r.compare(Comparison::new(
         "run 3: largest joint weight",
         "< 0.02",
         fmt(two.max_weight, 4),
-        if two.max_weight < 0.02 {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(two.max_weight < 0.02),
         "weights scale with the task Jacobian (normalized image coordinates here, as in ViSP)",
     ));
-    rotation_figure(&mut r, &opts.out_dir, &runs)?;
-    Ok(r)
+    rotation_figure(r, &opts.out_dir, &runs)?;
+    Ok(())
 }
 
-fn rotation_figure(
-    r: &mut Report,
-    dir: &std::path::Path,
-    runs: &RotationRuns,
-) -> anyhow::Result<()> {
+fn rotation_figure(r: &mut Report, dir: &Path, runs: &RotationRuns) -> anyhow::Result<()> {
     let all = [&runs.no_avoidance, &runs.one_limit, &runs.two_limits];
     let mut a = Panel::new("(a) joints 1 (—) and 2 (- -), normalized", "t (s)", "")
         .y_range(-1.05, 1.05)
@@ -477,21 +369,16 @@ fn rotation_figure(
                 );
         }
     }
-    let two = &runs.two_limits;
-    let t = two.trace.column("t_s");
-    let mut c = Panel::new("(c) run 3: image error", "t (s)", "px");
-    c = c.with(Series::new(
+    let two = &runs.two_limits.trace;
+    let c = Panel::new("(c) run 3: image error", "t (s)", "px").with(Series::over_time(
         "RMS error",
-        t.clone(),
-        two.trace.column("error_px"),
+        two,
+        "error_px",
     ));
     let mut d = Panel::new("(d) run 3: joint velocities", "t (s)", "m/s, rad/s");
-    for i in 0..6 {
-        d = d.with(Series::new(
-            format!("dq{}", i + 1),
-            t.clone(),
-            two.trace.column(&format!("dq{}", i + 1)),
-        ));
+    for i in 1..=6 {
+        let dq = format!("dq{i}");
+        d = d.with(Series::over_time(dq.as_str(), two, &dq));
     }
     save_into(
         r,
@@ -627,15 +514,7 @@ pub fn sweep_config(q0: &[f64; MAX_DOF]) -> SimConfig {
     let c_m_o = g.f_m_e(q0).inverse() * sweep_f_m_o();
     let t = c_m_o.translation.vector;
     let tu = twist::thetau(&c_m_o.rotation.to_rotation_matrix());
-    let mut plant = PlantConfig {
-        robot: "gantry6".into(),
-        q0: Some(q0.to_vec()),
-        period_s: SWEEP_PERIOD_S,
-        watchdog_s: 2.5 * SWEEP_PERIOD_S,
-        ..PlantConfig::default()
-    };
-    plant.camera.e_t_c_m = [0.0; 3];
-    plant.camera.e_thetau_c_rad = [0.0; 3];
+    let mut plant = with_period(gantry_plant(q0), SWEEP_PERIOD_S);
     // An infinite image plane: a huge sensor with the principal point in the middle.
     plant.camera.intrinsics = sim_plant::config::Intrinsics {
         px: 800.0,
@@ -651,14 +530,7 @@ pub fn sweep_config(q0: &[f64; MAX_DOF]) -> SimConfig {
     plant.limits.q_min = Some(lo.to_vec());
     plant.limits.q_max = Some(hi.to_vec());
     plant.limits.dq_max = Some(SIM_DQ_MAX.to_vec());
-    let task = TaskConfig {
-        kind: TaskKind::Ibvs,
-        e_m_c: Gantry6::e_m_c_default(),
-        cd_m_o: twist::pose([0.0, 0.0, SWEEP_DEPTH_M], [0.0; 3]),
-        min_visible_points: 0,
-        visibility_constraints: false,
-        eye_to_hand_constraints: false,
-    };
+    let task = ibvs_task(Gantry6::e_m_c_default(), SWEEP_DEPTH_M);
     let mut cfg = SimConfig::new("fusion")
         .param("lambda", LAMBDA)
         .choice("strategy", "strict")
@@ -723,16 +595,9 @@ pub fn sweep(quick: bool, threads: usize, progress: bool) -> Vec<SweepRun> {
     parallel_map(&q0s, threads, progress, SWEEP, |(i, q)| sweep_one(*i, q))
 }
 
-pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
+pub(crate) fn sweep_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Result<()> {
     let runs = sweep(opts.quick, opts.threads, opts.progress);
     let c = SweepCounts::of(&runs);
-    let mut r = Report::new(
-        SWEEP,
-        1,
-        "exhaustive runs from a space-filling set of initial positions (§IV-B)",
-        super::KERMORGANT11,
-        opts.quick,
-    );
     let (lo, hi) = sweep_limits();
     r.setup.push(format!(
         "{} initial joint positions: the Halton sequence over the joint box (5 % inside the limits), kept when the 4 points are ≥ 0.1 m in front of the camera",
@@ -748,22 +613,21 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         1.0 / SWEEP_PERIOD_S
     ));
     r.setup.push("direct: converged without Algorithm 1 triggering; local minimum: α rose above 1 (stall detected); escaped: local minimum then converged".into());
-    let mut table = Table::new(&[
-        "index",
-        "q1",
-        "q2",
-        "q3",
-        "q4",
-        "q5",
-        "q6",
-        "converged",
-        "local_minimum",
-        "limit_hit",
-        "max_weight",
-        "max_alpha",
-        "time_s",
-        "final_error_px",
-    ]);
+    let mut columns = vec!["index".to_string()];
+    columns.extend(numbered("q", 6));
+    columns.extend(
+        [
+            "converged",
+            "local_minimum",
+            "limit_hit",
+            "max_weight",
+            "max_alpha",
+            "time_s",
+            "final_error_px",
+        ]
+        .map(String::from),
+    );
+    let mut table = Table::new(&columns);
     for run in &runs {
         let mut v = vec![run.index as f64];
         v.extend_from_slice(&run.q0[..6]);
@@ -784,55 +648,35 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "direct convergences",
         "636 / 690 (92.2 %)",
         format!("{} / {} ({:.1} %)", c.direct, c.runs, pct(c.direct)),
-        if (pct(c.direct) - 100.0 * 636.0 / 690.0).abs() <= 3.0 {
-            Verdict::Reproduced
-        } else {
-            Verdict::Partly
-        },
+        Verdict::reproduced_or((pct(c.direct) - 100.0 * 636.0 / 690.0).abs() <= 3.0, Verdict::Partly),
         "the paper's joint space and design are not given: this box and its Halton design are ours, and they hold fewer hard starting positions",
     ));
     r.compare(Comparison::new(
         "local minima (all escaped)",
         "54 (54 escaped)",
         format!("{} ({} escaped)", c.local_minima, c.escaped),
-        if c.local_minima == c.escaped {
-            Verdict::Reproduced
-        } else {
-            Verdict::Partly
-        },
+        Verdict::reproduced_or(c.local_minima == c.escaped, Verdict::Partly),
         "",
     ));
     r.compare(Comparison::new(
         "failures (no convergence)",
         "0",
         format!("{}", c.failed),
-        if c.failed == 0 {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(c.failed == 0),
         "",
     ));
     r.compare(Comparison::new(
         "hard joint limit reached",
         "never (strict avoidance)",
         format!("{} runs", c.limit_hits),
-        if c.limit_hits == 0 {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(c.limit_hits == 0),
         "h∞ (eq. 26) grows without bound only in continuous time: at the sweep's 100 Hz step a fast joint can cross the activation band in one step, and the weights saturate at h_max = 100",
     ));
     r.compare(Comparison::new(
         "largest joint weight",
         "< 0.02 (§IV-A's run)",
         fmt(c.max_weight, 4),
-        if c.max_weight < 0.02 {
-            Verdict::Reproduced
-        } else {
-            Verdict::Partly
-        },
+        Verdict::reproduced_or(c.max_weight < 0.02, Verdict::Partly),
         "the paper states the bound for the run of §IV-A only; strict avoidance lets weights grow near a limit",
     ));
     let idx: Vec<f64> = runs.iter().map(|x| x.index as f64).collect();
@@ -853,14 +697,14 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         ))
     };
     save_into(
-        &mut r,
+        r,
         &opts.out_dir,
         "sweep.png",
         "Sweep: convergence time and largest weight of every run",
         &[p1, p2],
         2,
     )?;
-    Ok(r)
+    Ok(())
 }
 
 // ---------------------------------------------------------------- viper ---
@@ -889,14 +733,7 @@ pub fn viper_config(
     plant.fixed_camera.enabled = false;
     plant.target.c_t_o_m = c_t_o;
     plant.target.c_thetau_o_rad = c_tu_o;
-    let task = TaskConfig {
-        kind: TaskKind::Ibvs,
-        e_m_c: kinematics::Viper850::e_m_c_default(),
-        cd_m_o: twist::pose([0.0, 0.0, depth_m], [0.0; 3]),
-        min_visible_points: 0,
-        visibility_constraints: false,
-        eye_to_hand_constraints: false,
-    };
+    let task = ibvs_task(kinematics::Viper850::e_m_c_default(), depth_m);
     let mut cfg = SimConfig::new("fusion")
         .param("lambda", VIPER_LAMBDA)
         .choice("strategy", "strict")
@@ -995,15 +832,8 @@ fn weights_off_s(run: &SimRun) -> f64 {
         .fold(0.0f64, f64::max)
 }
 
-pub(crate) fn viper_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
+pub(crate) fn viper_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Result<()> {
     let runs = viper(opts.quick)?;
-    let mut r = Report::new(
-        VIPER,
-        1,
-        "Viper s850: pure rotation and complex motion from unsafe joint positions (§V, Fig. 5–6)",
-        super::KERMORGANT11,
-        opts.quick,
-    );
     r.setup.push("robot: Viper s850 (ViSP's limits), its eye-in-hand camera; 4-point IBVS of a 0.2 m square (desired 0.6 m ahead for the rotation, 0.5 m for the complex motion); plant at 1 kHz".into());
     r.setup.push(format!(
         "fusion: strict avoidance (eq. 25–26), progress parameter on (e₀ = 0.02, e₁ = 0.1), escape on, ρ = 0.1, ρ_a = 0.05, λ = {VIPER_LAMBDA} 1/s"
@@ -1016,13 +846,7 @@ pub(crate) fn viper_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "complex motion: start q = {:?} rad, target at (0.08, −0.06, 0.75) m turned by θu = (0.3, −0.25, 2.44) rad",
         VIPER_Q0_COMPLEX
     ));
-    for run in [&runs.rotation, &runs.complex] {
-        r.write_csv(
-            &opts.out_dir,
-            &format!("{}.csv", run.name.replace(' ', "_")),
-            &run.trace,
-        )?;
-    }
+    write_traces(r, &opts.out_dir, &[&runs.rotation, &runs.complex])?;
     for (run, q0, paper_unsafe, paper_weight, paper_desired) in [
         (
             &runs.rotation,
@@ -1063,11 +887,7 @@ pub(crate) fn viper_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             "yes",
             format!(
                 "{} in {:.1} s, limit {}, every weight 0 after {:.1} s",
-                if run.converged {
-                    "converged"
-                } else {
-                    "not converged"
-                },
+                converged_text(run.converged),
                 run.time_s,
                 if run.limit_hit {
                     "reached"
@@ -1076,11 +896,7 @@ pub(crate) fn viper_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
                 },
                 weights_off_s(run)
             ),
-            if run.converged && !run.limit_hit {
-                Verdict::Reproduced
-            } else {
-                Verdict::NotReproduced
-            },
+            Verdict::reproduced_if(run.converged && !run.limit_hit),
             "",
         ));
         r.compare(Comparison::new(
@@ -1106,11 +922,7 @@ pub(crate) fn viper_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "complex motion: the visual error increases first",
         "yes (first 100 iterations)",
         format!("start {first:.0} px, peak {peak:.0} px"),
-        if peak > first + 1.0 {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(peak > first + 1.0),
         "",
     ));
     let _ = first_row;
@@ -1124,8 +936,8 @@ pub(crate) fn viper_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         for v in [-0.9, -0.8, 0.8, 0.9] {
             a = a.hline(v);
         }
-        let mut b = Panel::new("(b) visual error", "t (s)", "px");
-        b = b.with(Series::new("RMS", t.clone(), run.trace.column("error_px")));
+        let b = Panel::new("(b) visual error", "t (s)", "px")
+            .with(Series::over_time("RMS", &run.trace, "error_px"));
         let mut c = Panel::new("(c) image points", "u (px)", "v (px)")
             .x_range(0.0, 640.0)
             .y_range(0.0, 480.0);
@@ -1136,7 +948,8 @@ pub(crate) fn viper_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
                 t.clone(),
                 run.normalized_joint(i),
             ));
-            d = d.with(Series::new(format!("h{}", i + 1), t.clone(), run.weight(i)));
+            let h = format!("h{}", i + 1);
+            d = d.with(Series::over_time(h.as_str(), &run.trace, &h));
         }
         for k in 1..=4 {
             c = c.with(Series::new(
@@ -1145,8 +958,8 @@ pub(crate) fn viper_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
                 run.trace.column(&format!("v{k}")),
             ));
         }
-        save_into(&mut r, &opts.out_dir, file, &format!("{}: (a) joints (±0.8 safe, ±0.9 activation), (b) error, (c) image trajectories, (d) weights", run.name), &[a, b, c, d], 2)?;
+        save_into(r, &opts.out_dir, file, &format!("{}: (a) joints (±0.8 safe, ±0.9 activation), (b) error, (c) image trajectories, (d) weights", run.name), &[a, b, c, d], 2)?;
     }
     let _ = max_abs;
-    Ok(r)
+    Ok(())
 }

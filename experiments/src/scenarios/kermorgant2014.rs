@@ -17,7 +17,7 @@
 use super::rig::Rig;
 use super::sweep::{halton, parallel_map};
 use super::trace::{max_abs, sign_changes};
-use super::{deg, RunOptions};
+use super::{deg, gantry_plant, with_period, RunOptions};
 use crate::figures::{save_into, Panel, Series};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use crate::sim::{Sim, SimConfig};
@@ -110,13 +110,12 @@ pub struct WallRun {
 
 /// Runs one 2-D servoing with the `weighted` law.
 pub fn wall_run(setup: &WallSetup) -> anyhow::Result<WallRun> {
-    let mut plant = PlantConfig {
+    let cartesian = PlantConfig {
         robot: "cartesian2d".into(),
         q0: Some(setup.start.to_vec()),
-        period_s: setup.period_s,
-        watchdog_s: 2.5 * setup.period_s,
         ..PlantConfig::default()
     };
+    let mut plant = with_period(cartesian, setup.period_s);
     // The law's velocity, not the plant's saturation, shapes the path.
     plant.limits.dq_max = Some(vec![100.0, 100.0]);
     plant.fixed_camera.enabled = false;
@@ -360,15 +359,8 @@ pub fn wall(quick: bool) -> anyhow::Result<WallRuns> {
     })
 }
 
-pub(crate) fn wall_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
+pub(crate) fn wall_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Result<()> {
     let runs = wall(opts.quick)?;
-    let mut r = Report::new(
-        WALL,
-        1,
-        "2-D Cartesian robot: minimal weight at a wall, oscillations in a corridor (Fig. 5, 9)",
-        super::KERMORGANT14,
-        opts.quick,
-    );
     r.setup.push("robot: the 2-D Cartesian robot (kinematics::Cartesian2d) in the plant; task e = x − x*, J = I₂ (eq. 45); the scenario builds the TickInput (the task builder has no position task)".into());
     r.setup.push("wall (Fig. 5): the segment x = −2 m, y ∈ [3.5, 10] m; constraint = distance d to the segment, one-sided (s = min(d, d*)), in [0, 8] m (d* = 4 m the middle), ρ = 3/8, ρ_a = 1/8 so d^s = 3 m, d^a = 1 m; start x0 = (0, 4) m (d = 2 m); λ = 1 1/s constant, 100 Hz".into());
     r.setup.push(format!(
@@ -392,22 +384,14 @@ pub(crate) fn wall_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "x1 = (−2, 0): minimal weight h_min at the start (eq. 42)",
         "1",
         fmt(m1.h_min_start, 4),
-        if (m1.h_min_start - 1.0).abs() < 1e-6 {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if((m1.h_min_start - 1.0).abs() < 1e-6),
         "",
     ));
     r.compare(Comparison::new(
         "x1: weight at the start, h = μ(d) h_min (d = 2 m)",
         "0.5",
         fmt(m1.h_start, 4),
-        if (m1.h_start - 0.5).abs() < 1e-6 {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if((m1.h_start - 0.5).abs() < 1e-6),
         "",
     ));
     let hmax1 = max_abs(&m1.trace.column("h1"));
@@ -418,11 +402,7 @@ pub(crate) fn wall_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             "max {:.3}, final {:.3}; closest approach d = {:.3} m (d^a = 1 m)",
             hmax1, m1.h_end[0], m1.min_distance[0]
         ),
-        if hmax1 > 0.5 && m1.h_end[0] == 0.0 && m1.converged {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(hmax1 > 0.5 && m1.h_end[0] == 0.0 && m1.converged),
         "",
     ));
     let m2 = &runs.minimal_x2;
@@ -434,11 +414,7 @@ pub(crate) fn wall_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             fmt(m2.h_min_start, 4),
             m2.max_weight
         ),
-        if m2.h_min_start == 0.0 && m2.max_weight == 0.0 {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(m2.h_min_start == 0.0 && m2.max_weight == 0.0),
         "",
     ));
     let g1 = &runs.generic_x1;
@@ -449,11 +425,7 @@ pub(crate) fn wall_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             "closest approach {:.3} m (generic) vs {:.3} m (minimal)",
             g1.min_distance[0], m1.min_distance[0]
         ),
-        if g1.min_distance[0] > m1.min_distance[0] {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(g1.min_distance[0] > m1.min_distance[0]),
         "",
     ));
     let (cc, ca) = (&runs.corridor_constant, &runs.corridor_adaptive);
@@ -464,11 +436,7 @@ pub(crate) fn wall_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             "constant {} (largest weight {:.1}), adaptive {} (largest weight {:.1})",
             cc.oscillations, cc.max_weight, ca.oscillations, ca.max_weight
         ),
-        if cc.oscillations > ca.oscillations {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(cc.oscillations > ca.oscillations),
         "oscillations come from the discretisation: they need a coarse iteration (0.1 s here); the paper does not give its step",
     ));
     let walls_ok = |w: &WallRun| w.min_distance.iter().all(|d| *d > 0.0);
@@ -476,15 +444,11 @@ pub(crate) fn wall_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "corridor: walls never crossed",
         "yes",
         format!("constant: {}, adaptive: {}", walls_ok(cc), walls_ok(ca)),
-        if walls_ok(cc) && walls_ok(ca) {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(walls_ok(cc) && walls_ok(ca)),
         "",
     ));
-    wall_figures(&mut r, &opts.out_dir, &runs)?;
-    Ok(r)
+    wall_figures(r, &opts.out_dir, &runs)?;
+    Ok(())
 }
 
 fn wall_figures(r: &mut Report, dir: &std::path::Path, runs: &WallRuns) -> anyhow::Result<()> {
@@ -508,22 +472,13 @@ fn wall_figures(r: &mut Report, dir: &std::path::Path, runs: &WallRuns) -> anyho
         .x_range(-3.0, 3.0)
         .y_range(-0.5, 5.0);
     a.vlines.push((-2.0, 3.5, 10.0));
-    let t = runs.minimal_x1.trace.column("t_s");
     let b = Panel::new("(b) weight to x1", "t (s)", "h")
-        .with(Series::new(
-            "minimal h",
-            t.clone(),
-            runs.minimal_x1.trace.column("h1"),
-        ))
-        .with(Series::new("h_min", t, runs.minimal_x1.trace.column("h_min1")).dashed())
+        .with(Series::over_time("minimal h", &runs.minimal_x1.trace, "h1"))
+        .with(Series::over_time("h_min", &runs.minimal_x1.trace, "h_min1").dashed())
         .with(
-            Series::new(
-                "generic h",
-                runs.generic_x1.trace.column("t_s"),
-                runs.generic_x1.trace.column("h1"),
-            )
-            .color(1)
-            .dashed(),
+            Series::over_time("generic h", &runs.generic_x1.trace, "h1")
+                .color(1)
+                .dashed(),
         );
     save_into(r, dir, "wall.png", "Fig. 5: (a) trajectories to x1 with the minimal weight (—) and the generic weight (- -), to x2 (self-avoidance), the wall in black; (b) weights", &[a, b], 2)?;
     let mut c = Panel::new("(a) corridor trajectories", "x (m)", "y (m)")
@@ -534,22 +489,8 @@ fn wall_figures(r: &mut Report, dir: &std::path::Path, runs: &WallRuns) -> anyho
     c.vlines.push((-0.5, 2.0, 8.0));
     c.vlines.push((0.5, 2.0, 8.0));
     let d = Panel::new("(b) gain λ", "t (s)", "1/s")
-        .with(
-            Series::new(
-                "constant",
-                runs.corridor_constant.trace.column("t_s"),
-                runs.corridor_constant.trace.column("lambda"),
-            )
-            .color(2),
-        )
-        .with(
-            Series::new(
-                "adaptive",
-                runs.corridor_adaptive.trace.column("t_s"),
-                runs.corridor_adaptive.trace.column("lambda"),
-            )
-            .color(1),
-        );
+        .with(Series::over_time("constant", &runs.corridor_constant.trace, "lambda").color(2))
+        .with(Series::over_time("adaptive", &runs.corridor_adaptive.trace, "lambda").color(1));
     save_into(
         r,
         dir,
@@ -643,15 +584,7 @@ pub fn sweep_config(
     start: ([f64; 3], [f64; 3]),
     goal: ([f64; 3], [f64; 3]),
 ) -> SimConfig {
-    let mut plant = PlantConfig {
-        robot: "gantry6".into(),
-        q0: Some(SWEEP_Q0.to_vec()),
-        period_s: SWEEP_PERIOD_S,
-        watchdog_s: 2.5 * SWEEP_PERIOD_S,
-        ..PlantConfig::default()
-    };
-    plant.camera.e_t_c_m = [0.0; 3];
-    plant.camera.e_thetau_c_rad = [0.0; 3];
+    let mut plant = with_period(gantry_plant(&SWEEP_Q0), SWEEP_PERIOD_S);
     // Table 1's translations and q4; q5 ∈ ±60° (q0 has q5 = 0, 5° from Table
     // 1's −5°), q6 ∈ ±180° (pose pairs differ by up to 180° about z).
     let mut q_min = Gantry6::default().q_min;
@@ -810,15 +743,8 @@ pub fn sweep(quick: bool, threads: usize, progress: bool) -> Vec<SweepRun> {
     })
 }
 
-pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
+pub(crate) fn sweep_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Result<()> {
     let runs = sweep(opts.quick, opts.threads, opts.progress);
-    let mut r = Report::new(
-        SWEEP,
-        1,
-        "exhaustive servoings between pose pairs, with and without visibility constraints (§V-F)",
-        super::KERMORGANT14,
-        opts.quick,
-    );
     let n = if opts.quick {
         SWEEP_QUICK_POSES
     } else {
@@ -866,11 +792,7 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "servoings",
         "9 900",
         format!("{} per variant", vis.runs),
-        if vis.runs == 9900 {
-            Verdict::Reproduced
-        } else {
-            Verdict::Partly
-        },
+        Verdict::reproduced_or(vis.runs == 9900, Verdict::Partly),
         if opts.quick { "quick sample" } else { "" },
     ));
     r.compare(Comparison::new(
@@ -882,22 +804,14 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             vis.success,
             vis.runs
         ),
-        if vis.rate() >= 0.98 {
-            Verdict::Reproduced
-        } else {
-            Verdict::Partly
-        },
+        Verdict::reproduced_or(vis.rate() >= 0.98, Verdict::Partly),
         "our pose set is not the paper's",
     ));
     r.compare(Comparison::new(
         "largest weight (PBVS + eye-in-hand visibility)",
         "< 20",
         fmt(vis.max_weight, 2),
-        if vis.max_weight < 20.0 {
-            Verdict::Reproduced
-        } else {
-            Verdict::Partly
-        },
+        Verdict::reproduced_or(vis.max_weight < 20.0, Verdict::Partly),
         "",
     ));
     r.compare(Comparison::new(
@@ -945,6 +859,6 @@ pub(crate) fn sweep_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         .y_range(0.0, 105.0)
         .x_range(-0.3, 2.3)
     };
-    save_into(&mut r, &opts.out_dir, "sweep.png", "Success rate (converged with the object kept in view) per variant; the paper's 98 % for case 1", &[p], 1)?;
-    Ok(r)
+    save_into(r, &opts.out_dir, "sweep.png", "Success rate (converged with the object kept in view) per variant; the paper's 98 % for case 1", &[p], 1)?;
+    Ok(())
 }

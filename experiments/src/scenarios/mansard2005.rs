@@ -17,9 +17,10 @@
 //!   `directional` law itself, to apply the classical projector to the
 //!   same z (the law offers only P_z).
 
-use super::kermorgant2011::{run_sim, SimRun};
+use super::kermorgant2011::{run_sim, write_traces, SimRun};
 use super::rig::Rig;
-use super::RunOptions;
+use super::trace::joint_columns;
+use super::{converged_text, ibvs_task, RunOptions};
 use crate::figures::{save_into, Panel, Series};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use crate::sim::SimConfig;
@@ -27,7 +28,7 @@ use daemon::control::directional::DirectionalLaw;
 use daemon::control::linalg::Svd;
 use daemon::control::ControlLaw;
 use daemon::controller::DIMS;
-use daemon::task::{TaskBuilder, TaskConfig, TaskKind};
+use daemon::task::TaskBuilder;
 use faer::Mat;
 use kinematics::{twist, Robot, Viper850, MAX_DOF};
 use sim_plant::{PlantConfig, TargetLayout};
@@ -53,14 +54,7 @@ fn full_rank_config(scheme: &str, q_min: [f64; MAX_DOF], q_max: [f64; MAX_DOF]) 
     plant.target.c_thetau_o_rad = [0.2, -0.2, 1.0];
     plant.limits.q_min = Some(q_min.to_vec());
     plant.limits.q_max = Some(q_max.to_vec());
-    let task = TaskConfig {
-        kind: TaskKind::Ibvs,
-        e_m_c: Viper850::e_m_c_default(),
-        cd_m_o: twist::pose([0.0, 0.0, 0.5], [0.0; 3]),
-        min_visible_points: 0,
-        visibility_constraints: false,
-        eye_to_hand_constraints: false,
-    };
+    let task = ibvs_task(Viper850::e_m_c_default(), 0.5);
     let mut cfg = SimConfig::new(scheme).param("lambda", LAMBDA);
     cfg = match scheme {
         "gpm" => cfg.choice("cost", "thresholds"),
@@ -113,13 +107,17 @@ pub fn full_rank(quick: bool) -> anyhow::Result<FullRankRuns> {
     let max_t = 40.0;
     let viper = Viper850::default();
     let (lo, hi) = (viper.q_min, viper.q_max);
-    let free = run_sim(
-        "free",
-        full_rank_config("classic", lo, hi),
-        max_t,
-        CONVERGED_PX,
-        10,
-    )?;
+    // Each run: to convergence or 40 s, logged every 10 ticks (100 Hz).
+    let run = |name: &str, scheme: &str, lo, hi| {
+        run_sim(
+            name,
+            full_rank_config(scheme, lo, hi),
+            max_t,
+            CONVERGED_PX,
+            10,
+        )
+    };
+    let free = run("free", "classic", lo, hi)?;
     let (joint, _, upper) = most_overshooting(&free);
     let q = free.trace.column(&format!("q{}", joint + 1));
     let (a, b) = (q[0], q[q.len() - 1]);
@@ -139,20 +137,8 @@ pub fn full_rank(quick: bool) -> anyhow::Result<FullRankRuns> {
         hi1[joint] = a.max(b).max(ext_hi) + OTHER_SIDE_RAD;
         l
     };
-    let gpm = run_sim(
-        "gpm",
-        full_rank_config("gpm", lo1, hi1),
-        max_t,
-        CONVERGED_PX,
-        10,
-    )?;
-    let directional = run_sim(
-        "directional",
-        full_rank_config("directional", lo1, hi1),
-        max_t,
-        CONVERGED_PX,
-        10,
-    )?;
+    let gpm = run("gpm", "gpm", lo1, hi1)?;
+    let directional = run("directional", "directional", lo1, hi1)?;
     Ok(FullRankRuns {
         free,
         gpm,
@@ -163,15 +149,8 @@ pub fn full_rank(quick: bool) -> anyhow::Result<FullRankRuns> {
     })
 }
 
-pub(crate) fn full_rank_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
+pub(crate) fn full_rank_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Result<()> {
     let runs = full_rank(opts.quick)?;
-    let mut r = Report::new(
-        FULL_RANK,
-        1,
-        "full-rank main task near a joint limit (§V-A, Fig. 2–3)",
-        super::MANSARD,
-        opts.quick,
-    );
     r.setup.push(
         "robot: Viper s850 (kinematics::Viper850), its eye-in-hand camera; plant at 1 kHz".into(),
     );
@@ -187,20 +166,19 @@ pub(crate) fn full_rank_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
     r.setup.push(format!(
         "gpm: thresholds cost (ρ = 0.1, β = 0.4); directional: joint-limit cost (eq. 29, ρ = 0.1), k_joint = {K_JOINT} rad/s, horizon T = 0.5 s; the paper's features are image moments, here image points"
     ));
-    for run in [&runs.free, &runs.gpm, &runs.directional] {
-        r.write_csv(&opts.out_dir, &format!("{}.csv", run.name), &run.trace)?;
-    }
+    // free.csv, gpm.csv, directional.csv
+    write_traces(
+        r,
+        &opts.out_dir,
+        &[&runs.free, &runs.gpm, &runs.directional],
+    )?;
     let g = &runs.gpm;
     let d = &runs.directional;
     r.compare(Comparison::new(
         "classical redundancy (gpm): projector rank",
         "0 (full-rank task)",
         format!("max {}", max_col(&g.trace, "projector_rank")),
-        if max_col(&g.trace, "projector_rank") == 0.0 {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(max_col(&g.trace, "projector_rank") == 0.0),
         "",
     ));
     r.compare(Comparison::new(
@@ -213,20 +191,10 @@ pub(crate) fn full_rank_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             } else {
                 "not reached"
             },
-            if g.converged {
-                "converged"
-            } else {
-                "not converged"
-            },
+            converged_text(g.converged),
             g.final_error_px
         ),
-        if g.limit_hit && !g.converged {
-            Verdict::Reproduced
-        } else if g.limit_hit {
-            Verdict::Partly
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::graded(g.limit_hit && !g.converged, g.limit_hit),
         "",
     ));
     r.compare(Comparison::new(
@@ -235,18 +203,10 @@ pub(crate) fn full_rank_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         format!(
             "limit {}, {} in {:.1} s",
             if d.limit_hit { "reached" } else { "avoided" },
-            if d.converged {
-                "converged"
-            } else {
-                "not converged"
-            },
+            converged_text(d.converged),
             d.time_s
         ),
-        if !d.limit_hit && d.converged {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(!d.limit_hit && d.converged),
         "",
     ));
     let pr = max_col(&d.trace, "projector_rank");
@@ -254,11 +214,7 @@ pub(crate) fn full_rank_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "directional: rank of P_z while the error is not zero",
         "> 0 near the limit (Fig. 3)",
         format!("max {pr:.0}, 0 at the end"),
-        if pr > 0.0 {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(pr > 0.0),
         "",
     ));
     let j = runs.joint;
@@ -282,43 +238,25 @@ pub(crate) fn full_rank_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
     .hline(runs.limit);
     a.legend = true;
     let b = Panel::new("(b) rank of the projector", "t (s)", "rank")
+        .with(Series::over_time("directional P_z", &d.trace, "projector_rank").color(1))
         .with(
-            Series::new(
-                "directional P_z",
-                d.trace.column("t_s"),
-                d.trace.column("projector_rank"),
-            )
-            .color(1),
-        )
-        .with(
-            Series::new(
-                "gpm I − J⁺J",
-                g.trace.column("t_s"),
-                g.trace.column("projector_rank"),
-            )
-            .color(2)
-            .dashed(),
+            Series::over_time("gpm I − J⁺J", &g.trace, "projector_rank")
+                .color(2)
+                .dashed(),
         )
         .y_range(-0.2, 6.2);
     let c = Panel::new("(c) image error", "t (s)", "px")
-        .with(Series::new("gpm", g.trace.column("t_s"), g.trace.column("error_px")).color(2))
-        .with(
-            Series::new(
-                "directional",
-                d.trace.column("t_s"),
-                d.trace.column("error_px"),
-            )
-            .color(1),
-        );
+        .with(Series::over_time("gpm", &g.trace, "error_px").color(2))
+        .with(Series::over_time("directional", &d.trace, "error_px").color(1));
     save_into(
-        &mut r,
+        r,
         &opts.out_dir,
         "full_rank.png",
         "Fig. 2–3: (a) articular trajectory (free IBVS dashed, gpm green ends in the limit, directional blue), the narrowed limit dotted; (b) rank of the projector; (c) image error",
         &[a, b, c],
         3,
     )?;
-    Ok(r)
+    Ok(())
 }
 
 fn max_col(t: &Table, name: &str) -> f64 {
@@ -395,14 +333,7 @@ pub fn occlusion_run(
     max_time_s: f64,
 ) -> anyhow::Result<OcclusionRun> {
     let mut rig = Rig::new(occlusion_plant(period_s))?;
-    let mut builder = TaskBuilder::new(TaskConfig {
-        kind: TaskKind::Ibvs,
-        e_m_c: Viper850::e_m_c_default(),
-        cd_m_o: twist::pose([0.0, 0.0, 0.55], [0.0, 0.0, 0.0]),
-        min_visible_points: 0,
-        visibility_constraints: false,
-        eye_to_hand_constraints: false,
-    });
+    let mut builder = TaskBuilder::new(ibvs_task(Viper850::e_m_c_default(), 0.55));
     let mut law = DirectionalLaw::new(DIMS);
     {
         let p = law.params_mut();
@@ -414,32 +345,23 @@ pub fn occlusion_run(
     }
     let mut svd = Svd::new(DIMS.max_task, MAX_DOF);
     let mut proj = Mat::<f64>::zeros(MAX_DOF, MAX_DOF);
-    let cols = [
-        "t_s",
-        "q1",
-        "q2",
-        "q3",
-        "q4",
-        "q5",
-        "q6",
-        "dq1",
-        "dq2",
-        "dq3",
-        "dq4",
-        "dq5",
-        "dq6",
-        "error_px",
-        "clearance_px",
-        "vz_primary",
-        "vz_secondary",
-        "projector_rank",
-        "u1",
-        "v1",
-        "u2",
-        "v2",
-        "u_occ",
-        "v_occ",
-    ];
+    let mut cols = joint_columns(6);
+    cols.extend(
+        [
+            "error_px",
+            "clearance_px",
+            "vz_primary",
+            "vz_secondary",
+            "projector_rank",
+            "u1",
+            "v1",
+            "u2",
+            "v2",
+            "u_occ",
+            "v_occ",
+        ]
+        .map(String::from),
+    );
     let mut trace = Table::new(&cols);
     let mut run = OcclusionRun {
         projector,
@@ -552,15 +474,8 @@ pub fn occlusion(quick: bool) -> anyhow::Result<Vec<OcclusionRun>> {
     Ok(out)
 }
 
-pub(crate) fn occlusion_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
+pub(crate) fn occlusion_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Result<()> {
     let runs = occlusion(opts.quick)?;
-    let mut r = Report::new(
-        OCCLUSION,
-        1,
-        "4-DOF task with an occluding object crossing (§V-B, Fig. 5–7)",
-        super::MANSARD,
-        opts.quick,
-    );
     r.setup.push("robot: Viper s850 and its eye-in-hand camera in the plant at 1 kHz; the scenario drives the daemon's task builder and the `directional` law (to apply the classical projector to the same z)".into());
     r.setup.push("main task: IBVS of 2 points 0.2 m apart — 4 features, rank 4: the segment's centre (2), length (distance) and orientation (rotation about the optical axis) — the paper's 4-DOF task with moments; desired: 0.55 m ahead".into());
     r.setup.push(format!(
@@ -606,7 +521,7 @@ pub(crate) fn occlusion_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             format!("{}, occluder period {OCCLUDER_PERIOD_S:.0} s", p.name()),
             paper,
             outcome(x),
-            if ok { Verdict::Reproduced } else { Verdict::NotReproduced },
+            Verdict::reproduced_if(ok),
             if p == Projector::Classical && !ok {
                 "with this occluder speed the 2 free DOF suffice; the speed at which the classical projector fails is in the rows below"
             } else {
@@ -646,7 +561,7 @@ pub(crate) fn occlusion_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         find(Projector::Classical, OCCLUDER_PERIOD_S),
         find(Projector::Directional, OCCLUDER_PERIOD_S),
     ) else {
-        return Ok(r);
+        return Ok(());
     };
     let vz_c = c.trace.column("vz_secondary");
     let vz_d = d.trace.column("vz_secondary");
@@ -659,61 +574,33 @@ pub(crate) fn occlusion_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             fmt(mx(&vz_c), 4),
             fmt(mx(&vz_d), 4)
         ),
-        if mx(&vz_d) > mx(&vz_c) {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(mx(&vz_d) > mx(&vz_c)),
         "v_z of the secondary term in the camera frame",
     ));
-    let a = Panel::new(
+    // The classical projector (green) beside the directional one (blue).
+    let versus = |title: &str, unit: &str, column: &str| {
+        Panel::new(title, "t (s)", unit)
+            .with(Series::over_time("classical", &c.trace, column).color(2))
+            .with(Series::over_time("directional", &d.trace, column).color(1))
+    };
+    let a = versus(
         "(a) optical-axis velocity of the avoidance term",
-        "t (s)",
         "m/s",
-    )
-    .with(Series::new("classical", c.trace.column("t_s"), vz_c).color(2))
-    .with(Series::new("directional", d.trace.column("t_s"), vz_d).color(1));
-    let b = Panel::new("(b) clearance occluder – target points", "t (s)", "px")
-        .with(
-            Series::new(
-                "classical",
-                c.trace.column("t_s"),
-                c.trace.column("clearance_px"),
-            )
-            .color(2),
-        )
-        .with(
-            Series::new(
-                "directional",
-                d.trace.column("t_s"),
-                d.trace.column("clearance_px"),
-            )
-            .color(1),
-        );
-    let e = Panel::new("(c) image error", "t (s)", "px")
-        .with(
-            Series::new(
-                "classical",
-                c.trace.column("t_s"),
-                c.trace.column("error_px"),
-            )
-            .color(2),
-        )
-        .with(
-            Series::new(
-                "directional",
-                d.trace.column("t_s"),
-                d.trace.column("error_px"),
-            )
-            .color(1),
-        );
+        "vz_secondary",
+    );
+    let b = versus(
+        "(b) clearance occluder – target points",
+        "px",
+        "clearance_px",
+    );
+    let e = versus("(c) image error", "px", "error_px");
     save_into(
-        &mut r,
+        r,
         &opts.out_dir,
         "occlusion.png",
         "Fig. 5–7: (a) v_z of the avoidance term, (b) image distance between the occluder and the nearest target point, (c) image error; classical projector (green) and directional (blue)",
         &[a, b, e],
         3,
     )?;
-    Ok(r)
+    Ok(())
 }

@@ -18,7 +18,8 @@
 //! - a run stops when |P − P_d| < 1 pixel (the paper's criterion).
 
 use super::rig::{normalized_position, Rig};
-use super::{deg, RunOptions};
+use super::trace::{joint_columns, numbered};
+use super::{converged_text, deg, gantry_plant, RunOptions};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use daemon::control::classic::ClassicLaw;
 use daemon::control::gpm::GpmLaw;
@@ -28,6 +29,7 @@ use daemon::control::{
 use faer::{Mat, MatRef};
 use kinematics::{interaction, Gantry6, Robot, MAX_DOF};
 use sim_plant::{PlantConfig, TargetLayout};
+use std::path::Path;
 use std::sync::Arc;
 
 /// Scenario names and versions (see `scenarios::all`).
@@ -149,13 +151,7 @@ pub fn to_paper(q: &[f64]) -> [f64; 6] {
 /// The plant: gantry of Tables 1–2, eMc = I, one point at `c_p` (camera
 /// frame at q0).
 pub fn plant_config(q0_paper: &[f64; 6], c_p: [f64; 3]) -> PlantConfig {
-    let mut cfg = PlantConfig {
-        robot: "gantry6".into(),
-        q0: Some(to_si(q0_paper)[..6].to_vec()),
-        ..PlantConfig::default()
-    };
-    cfg.camera.e_t_c_m = [0.0; 3];
-    cfg.camera.e_thetau_c_rad = [0.0; 3];
+    let mut cfg = gantry_plant(&to_si(q0_paper)[..6]);
     cfg.camera.intrinsics = sim_plant::config::Intrinsics {
         px: CAMERA_P_PX,
         py: CAMERA_P_PX,
@@ -210,9 +206,7 @@ fn make_law(strategy: Strategy, dims: Dims) -> anyhow::Result<Box<dyn ControlLaw
 
 /// Columns of a run's CSV.
 fn columns() -> Vec<String> {
-    let mut c = vec!["t_s".to_string()];
-    c.extend((1..=6).map(|i| format!("q{i}")));
-    c.extend((1..=6).map(|i| format!("dq{i}")));
+    let mut c = joint_columns(6);
     c.extend(
         [
             "e_u_px",
@@ -226,7 +220,7 @@ fn columns() -> Vec<String> {
         ]
         .map(String::from),
     );
-    c.extend((1..=6).map(|i| format!("distance{i}")));
+    c.extend(numbered("distance", 6));
     c
 }
 
@@ -270,18 +264,15 @@ pub fn servo(
                 & (shm_types::limit::AT_LOWER | shm_types::limit::AT_UPPER)
                 != 0;
         }
+        let seen = Observed {
+            time_s: rig.time_s(),
+            joint: &joint,
+            err_uv,
+            depth_m: p.z_m,
+        };
         if err_px < STOP_PX {
             converged = true;
-            log_row(
-                &mut trace,
-                rig.time_s(),
-                &joint,
-                &dq,
-                err_uv,
-                h_s_end,
-                p.z_m,
-                None,
-            );
+            log_row(&mut trace, &seen, &dq, h_s_end, None);
             break;
         }
         // eJe = cJe (eMc = I); W = L_P(x, y, Ẑ) cJe, L at P_d for `j_desired`.
@@ -337,16 +328,7 @@ pub fn servo(
             h_s_end = r.secondary_cost;
         }
         if tick % 10 == 0 {
-            log_row(
-                &mut trace,
-                rig.time_s(),
-                &joint,
-                &dq,
-                err_uv,
-                h_s_end,
-                p.z_m,
-                report,
-            );
+            log_row(&mut trace, &seen, &dq, h_s_end, report);
         }
         rig.apply(&dq);
     }
@@ -369,17 +351,25 @@ pub fn servo(
     })
 }
 
-#[allow(clippy::too_many_arguments)]
-fn log_row(
-    t: &mut Table,
+/// What the plant gave at one tick, as a run's CSV logs it.
+struct Observed<'a> {
     time_s: f64,
-    joint: &shm_types::JointState,
-    dq: &[f64; 6],
+    joint: &'a shm_types::JointState,
+    /// Image error P − P_d, px.
     err_uv: [f64; 2],
-    h_s: f64,
-    depth: f64,
-    report: Option<TickReport>,
-) {
+    /// True depth of the point, m.
+    depth_m: f64,
+}
+
+/// One row of the run's CSV (`columns()`): what was seen, the command `dq`
+/// and the law's report (NaN ranks without one).
+fn log_row(t: &mut Table, seen: &Observed, dq: &[f64; 6], h_s: f64, report: Option<TickReport>) {
+    let Observed {
+        time_s,
+        joint,
+        err_uv,
+        depth_m,
+    } = *seen;
     let mut v = vec![time_s];
     v.extend_from_slice(&joint.q[..6]);
     v.extend_from_slice(dq);
@@ -393,7 +383,7 @@ fn log_row(
         h_s,
         rank,
         prank,
-        depth,
+        depth_m,
         (joint.plant_flags & shm_types::plant_flag::LIMIT_HIT != 0) as u8 as f64,
     ]);
     for i in 0..6 {
@@ -440,35 +430,16 @@ fn joints_text(q: &[f64; 6]) -> String {
         .join(", ")
 }
 
-pub(crate) fn point_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
+pub(crate) fn point_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Result<()> {
     let runs = point(opts.quick)?;
-    let mut r = Report::new(
-        POINT,
-        1,
-        "positioning with respect to a point (Table 1, Fig. 3–5)",
-        super::MARCHAND,
-        opts.quick,
-    );
-    setup_lines(&mut r, &Q_INIT_TABLE1, POINT_TABLE1_C_M);
-    for run in &runs {
-        r.write_csv(
-            &opts.out_dir,
-            &format!("{}.csv", run.strategy.name()),
-            &run.trace,
-        )?;
-    }
+    setup_lines(r, &Q_INIT_TABLE1, POINT_TABLE1_C_M);
+    write_traces(r, &opts.out_dir, &runs)?;
     let none = &runs[0];
     r.compare(Comparison::new(
         "no avoidance: task achieved?",
         "no (joint limits)",
         outcome_text(none),
-        if none.limit_hit && !none.converged {
-            Verdict::Reproduced
-        } else if none.limit_hit {
-            Verdict::Partly
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::graded(none.limit_hit && !none.converged, none.limit_hit),
         if none.limit_hit && none.converged {
             "a joint stops at its hard limit but the plant keeps moving the free joints, so the 2-feature task still converges slowly"
         } else {
@@ -484,11 +455,7 @@ pub(crate) fn point_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             format!("{}: task achieved, limits avoided", run.strategy.name()),
             "yes",
             outcome_text(run),
-            if run.converged && !run.limit_hit {
-                Verdict::Reproduced
-            } else {
-                Verdict::NotReproduced
-            },
+            Verdict::reproduced_if(run.converged && !run.limit_hit),
             "",
         ));
         r.compare(Comparison::new(
@@ -513,11 +480,9 @@ pub(crate) fn point_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
             t(Strategy::Position),
             t(Strategy::Velocity)
         ),
-        if t(Strategy::Thresholds) <= t(Strategy::Position).min(t(Strategy::Velocity)) {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(
+            t(Strategy::Thresholds) <= t(Strategy::Position).min(t(Strategy::Velocity)),
+        ),
         "",
     ));
     let vel = &runs[2];
@@ -525,11 +490,7 @@ pub(crate) fn point_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "velocity spec.: h_s over the run",
         "increases",
         format!("{} → {}", fmt(vel.h_s_start, 4), fmt(vel.h_s_end, 4)),
-        if vel.h_s_end > vel.h_s_start {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(vel.h_s_end > vel.h_s_start),
         "",
     ));
     let thr = &runs[3];
@@ -542,43 +503,24 @@ pub(crate) fn point_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "thresholds: joints reach the region inside the activation thresholds (|distance| ≤ 0.8)",
         "yes (Fig. 5c; q1, q3 end on their thresholds)",
         format!("largest |distance| at the stop {worst:.3}"),
-        if inside {
-            Verdict::Reproduced
-        } else if worst < 0.9 {
-            Verdict::Partly
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::graded(inside, worst < 0.9),
         if inside {
             ""
         } else {
             "the visual task reaches 1 px before the secondary task has brought every joint back to its threshold"
         },
     ));
-    super::super::figures::marchand_runs(&mut r, &opts.out_dir, &runs)?;
-    Ok(r)
+    super::super::figures::marchand_runs(r, &opts.out_dir, &runs)?;
+    Ok(())
 }
 
-pub(crate) fn object_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
+pub(crate) fn object_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Result<()> {
     let runs = object(opts.quick)?;
-    let mut r = Report::new(
-        OBJECT,
-        1,
-        "joint limits and singularity avoidance (Table 2, Fig. 6–7)",
-        super::MARCHAND,
-        opts.quick,
-    );
-    setup_lines(&mut r, &Q_INIT_TABLE2, POINT_TABLE2_C_M);
+    setup_lines(r, &Q_INIT_TABLE2, POINT_TABLE2_C_M);
     r.setup.push(format!(
         "global cost h_s = h_thresholds + K/det(eJe) with K = {K}, β = {BETA}, ε = {EPSILON} (det eJe = cos q5 on this gantry)"
     ));
-    for run in &runs {
-        r.write_csv(
-            &opts.out_dir,
-            &format!("{}.csv", run.strategy.name()),
-            &run.trace,
-        )?;
-    }
+    write_traces(r, &opts.out_dir, &runs)?;
     let none = &runs[0];
     let with = &runs[1];
     r.compare(Comparison::new(
@@ -603,11 +545,7 @@ pub(crate) fn object_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "thresholds + K/det: task achieved, limits avoided",
         "yes",
         outcome_text(with),
-        if with.converged && !with.limit_hit {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if(with.converged && !with.limit_hit),
         "",
     ));
     r.compare(Comparison::new(
@@ -622,15 +560,11 @@ pub(crate) fn object_scenario(opts: &RunOptions) -> anyhow::Result<Report> {
         "q5 leaves the singularity (90°)",
         "90° → 101°",
         format!("90° → {q5:.1}°"),
-        if (q5 - 90.0).abs() > 3.0 {
-            Verdict::Reproduced
-        } else {
-            Verdict::NotReproduced
-        },
+        Verdict::reproduced_if((q5 - 90.0).abs() > 3.0),
         "the direction of escape follows the sign of det at the start (det = cos q5 ≥ 0 here)",
     ));
-    super::super::figures::marchand_runs(&mut r, &opts.out_dir, &runs)?;
-    Ok(r)
+    super::super::figures::marchand_runs(r, &opts.out_dir, &runs)?;
+    Ok(())
 }
 
 fn setup_lines(r: &mut Report, q0: &[f64; 6], c_p: [f64; 3]) {
@@ -650,14 +584,18 @@ fn setup_lines(r: &mut Report, q0: &[f64; 6], c_p: [f64; 3]) {
     ));
 }
 
+/// Each run's trace as `<strategy>.csv`.
+fn write_traces(r: &mut Report, dir: &Path, runs: &[Run]) -> anyhow::Result<()> {
+    for run in runs {
+        r.write_csv(dir, &format!("{}.csv", run.strategy.name()), &run.trace)?;
+    }
+    Ok(())
+}
+
 fn outcome_text(run: &Run) -> String {
     format!(
         "{} in {:.1} s, final error {:.1} px{}",
-        if run.converged {
-            "converged"
-        } else {
-            "not converged"
-        },
+        converged_text(run.converged),
         run.time_s,
         run.final_error_px,
         if run.limit_hit {

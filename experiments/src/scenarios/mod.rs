@@ -4,7 +4,10 @@
 //! CSV of every logged signal, PNG figures in the style of the paper's, and
 //! a `report.md` with the paper's numbers beside the measured ones.
 //!
-//! `all()` lists them; `find(name)` looks one up; `Scenario::run` runs it.
+//! `all()` lists them; `find(name)` looks one up; `Scenario::run` runs it,
+//! giving the scenario's function a `Report` titled from the table to fill
+//! in. The set-ups several papers share (the gantry plant, an IBVS task) are
+//! at the end of this module.
 //! The `--quick` form (`RunOptions::quick`) runs a small sample, for tests
 //! and CI. The typed results of each scenario (`marchand1996::point` …) are
 //! public so that tests assert on behaviour, not on text.
@@ -18,6 +21,10 @@ pub mod sweep;
 pub mod trace;
 
 use crate::report::Report;
+use daemon::task::{TaskConfig, TaskKind};
+use kinematics::nalgebra::Isometry3;
+use kinematics::twist;
+use sim_plant::PlantConfig;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -52,8 +59,11 @@ pub struct Scenario {
     /// Bumped whenever the set-up changes what the scenario measures.
     pub version: u32,
     pub paper: &'static str,
+    /// Title of its report.
+    pub title: &'static str,
     pub summary: &'static str,
-    run: fn(&RunOptions) -> anyhow::Result<Report>,
+    /// Fills in the report: set-up, CSVs, comparisons, figures.
+    run: fn(&RunOptions, &mut Report) -> anyhow::Result<()>,
 }
 
 impl Scenario {
@@ -61,8 +71,9 @@ impl Scenario {
     pub fn run(&self, opts: &RunOptions) -> anyhow::Result<Report> {
         std::fs::create_dir_all(&opts.out_dir)
             .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", opts.out_dir.display()))?;
+        let mut report = Report::new(self.name, self.version, self.title, self.paper, opts.quick);
         let start = Instant::now();
-        let mut report = (self.run)(opts)?;
+        (self.run)(opts, &mut report)?;
         report.elapsed_s = start.elapsed().as_secs_f64();
         report.write_markdown(&opts.out_dir)?;
         Ok(report)
@@ -76,64 +87,73 @@ const KERMORGANT14: &str = "O. Kermorgant, F. Chaumette, \"Dealing with constrai
 
 static SCENARIOS: &[Scenario] = &[
     Scenario {
-        name: "marchand1996-point",
+        name: marchand1996::POINT,
         version: 1,
+        title: "positioning with respect to a point (Table 1, Fig. 3–5)",
         paper: MARCHAND,
         summary: "gantry, 1 image point (2 DOF, 4 redundant) from Table 1's start: position spec., velocity spec., activation thresholds",
         run: marchand1996::point_scenario,
     },
     Scenario {
-        name: "marchand1996-object",
+        name: marchand1996::OBJECT,
         version: 1,
+        title: "joint limits and singularity avoidance (Table 2, Fig. 6–7)",
         paper: MARCHAND,
         summary: "gantry from Table 2's start (q5 = 90°): no avoidance stalls, thresholds + K/det converges",
         run: marchand1996::object_scenario,
     },
     Scenario {
-        name: "mansard2005-full-rank",
+        name: mansard2005::FULL_RANK,
         version: 1,
+        title: "full-rank main task near a joint limit (§V-A, Fig. 2–3)",
         paper: MANSARD,
         summary: "6-DOF IBVS near a joint limit: GPM ends in the limit, directional converges; rank of P_z",
         run: mansard2005::full_rank_scenario,
     },
     Scenario {
-        name: "mansard2005-occlusion",
+        name: mansard2005::OCCLUSION,
         version: 1,
+        title: "4-DOF task with an occluding object crossing (§V-B, Fig. 5–7)",
         paper: MANSARD,
         summary: "4-DOF task (centre, distance, rotation) with an occluder crossing: classical vs directional projector",
         run: mansard2005::occlusion_scenario,
     },
     Scenario {
-        name: "kermorgant2011-rotation",
+        name: kermorgant2011::ROTATION,
         version: 1,
+        title: "behaviour of joints and weights, 110° about the optical axis (§IV-A, Fig. 3)",
         paper: KERMORGANT11,
         summary: "gantry, 4-point IBVS, 110° about the optical axis: no avoidance, one limit, two limits",
         run: kermorgant2011::rotation_scenario,
     },
     Scenario {
-        name: "kermorgant2011-sweep",
+        name: kermorgant2011::SWEEP,
         version: 1,
+        title: "exhaustive runs from a space-filling set of initial positions (§IV-B)",
         paper: KERMORGANT11,
         summary: "space-filling set of 690 initial poses, strict avoidance: direct convergences, local minima, escapes",
         run: kermorgant2011::sweep_scenario,
     },
     Scenario {
-        name: "kermorgant2011-viper",
+        name: kermorgant2011::VIPER,
         version: 1,
+        title: "Viper s850: pure rotation and complex motion from unsafe joint positions (§V, Fig. 5–6)",
         paper: KERMORGANT11,
         summary: "Viper s850, 150° about z and a complex motion from unsafe joints, progress parameter",
         run: kermorgant2011::viper_scenario,
     },
     Scenario {
-        name: "kermorgant2014-wall",
+        name: kermorgant2014::WALL,
         version: 1,
+        title: "2-D Cartesian robot: minimal weight at a wall, oscillations in a corridor (Fig. 5, 9)",
         paper: KERMORGANT14,
         summary: "2-D Cartesian robot: wall and minimal weight (h_min = 1), corridor with and without the adaptive gain",
         run: kermorgant2014::wall_scenario,
     },
     Scenario {
-        name: "kermorgant2014-sweep",
+        name: kermorgant2014::SWEEP,
         version: 1,
+        title: "exhaustive servoings between pose pairs, with and without visibility constraints (§V-F)",
         paper: KERMORGANT14,
         summary: "PBVS + eye-in-hand / eye-to-hand visibility + joints (96 features) over 100 × 99 pose pairs",
         run: kermorgant2014::sweep_scenario,
@@ -162,4 +182,49 @@ pub fn names() -> String {
 /// Degrees → radians.
 pub(crate) fn deg(d: f64) -> f64 {
     d.to_radians()
+}
+
+// ---------------------------------------------- set-ups shared by papers ---
+
+/// The gantry (`kinematics::Gantry6`) at `q0` with its camera at the wrist
+/// centre (eMc = I), as Marchand 1996 and the Kermorgant papers mount it.
+pub(crate) fn gantry_plant(q0: &[f64]) -> PlantConfig {
+    let mut plant = PlantConfig {
+        robot: "gantry6".into(),
+        q0: Some(q0.to_vec()),
+        ..PlantConfig::default()
+    };
+    plant.camera.e_t_c_m = [0.0; 3];
+    plant.camera.e_thetau_c_rad = [0.0; 3];
+    plant
+}
+
+/// `plant` stepped every `period_s` instead of 1 ms (sweeps, the 2-D
+/// robot's iteration), its watchdog 2.5 periods so that no step trips it.
+pub(crate) fn with_period(mut plant: PlantConfig, period_s: f64) -> PlantConfig {
+    plant.period_s = period_s;
+    plant.watchdog_s = 2.5 * period_s;
+    plant
+}
+
+/// IBVS of the target's points, the desired pose `depth_m` straight ahead
+/// and facing the camera; every point required, no constraint rows.
+pub(crate) fn ibvs_task(e_m_c: Isometry3<f64>, depth_m: f64) -> TaskConfig {
+    TaskConfig {
+        kind: TaskKind::Ibvs,
+        e_m_c,
+        cd_m_o: twist::pose([0.0, 0.0, depth_m], [0.0; 3]),
+        min_visible_points: 0,
+        visibility_constraints: false,
+        eye_to_hand_constraints: false,
+    }
+}
+
+/// "converged" or "not converged": how the reports word a run's outcome.
+pub(crate) fn converged_text(converged: bool) -> &'static str {
+    if converged {
+        "converged"
+    } else {
+        "not converged"
+    }
 }

@@ -8,12 +8,23 @@
 use crate::report::Table;
 use crate::sim::{Sim, StepRow};
 
+/// Column names `<prefix>1` … `<prefix>n` (joints q1…, weights h1…).
+pub fn numbered(prefix: &str, n: usize) -> impl Iterator<Item = String> + '_ {
+    (1..=n).map(move |i| format!("{prefix}{i}"))
+}
+
+/// `t_s`, q1…qn, dq1…dqn: the first columns of every run's log.
+pub fn joint_columns(n: usize) -> Vec<String> {
+    let mut c = vec!["t_s".to_string()];
+    c.extend(numbered("q", n));
+    c.extend(numbered("dq", n));
+    c
+}
+
 /// Column names of the standard `Sim` log for n joints, k image points and
 /// w weights.
 pub fn sim_columns(n: usize, k: usize, w: usize) -> Vec<String> {
-    let mut c = vec!["t_s".to_string()];
-    c.extend((1..=n).map(|i| format!("q{i}")));
-    c.extend((1..=n).map(|i| format!("dq{i}")));
+    let mut c = joint_columns(n);
     for name in [
         "error_px",
         "error_norm",
@@ -30,8 +41,8 @@ pub fn sim_columns(n: usize, k: usize, w: usize) -> Vec<String> {
     ] {
         c.push(name.into());
     }
-    c.extend((1..=n).map(|i| format!("limit_distance{i}")));
-    c.extend((1..=w).map(|i| format!("h{i}")));
+    c.extend(numbered("limit_distance", n));
+    c.extend(numbered("h", w));
     for i in 1..=k {
         c.push(format!("u{i}"));
         c.push(format!("v{i}"));
