@@ -490,73 +490,18 @@ impl ControlLaw for FusionLaw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{ConstraintKind, Constraints, RobotState, Task};
+    use crate::control::test_input::{close, per_tick, OwnedInput, DIMS};
 
     /// Two joints with limits [−1, 1], J_s = I₂ (m = n = 2), joint features as
     /// constraints, eJe = I₂.
-    struct Planar {
-        e: Vec<f64>,
-        j: Mat<f64>,
-        j_desired: Mat<f64>,
-        q: Vec<f64>,
-        q_min: Vec<f64>,
-        q_max: Vec<f64>,
-        e_j_e: Mat<f64>,
-        kind: Vec<ConstraintKind>,
-        j_c: Mat<f64>,
-    }
-
-    impl Planar {
-        fn new(e: [f64; 2], q: [f64; 2]) -> Self {
-            Self {
-                e: e.to_vec(),
-                j: Mat::identity(2, 2),
-                j_desired: Mat::identity(2, 2),
-                q: q.to_vec(),
-                q_min: vec![-1.0; 2],
-                q_max: vec![1.0; 2],
-                e_j_e: Mat::identity(2, 2),
-                kind: vec![ConstraintKind::Joint; 2],
-                j_c: Mat::identity(2, 2),
-            }
-        }
-
-        fn input(&self) -> TickInput<'_> {
-            TickInput {
-                time_s: 0.0,
-                dt_s: 1e-3,
-                task: Task {
-                    e: &self.e,
-                    j: self.j.as_ref(),
-                    j_desired: self.j_desired.as_ref(),
-                    px_per_unit: f64::NAN,
-                },
-                robot: RobotState {
-                    q: &self.q,
-                    q_min: &self.q_min,
-                    q_max: &self.q_max,
-                    e_j_e: self.e_j_e.as_ref(),
-                },
-                constraints: Constraints {
-                    s: &self.q,
-                    lower: &self.q_min,
-                    upper: &self.q_max,
-                    kind: &self.kind,
-                    j: self.j_c.as_ref(),
-                },
-                occluder: None,
-            }
-        }
+    fn planar(e: [f64; 2], q: [f64; 2]) -> OwnedInput {
+        OwnedInput::identity(&e, &q, -1.0, 1.0).with_joint_constraints()
     }
 
     /// ρ = 0.2, ρ_a = 0.1 on [−1, 1]: q^{s+} = 0.6, q^{a+} = 0.8; λ = 0.5,
     /// no progress parameter, no escape.
     fn law(strategy: &str) -> FusionLaw {
-        let mut law = FusionLaw::new(Dims {
-            max_task: 8,
-            max_constraints: 8,
-            dof: 2,
-        });
+        let mut law = FusionLaw::new(DIMS);
         let p = law.params_mut();
         p.set("rho", 0.2).expect("in range");
         p.set("rho_a", 0.1).expect("in range");
@@ -566,17 +511,13 @@ mod tests {
         law
     }
 
-    fn close(a: f64, b: f64, tol: f64) -> bool {
-        (a - b).abs() <= tol
-    }
-
     #[test]
     fn equation_13_one_step_with_a_joint_in_its_activation_band_matches_the_hand_computation() {
         // q_1 = 0.7: μ = ½; main task e = (−0.1, 0) drives joint 1 up: q̇_s1 = 0.1, C1.
         // h_min = √(0.1 / (1 · 0.2)) = √0.5 (eq. 21); close-to: h_opt = 1.2 √0.5 (eq. 24);
         // h = 0.6 √0.5, g = 0.18; q̇ = −λ (JᵀH²J)⁻¹ JᵀH²e = −0.5 (−0.1 + 0.18·0.1)/1.18.
         let mut law = law("close");
-        let sc = Planar::new([-0.1, 0.0], [0.7, 0.0]);
+        let sc = planar([-0.1, 0.0], [0.7, 0.0]);
         let mut dq = [0.0; 2];
         let rep = law.compute(&sc.input(), &mut dq).expect("valid input");
         let t = law.joint_terms()[0];
@@ -610,7 +551,7 @@ mod tests {
     fn equation_21_minimal_weight_stops_the_joint_at_its_activation_bound() {
         // q_1 = q^{a+} = 0.8: μ = 1, h∞ = 0, strict h_opt = h_min: q̇_1 = 0 (eq. 20).
         let mut law = law("strict");
-        let sc = Planar::new([-0.1, 0.3], [0.8, 0.0]);
+        let sc = planar([-0.1, 0.3], [0.8, 0.0]);
         let mut dq = [0.0; 2];
         law.compute(&sc.input(), &mut dq).expect("valid input");
         assert!(
@@ -630,7 +571,7 @@ mod tests {
         // q_1 = 0.9: h∞ = (0.9 − 0.8)/(1 − 0.9) = 1 (eq. 26), h_opt = 2 h_min, g = 2;
         // q̇_1 = −0.5 (−0.1 + 2 · 0.3)/3.
         let mut law = law("strict");
-        let sc = Planar::new([-0.1, 0.0], [0.9, 0.0]);
+        let sc = planar([-0.1, 0.0], [0.9, 0.0]);
         let mut dq = [0.0; 2];
         law.compute(&sc.input(), &mut dq).expect("valid input");
         assert!(
@@ -647,7 +588,7 @@ mod tests {
         // e = (0.2, 0): the main task moves joint 1 away from its upper limit (C2).
         let mut close_law = law("close");
         let mut strict_law = law("strict");
-        let sc = Planar::new([0.2, 0.0], [0.7, 0.0]);
+        let sc = planar([0.2, 0.0], [0.7, 0.0]);
         let mut dq = [0.0; 2];
         close_law
             .compute(&sc.input(), &mut dq)
@@ -677,7 +618,7 @@ mod tests {
     #[test]
     fn lower_bounds_mirror_upper_bounds() {
         let mut law = law("close");
-        let sc = Planar::new([0.1, 0.0], [-0.7, 0.0]);
+        let sc = planar([0.1, 0.0], [-0.7, 0.0]);
         let mut dq = [0.0; 2];
         law.compute(&sc.input(), &mut dq).expect("valid input");
         let want = -(-0.5 * (-0.1 + 0.18 * 0.1) / 1.18);
@@ -700,7 +641,7 @@ mod tests {
             .expect("switch");
         law.params_mut().set("e_0", 0.2).expect("in range");
         law.params_mut().set("e_1", 0.4).expect("in range");
-        let sc = Planar::new([-0.1, 0.0], [0.9, 0.0]);
+        let sc = planar([-0.1, 0.0], [0.9, 0.0]);
         let mut dq = [0.0; 2];
         let rep = law.compute(&sc.input(), &mut dq).expect("valid input");
         assert_eq!(
@@ -714,7 +655,7 @@ mod tests {
             "plain main task −λ e_1, got {}",
             dq[0]
         );
-        let far = Planar::new([-0.3, 0.0], [0.9, 0.0]);
+        let far = planar([-0.3, 0.0], [0.9, 0.0]);
         law.compute(&far.input(), &mut dq).expect("valid input");
         let t = law.joint_terms()[0];
         assert!(
@@ -734,7 +675,7 @@ mod tests {
         law.params_mut()
             .set_choice("interaction", "mean")
             .expect("known choice");
-        let mut sc = Planar::new([0.2, 0.4], [0.0, 0.0]);
+        let mut sc = planar([0.2, 0.4], [0.0, 0.0]);
         sc.j_desired = Mat::from_fn(2, 2, |i, j| if i == j { 3.0 } else { 0.0 });
         let mut dq = [0.0; 2];
         law.compute(&sc.input(), &mut dq).expect("valid input");
@@ -768,18 +709,13 @@ mod tests {
         0.5 * (lo + hi)
     }
 
-    /// α⁺ and α⁻ over one tick of the scenes' dt = 1 ms (T = 10 ms).
-    fn per_tick(factor: f64) -> f64 {
-        factor.powf(1e-3 / ESCAPE_PERIOD_S)
-    }
-
     #[test]
     fn algorithm_1_raises_alpha_while_the_task_stalls_and_lowers_it_when_motion_resumes() {
         let mut law = law("close");
         law.params_mut().set_choice("escape", "on").expect("switch");
         let q_rest = close_to_rest_position();
         // Small error so the escape motion stays under v_0 = 1e-4 for a while.
-        let stuck = Planar::new([-2e-5, 0.0], [q_rest, 0.0]);
+        let stuck = planar([-2e-5, 0.0], [q_rest, 0.0]);
         let mut dq = [0.0; 2];
         let first = law.compute(&stuck.input(), &mut dq).expect("valid input");
         assert_eq!(first.alpha, 1.0, "α = 1 until a stall has been seen");
@@ -824,7 +760,7 @@ mod tests {
         );
         // Motion resumes: joints safe, large error. The last stuck tick
         // raised α once more, for the next tick.
-        let free = Planar::new([0.3, 0.3], [0.0, 0.0]);
+        let free = planar([0.3, 0.3], [0.0, 0.0]);
         let mut next = alpha * per_tick(DEFAULT_ALPHA_PLUS);
         for k in 1..=5 {
             let rep = law.compute(&free.input(), &mut dq).expect("valid input");
@@ -891,34 +827,34 @@ mod tests {
     fn bad_input_is_refused_without_a_command() {
         let mut law = law("strict");
         let mut dq = [7.0; 2];
-        let mut sc = Planar::new([0.1, 0.1], [0.0, 0.0]);
+        let mut sc = planar([0.1, 0.1], [0.0, 0.0]);
         sc.q_min[0] = f64::NAN;
         assert_eq!(
             law.compute(&sc.input(), &mut dq),
             Err(LawError::NonFinite),
             "non-finite limits"
         );
-        let mut sc = Planar::new([0.1, 0.1], [0.0, 0.0]);
+        let mut sc = planar([0.1, 0.1], [0.0, 0.0]);
         sc.q_min[1] = 1.0;
         assert_eq!(
             law.compute(&sc.input(), &mut dq),
             Err(LawError::Dimensions),
             "q_min ≥ q_max"
         );
-        let mut sc = Planar::new([0.1, 0.1], [0.0, 0.0]);
+        let mut sc = planar([0.1, 0.1], [0.0, 0.0]);
         sc.j_c[(0, 1)] = f64::INFINITY;
         assert_eq!(
             law.compute(&sc.input(), &mut dq),
             Err(LawError::NonFinite),
             "non-finite constraint Jacobian"
         );
-        let sc = Planar::new([0.1, f64::NAN], [0.0, 0.0]);
+        let sc = planar([0.1, f64::NAN], [0.0, 0.0]);
         assert_eq!(
             law.compute(&sc.input(), &mut dq),
             Err(LawError::NonFinite),
             "non-finite task error"
         );
-        let sc = Planar::new([0.1, 0.1], [0.0, 0.0]);
+        let sc = planar([0.1, 0.1], [0.0, 0.0]);
         assert_eq!(
             law.compute(&sc.input(), &mut dq[..1]),
             Err(LawError::Dimensions),

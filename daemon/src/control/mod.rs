@@ -32,6 +32,8 @@ pub mod linalg;
 pub mod params;
 pub mod registry;
 pub mod small_svd;
+#[cfg(test)]
+pub(crate) mod test_input;
 pub mod weighted;
 pub mod weights;
 

@@ -630,80 +630,23 @@ impl ControlLaw for WeightedLaw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{Constraints, RobotState, Task};
+    use crate::control::test_input::{close, per_tick, OwnedInput, DIMS};
 
-    /// An owned tick input.
-    struct Scene {
-        e: Vec<f64>,
-        j: Mat<f64>,
-        j_desired: Mat<f64>,
-        q: Vec<f64>,
-        q_min: Vec<f64>,
-        q_max: Vec<f64>,
-        e_j_e: Mat<f64>,
-        s: Vec<f64>,
-        lower: Vec<f64>,
-        upper: Vec<f64>,
-        kind: Vec<ConstraintKind>,
-        j_c: Mat<f64>,
-    }
-
-    impl Scene {
-        /// The 2-D Cartesian robot of 2014 §III-C4: J_x = I₂, one constraint d
-        /// with J_d = [1 0] on [0, 8] (middle d* = 4), robot at x0 = (0, 4).
-        fn cartesian(e_x: [f64; 2], d: f64, kind: ConstraintKind) -> Self {
-            Self {
-                e: e_x.to_vec(),
-                j: Mat::identity(2, 2),
-                j_desired: Mat::identity(2, 2),
-                q: vec![0.0, 4.0],
-                q_min: vec![-10.0; 2],
-                q_max: vec![10.0; 2],
-                e_j_e: Mat::identity(2, 2),
-                s: vec![d],
-                lower: vec![0.0],
-                upper: vec![8.0],
-                kind: vec![kind],
-                j_c: Mat::from_fn(1, 2, |_, k| if k == 0 { 1.0 } else { 0.0 }),
-            }
-        }
-
-        fn input(&self) -> TickInput<'_> {
-            TickInput {
-                time_s: 0.0,
-                dt_s: 1e-3,
-                task: Task {
-                    e: &self.e,
-                    j: self.j.as_ref(),
-                    j_desired: self.j_desired.as_ref(),
-                    px_per_unit: f64::NAN,
-                },
-                robot: RobotState {
-                    q: &self.q,
-                    q_min: &self.q_min,
-                    q_max: &self.q_max,
-                    e_j_e: self.e_j_e.as_ref(),
-                },
-                constraints: Constraints {
-                    s: &self.s,
-                    lower: &self.lower,
-                    upper: &self.upper,
-                    kind: &self.kind,
-                    j: self.j_c.as_ref(),
-                },
-                occluder: None,
-            }
-        }
+    /// The 2-D Cartesian robot of 2014 §III-C4: J_x = I₂, one constraint d
+    /// with J_d = [1 0] on [0, 8] (middle d* = 4), robot at x0 = (0, 4).
+    fn cartesian(e_x: [f64; 2], d: f64, kind: ConstraintKind) -> OwnedInput {
+        OwnedInput::identity(&e_x, &[0.0, 4.0], -10.0, 10.0).with_constraint(
+            kind,
+            d,
+            [0.0, 8.0],
+            &[1.0, 0.0],
+        )
     }
 
     /// Joint intervals with d^s = 3, d^a = 1 on [0, 8]; constant λ = 1, no
     /// progress parameter.
     fn law() -> WeightedLaw {
-        let mut law = WeightedLaw::new(Dims {
-            max_task: 8,
-            max_constraints: 8,
-            dof: 2,
-        });
+        let mut law = WeightedLaw::new(DIMS);
         let p = law.params_mut();
         p.set("rho_joint", 0.375).expect("in range");
         p.set("rho_a_joint", 0.125).expect("in range");
@@ -712,15 +655,11 @@ mod tests {
         law
     }
 
-    fn close(a: f64, b: f64, tol: f64) -> bool {
-        (a - b).abs() <= tol
-    }
-
     #[test]
     fn section_iii_c4_two_d_example_gives_h_min_one_and_weight_one_half() {
         // Desired x1 = (−2, 0): e_x = (2, 4), d = 2.
         let mut law = law();
-        let sc = Scene::cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
+        let sc = cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
         let mut dq = [0.0; 2];
         let rep = law.compute(&sc.input(), &mut dq).expect("valid input");
         let t = law.constraint_terms()[0];
@@ -738,7 +677,7 @@ mod tests {
         );
         assert_eq!(rep.active_constraints, 1, "one active constraint");
         // Desired x2 = (2, 0): e_x = (−2, 4), c = 2, self-avoidance.
-        let sc2 = Scene::cartesian([-2.0, 4.0], 2.0, ConstraintKind::Joint);
+        let sc2 = cartesian([-2.0, 4.0], 2.0, ConstraintKind::Joint);
         let rep2 = law.compute(&sc2.input(), &mut dq).expect("valid input");
         assert_eq!(law.constraint_terms()[0].h_min, 0.0, "C2: h_min = 0");
         assert_eq!(
@@ -758,7 +697,7 @@ mod tests {
         // H = Diag(1, 1, ½), J = [I₂; 1 0], e = (2, 4, −2):
         // JᵀH²J = diag(1.25, 1), JᵀH²e = (2 − 0.5, 4) → q̇ = −(1.2, 4).
         let mut law = law();
-        let sc = Scene::cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
+        let sc = cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
         let mut dq = [0.0; 2];
         let rep = law.compute(&sc.input(), &mut dq).expect("valid input");
         assert!(close(dq[0], -1.2, 1e-12), "q̇_x = −1.2, got {}", dq[0]);
@@ -776,7 +715,7 @@ mod tests {
     fn equation_40_the_minimal_weight_stops_the_feature_at_the_activation_bound() {
         // d = d^a = 1: μ = 1, h = h_min, ḋ = 0. e_d = −3, c = −2, h_min = √(2/3).
         let mut law = law();
-        let sc = Scene::cartesian([2.0, 4.0], 1.0, ConstraintKind::Joint);
+        let sc = cartesian([2.0, 4.0], 1.0, ConstraintKind::Joint);
         let mut dq = [0.0; 2];
         law.compute(&sc.input(), &mut dq).expect("valid input");
         assert!(
@@ -790,7 +729,7 @@ mod tests {
     fn section_iii_c5_minimal_weighting_adds_the_generic_weight_past_the_activation_bound() {
         // d = 0.5 < d^a = 1: μ = 1, h_min = √(2/3.5), generic from d^a: (1 − 0.5)/(0.5 − 0) = 1.
         let mut law = law();
-        let sc = Scene::cartesian([2.0, 4.0], 0.5, ConstraintKind::Joint);
+        let sc = cartesian([2.0, 4.0], 0.5, ConstraintKind::Joint);
         let mut dq = [0.0; 2];
         law.compute(&sc.input(), &mut dq).expect("valid input");
         let want = (2.0f64 / 3.5).sqrt() + 1.0;
@@ -811,7 +750,7 @@ mod tests {
         // ρ = 5 % on [0, 8]: s^{s−} = 0.4; d = 0.2 → h^c = (0.4 − 0.2)/(0.2 − 0) = 1, e_d = −3.8.
         // JᵀH²J = diag(2, 1), JᵀH²e = (2 − 3.8, 4) → q̇ = −(−0.9, 4).
         let mut law = law();
-        let sc = Scene::cartesian([2.0, 4.0], 0.2, ConstraintKind::ImageEyeInHand);
+        let sc = cartesian([2.0, 4.0], 0.2, ConstraintKind::ImageEyeInHand);
         let mut dq = [0.0; 2];
         law.compute(&sc.input(), &mut dq).expect("valid input");
         assert!(
@@ -828,7 +767,7 @@ mod tests {
             close(dq[0], 0.9, 1e-12) && close(dq[1], -4.0, 1e-12),
             "q̇ = (0.9, −4), got {dq:?}"
         );
-        let safe = Scene::cartesian([2.0, 4.0], 0.5, ConstraintKind::ImageEyeToHand);
+        let safe = cartesian([2.0, 4.0], 0.5, ConstraintKind::ImageEyeToHand);
         law.compute(&safe.input(), &mut dq).expect("valid input");
         assert_eq!(
             law.weights()[0],
@@ -843,7 +782,7 @@ mod tests {
         law.params_mut()
             .set_choice("gain", "adaptive")
             .expect("known choice");
-        let sc = Scene::cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
+        let sc = cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
         let mut dq = [0.0; 2];
         let rep = law.compute(&sc.input(), &mut dq).expect("valid input");
         // ‖H_c‖ = 0.5: λ = 0.9 exp(−0.5 · 0.5/0.9) + 0.1.
@@ -857,7 +796,7 @@ mod tests {
             close(dq[0], -1.2 * lambda, 1e-12) && close(dq[1], -4.0 * lambda, 1e-12),
             "q̇ = −λ (1.2, 4)"
         );
-        let free = Scene::cartesian([2.0, 4.0], 4.0, ConstraintKind::Joint);
+        let free = cartesian([2.0, 4.0], 4.0, ConstraintKind::Joint);
         let rep = law.compute(&free.input(), &mut dq).expect("valid input");
         assert_eq!(rep.lambda, 1.0, "no active constraint: λ = λ₀");
     }
@@ -871,10 +810,10 @@ mod tests {
         law.params_mut().set("e_0", 10.0).expect("in range");
         law.params_mut().set("e_1", 20.0).expect("in range");
         let mut dq = [0.0; 2];
-        let joint = Scene::cartesian([2.0, 4.0], 0.5, ConstraintKind::Joint);
+        let joint = cartesian([2.0, 4.0], 0.5, ConstraintKind::Joint);
         law.compute(&joint.input(), &mut dq).expect("valid input");
         assert_eq!(law.weights()[0], 0.0, "‖e_t‖ ≤ e_0: joint weights are 0");
-        let image = Scene::cartesian([2.0, 4.0], 0.2, ConstraintKind::ImageEyeInHand);
+        let image = cartesian([2.0, 4.0], 0.2, ConstraintKind::ImageEyeInHand);
         law.compute(&image.input(), &mut dq).expect("valid input");
         assert!(
             close(law.weights()[0], 1.0, 1e-12),
@@ -894,21 +833,13 @@ mod tests {
     /// The eye-in-hand feature d = 7.8 near its upper limit 8 (generic weight
     /// h^c = 1), with the task error e_x = (−α² h² e_d, 0) that puts the
     /// α-weighted law at rest: H²e ∈ Ker Jᵀ for Diag(α h, 1, 1).
-    fn stuck_at(alpha: f64) -> (Scene, f64) {
+    fn stuck_at(alpha: f64) -> (OwnedInput, f64) {
         let z = Zones::new(0.0, 8.0, DEFAULT_RHO_IMAGE, DEFAULT_RHO_A_IMAGE);
         let d = 7.8;
         let h = generic_weight(d, &z, DEFAULT_H_MAX);
         let e_d = d - 4.0;
         let e_x = -alpha * alpha * h * h * e_d;
-        (
-            Scene::cartesian([e_x, 0.0], d, ConstraintKind::ImageEyeInHand),
-            h,
-        )
-    }
-
-    /// α⁺ and α⁻ over one tick of the scenes' dt = 1 ms (T = 10 ms).
-    fn per_tick(factor: f64) -> f64 {
-        factor.powf(1e-3 / ESCAPE_PERIOD_S)
+        (cartesian([e_x, 0.0], d, ConstraintKind::ImageEyeInHand), h)
     }
 
     #[test]
@@ -946,7 +877,7 @@ mod tests {
         );
         // The last stuck tick raised α once more, for the next tick.
         let mut next = alpha * per_tick(DEFAULT_ALPHA_PLUS);
-        let moving = Scene::cartesian([0.5, 0.5], 4.0, ConstraintKind::ImageEyeInHand);
+        let moving = cartesian([0.5, 0.5], 4.0, ConstraintKind::ImageEyeInHand);
         for k in 1..=5 {
             let rep = law.compute(&moving.input(), &mut dq).expect("valid input");
             assert!(
@@ -1028,7 +959,7 @@ mod tests {
     fn alpha_stays_one_when_the_task_stalls_with_no_active_constraint() {
         // J_t = [1 0; 1 0], e_t = (1, −1): J_tᵀ e_t = 0, a task local minimum, d safe.
         let mut law = law();
-        let mut sc = Scene::cartesian([1.0, -1.0], 4.0, ConstraintKind::Joint);
+        let mut sc = cartesian([1.0, -1.0], 4.0, ConstraintKind::Joint);
         sc.j = Mat::from_fn(2, 2, |_, k| if k == 0 { 1.0 } else { 0.0 });
         let mut dq = [0.0; 2];
         for _ in 0..5 {
@@ -1077,7 +1008,7 @@ mod tests {
                     lcg(&mut st)
                 }
             });
-            let sc = Scene {
+            let sc = OwnedInput {
                 e: (0..m).map(|_| 0.1 * lcg(&mut st)).collect(),
                 j: Mat::from_fn(m, 6, |_, _| lcg(&mut st)),
                 j_desired: Mat::from_fn(m, 6, |_, _| lcg(&mut st)),
@@ -1113,35 +1044,35 @@ mod tests {
     fn bad_input_is_refused_without_a_command() {
         let mut law = law();
         let mut dq = [7.0; 2];
-        let mut sc = Scene::cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
+        let mut sc = cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
         sc.s[0] = f64::NAN;
         assert_eq!(
             law.compute(&sc.input(), &mut dq),
             Err(LawError::NonFinite),
             "non-finite constraint"
         );
-        let mut sc = Scene::cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
+        let mut sc = cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
         sc.lower[0] = 8.0;
         assert_eq!(
             law.compute(&sc.input(), &mut dq),
             Err(LawError::Dimensions),
             "empty interval"
         );
-        let mut sc = Scene::cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
+        let mut sc = cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
         sc.kind.clear();
         assert_eq!(
             law.compute(&sc.input(), &mut dq),
             Err(LawError::Dimensions),
             "kind slice too short"
         );
-        let mut sc = Scene::cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
+        let mut sc = cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
         sc.e_j_e = Mat::zeros(6, 3);
         assert_eq!(
             law.compute(&sc.input(), &mut dq),
             Err(LawError::Dimensions),
             "eJe with the wrong width"
         );
-        let sc = Scene::cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
+        let sc = cartesian([2.0, 4.0], 2.0, ConstraintKind::Joint);
         assert_eq!(
             law.compute(&sc.input(), &mut dq[..1]),
             Err(LawError::Dimensions),
