@@ -39,11 +39,11 @@ use faer::Mat;
 use super::linalg::DEFAULT_RCOND;
 use super::params::{ParamSpec, ParamTable};
 use super::weights::{
-    activation, adjugate, check_constraints, h_infinity, h_min_fusion, progress,
-    task_jacobian_into, ConstraintRows, Escape, EscapeGains, Side, StackedSolver, TaskRows, Zones,
-    ESCAPE_PERIOD_S, INTERACTION_CHOICES,
+    activation, adjugate, check_constraints, check_twist_jacobian, end_effector_speed, h_infinity,
+    h_min_fusion, progress, task_jacobian_into, ConstraintRows, Escape, EscapeGains, Side,
+    StackedSolver, TaskRows, Zones, INTERACTION_CHOICES,
 };
-use super::{check_input, mat_finite, norm, ControlLaw, Dims, LawError, TickInput, TickReport};
+use super::{check_input, norm, ControlLaw, Dims, LawError, TickInput, TickReport};
 
 /// Name as the client uses it.
 pub const NAME: &str = "fusion";
@@ -293,12 +293,7 @@ impl FusionLaw {
         let p = &self.params;
         let escape_on = p.choice(param::ESCAPE) == 1;
         if escape_on {
-            if robot.e_j_e.ncols() != n {
-                return Err(LawError::Dimensions);
-            }
-            if !mat_finite(robot.e_j_e) {
-                return Err(LawError::NonFinite);
-            }
+            check_twist_jacobian(robot.e_j_e, n)?;
         }
         let lambda = p.get(param::LAMBDA);
         let (rho, rho_a) = (p.get(param::RHO), p.get(param::RHO_A));
@@ -396,12 +391,7 @@ impl FusionLaw {
 
         // Algorithm 1: the law is applied with α H̃, α from the previous
         // ticks (1 without escape).
-        let alpha = if escape_on {
-            self.escape.alpha()
-        } else {
-            self.escape.reset();
-            1.0
-        };
+        let alpha = self.escape.current(escape_on);
         for i in 0..n {
             self.h[i] = escape_weight(alpha, &self.terms[i], h_max);
         }
@@ -425,17 +415,13 @@ impl FusionLaw {
         if escape_on {
             // Stalled when ‖v_e‖ < v_0 while H̃ ≠ 0, v_e = eJe q̇ of the
             // command just computed (the velocity the robot is about to have).
-            let e_j_e = robot.e_j_e;
-            let v_sq: f64 = (0..e_j_e.nrows())
-                .map(|r| (0..n).map(|k| e_j_e[(r, k)] * dq[k]).sum::<f64>().powi(2))
-                .sum();
-            let stalled = any_active && v_sq.sqrt() < p.get(param::V_0);
-            let gains = EscapeGains {
-                alpha_plus: p.get(param::ALPHA_PLUS),
-                alpha_minus: p.get(param::ALPHA_MINUS),
-                alpha_max: p.get(param::ALPHA_MAX),
-                period_s: ESCAPE_PERIOD_S,
-            };
+            let stalled =
+                any_active && end_effector_speed(robot.e_j_e, &dq[..n]) < p.get(param::V_0);
+            let gains = EscapeGains::per_reference_period(
+                p.get(param::ALPHA_PLUS),
+                p.get(param::ALPHA_MINUS),
+                p.get(param::ALPHA_MAX),
+            );
             // α for the next tick.
             self.escape.update(stalled, input.dt_s, &gains);
         }

@@ -48,7 +48,7 @@
 //!   listing's test): α scales nothing else, and must not grow while no
 //!   constraint is active.
 //! - α⁺ and α⁻ are per reference iteration of T = 10 ms
-//!   ([`ESCAPE_PERIOD_S`]), scaled to the tick period dt of the input, so the
+//!   ([`ESCAPE_PERIOD_S`](super::weights::ESCAPE_PERIOD_S)), scaled to the tick period dt of the input, so the
 //!   escape runs at the same pace at 1 kHz and at 100 Hz.
 //! - Weights are saturated at `h_max`, α at `alpha_max`, so HJ stays finite.
 
@@ -57,14 +57,11 @@ use faer::Mat;
 use super::linalg::DEFAULT_RCOND;
 use super::params::{ParamSpec, ParamTable};
 use super::weights::{
-    activation, adaptive_gain, adjugate, check_constraints, generic_weight, h_infinity,
-    h_min_weighted, progress, task_jacobian_into, ConstraintRows, Escape, EscapeGains, Side,
-    StackedSolver, TaskRows, Zones, ESCAPE_PERIOD_S, INTERACTION_CHOICES,
+    activation, adaptive_gain, adjugate, check_constraints, check_twist_jacobian,
+    end_effector_speed, generic_weight, h_infinity, h_min_weighted, progress, task_jacobian_into,
+    ConstraintRows, Escape, EscapeGains, Side, StackedSolver, TaskRows, Zones, INTERACTION_CHOICES,
 };
-use super::{
-    check_input, mat_finite, norm, ConstraintKind, ControlLaw, Dims, LawError, TickInput,
-    TickReport,
-};
+use super::{check_input, norm, ConstraintKind, ControlLaw, Dims, LawError, TickInput, TickReport};
 
 /// Name as the client uses it.
 pub const NAME: &str = "weighted";
@@ -93,7 +90,7 @@ pub const DEFAULT_H_MAX: f64 = 100.0;
 /// e_0, e_1 of eq. (49), in task-error units.
 pub const DEFAULT_E_0: f64 = 0.005;
 pub const DEFAULT_E_1: f64 = 0.05;
-/// α⁺ = 1.05, α⁻ = 0.99 (§IV-A), per [`ESCAPE_PERIOD_S`] = 10 ms.
+/// α⁺ = 1.05, α⁻ = 0.99 (§IV-A), per [`ESCAPE_PERIOD_S`](super::weights::ESCAPE_PERIOD_S) = 10 ms.
 pub const DEFAULT_ALPHA_PLUS: f64 = 1.05;
 pub const DEFAULT_ALPHA_MINUS: f64 = 0.99;
 /// v_ε (m/s and rad/s) and e_ε (task units) of eq. (46). α grows only while
@@ -448,12 +445,7 @@ impl WeightedLaw {
         let escape_on = self.params.choice(param::ESCAPE) == 1;
         let e_j_e = input.robot.e_j_e;
         if escape_on {
-            if e_j_e.ncols() != n {
-                return Err(LawError::Dimensions);
-            }
-            if !mat_finite(e_j_e) {
-                return Err(LawError::NonFinite);
-            }
+            check_twist_jacobian(e_j_e, n)?;
         }
         let h_max = self.params.get(param::H_MAX);
         let h_t = self.params.get(param::H_T);
@@ -538,12 +530,7 @@ impl WeightedLaw {
 
         // Algorithm 1: the law is applied with Diag(α H_c, H_t), α from the
         // previous ticks (1 without escape).
-        let alpha = if escape_on {
-            self.escape.alpha()
-        } else {
-            self.escape.reset();
-            1.0
-        };
+        let alpha = self.escape.current(escape_on);
         for i in 0..p {
             self.h[i] = (alpha * self.h_base[i]).min(h_max);
         }
@@ -565,10 +552,6 @@ impl WeightedLaw {
             *d = -lambda * x;
         }
         if escape_on {
-            // v_e = eJe q̇ of the command just computed, with the α in effect.
-            let v_sq: f64 = (0..e_j_e.nrows())
-                .map(|r| (0..n).map(|k| e_j_e[(r, k)] * dq[k]).sum::<f64>().powi(2))
-                .sum();
             // ‖H(s − s*)‖ over the task and constraint rows, with the optimal
             // weights (α = 1) as in the listing.
             let he_sq = h_t2 * e_norm * e_norm
@@ -580,15 +563,15 @@ impl WeightedLaw {
             let any_active = self.h_base[..p].iter().any(|&h| h > 0.0);
             // Local minimum, eq. (46), with some constraint active (H_c ≠ 0, as
             // in the 2011 listing: α only scales H_c, so it has nothing to do otherwise).
+            // v_e = eJe q̇ of the command just computed, with the α in effect.
             let stalled = any_active
-                && v_sq.sqrt() < self.params.get(param::V_EPSILON)
+                && end_effector_speed(e_j_e, &dq[..n]) < self.params.get(param::V_EPSILON)
                 && he_sq.sqrt() > self.params.get(param::E_EPSILON);
-            let gains = EscapeGains {
-                alpha_plus: self.params.get(param::ALPHA_PLUS),
-                alpha_minus: self.params.get(param::ALPHA_MINUS),
-                alpha_max: self.params.get(param::ALPHA_MAX),
-                period_s: ESCAPE_PERIOD_S,
-            };
+            let gains = EscapeGains::per_reference_period(
+                self.params.get(param::ALPHA_PLUS),
+                self.params.get(param::ALPHA_MINUS),
+                self.params.get(param::ALPHA_MAX),
+            );
             // α for the next tick.
             self.escape.update(stalled, input.dt_s, &gains);
         }

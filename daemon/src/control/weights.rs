@@ -304,6 +304,40 @@ pub struct EscapeGains {
     pub period_s: f64,
 }
 
+impl EscapeGains {
+    /// α⁺, α⁻ and the saturation of α, per [`ESCAPE_PERIOD_S`].
+    pub fn per_reference_period(alpha_plus: f64, alpha_minus: f64, alpha_max: f64) -> Self {
+        Self {
+            alpha_plus,
+            alpha_minus,
+            alpha_max,
+            period_s: ESCAPE_PERIOD_S,
+        }
+    }
+}
+
+/// Checks the eJe that Algorithm 1 measures the end-effector velocity with:
+/// 6 × n and finite.
+pub fn check_twist_jacobian(e_j_e: MatRef<'_, f64>, n: usize) -> Result<(), LawError> {
+    if e_j_e.ncols() != n {
+        return Err(LawError::Dimensions);
+    }
+    if !mat_finite(e_j_e) {
+        return Err(LawError::NonFinite);
+    }
+    Ok(())
+}
+
+/// ‖v_e‖ = ‖eJe q̇‖ of a joint velocity: the speed eq. (46) of the 2014
+/// paper (v_0 in the 2011 listing) compares with its threshold.
+pub fn end_effector_speed(e_j_e: MatRef<'_, f64>, dq: &[f64]) -> f64 {
+    let n = e_j_e.ncols().min(dq.len());
+    (0..e_j_e.nrows())
+        .map(|r| (0..n).map(|k| e_j_e[(r, k)] * dq[k]).sum::<f64>().powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
 /// The escape factor α of Algorithm 1, which multiplies the constraint
 /// weights. α = 1 until a local minimum is detected.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -326,6 +360,15 @@ impl Escape {
     }
 
     pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+
+    /// The α to apply this tick: the one left by the previous ticks while
+    /// the escape is `on`; with it off, α is forgotten and 1.
+    pub fn current(&mut self, on: bool) -> f64 {
+        if !on {
+            self.reset();
+        }
         self.alpha
     }
 
