@@ -12,7 +12,7 @@ Examples:
   servoctl gain 0.8
   servoctl target --translation 0 0 0.5 --thetau-deg 0 0 10
   servoctl params fusion
-  servoctl set fusion.h_min 0.05
+  servoctl set fusion.rho 0.15
   servoctl watch --rate 2
   servoctl demo --scheme weighted --json
   servoctl --remote tcp/robot.lan:7447 status
@@ -95,7 +95,7 @@ pub enum Command {
         after_help = "Examples:\n  servoctl set classic.lambda 0.7\n  servoctl set classic.interaction desired"
     )]
     Set {
-        /// Parameter as scheme.param, e.g. fusion.h_min.
+        /// Parameter as scheme.param, e.g. fusion.rho.
         param: String,
         /// A number (in the parameter's unit) or the name of a choice.
         #[arg(allow_hyphen_values = true)]
