@@ -14,6 +14,7 @@ use crate::output::DemoSummary;
 use crate::rpc::{self, ControlClient, NotRunning, Refused, Session};
 use crate::telemetry::{self, Reader};
 use anyhow::{anyhow, Context, Result};
+use realtime::clock::now_ns;
 use shm_types::{ControlRequest, FixedText, PlantRequestCode, PlantState, RequestCode, Telemetry};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -163,8 +164,6 @@ impl ConvergenceDetector {
         (stamp_ns.saturating_sub(since) >= self.settle_ns).then_some(since)
     }
 }
-
-use realtime::clock::now_ns as monotonic_ns;
 
 /// Polls `Status` until the daemon answers (children checked meanwhile).
 fn wait_for_daemon(control: &ControlClient, children: &mut Children, ns: &str) -> Result<()> {
@@ -404,7 +403,7 @@ fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSu
     control.request(target)?;
     let mut switch = ControlRequest::new(RequestCode::Switch);
     switch.name = FixedText::new(&plan.scheme);
-    let switch_ns = monotonic_ns();
+    let switch_ns = now_ns();
     let servo_started = Instant::now();
     let applied_tick = control.request(switch)?.applied_tick;
     eprintln!(

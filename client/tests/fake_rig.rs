@@ -14,6 +14,7 @@
 
 use anyhow::{anyhow, Result};
 use iceoryx2::prelude::*;
+use realtime::clock::now_ns;
 use shm_types::{
     ControlRequest, ControlResponse, FixedText, JointState, ParamInfo, PlantRequest,
     PlantRequestCode, PlantResponse, PlantState, RequestCode, ResponseCode, StatusSnapshot,
@@ -29,8 +30,6 @@ static STOP: AtomicBool = AtomicBool::new(false);
 const SCHEMES: [&str; 3] = ["hold", "classic", "gpm"];
 const INITIAL_ERROR_PX: f64 = 40.0;
 const PERIOD: Duration = Duration::from_millis(1);
-
-use realtime::clock::now_ns as monotonic_ns;
 
 fn namespace_arg() -> Result<String> {
     let args: Vec<String> = std::env::args().collect();
@@ -133,7 +132,7 @@ impl FakeDaemon {
                     error_px: self.error_px,
                     error_norm: self.error_px / 800.0,
                     period_ns: 1_000_000,
-                    uptime_ns: monotonic_ns() - self.started_ns,
+                    uptime_ns: now_ns() - self.started_ns,
                     pid: std::process::id(),
                     rt_requested: 0b111,
                     rt_granted: 0b010,
@@ -245,7 +244,7 @@ fn fake_servod() -> Result<()> {
         target: [0.0; 6],
         ticks: 0,
         stuck,
-        started_ns: monotonic_ns(),
+        started_ns: now_ns(),
     };
     println!("fake servod on {ns}");
     while !STOP.load(Ordering::Relaxed) {
@@ -260,7 +259,7 @@ fn fake_servod() -> Result<()> {
         let t = Telemetry {
             seq: d.ticks,
             tick: d.ticks,
-            stamp_ns: monotonic_ns(),
+            stamp_ns: now_ns(),
             scheme: FixedText::new(&d.scheme),
             error_px: d.error_px,
             error_norm: d.error_px / 800.0,
@@ -327,7 +326,7 @@ fn fake_plant() -> Result<()> {
             active.send_copy(response).map_err(|e| anyhow!("{e:?}"))?;
         }
         state.seq += 1;
-        state.stamp_ns = monotonic_ns();
+        state.stamp_ns = now_ns();
         publisher.send_copy(state).map_err(|e| anyhow!("{e:?}"))?;
         std::thread::sleep(PERIOD);
     }

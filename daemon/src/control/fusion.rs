@@ -700,7 +700,7 @@ mod tests {
         let mut law = law("close");
         law.params_mut().set_choice("escape", "on").expect("switch");
         let q_rest = close_to_rest_position();
-        // Small error so the escape motion stays under v_0 = 1e-4 for a while.
+        // Small error so the escape motion stays under v_0 for a while.
         let stuck = planar([-2e-5, 0.0], [q_rest, 0.0]);
         let mut dq = [0.0; 2];
         let first = law.compute(&stuck.input(), &mut dq).expect("valid input");
