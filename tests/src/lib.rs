@@ -334,14 +334,7 @@ pub fn plant_request(ns: &str, req: shm_types::PlantRequest) -> shm_types::Plant
 
 /// Asks the plant to inject a fault for `duration_s`.
 pub fn inject_fault(ns: &str, fault: shm_types::PlantFault, duration_s: f64) {
-    let req = shm_types::PlantRequest {
-        code: shm_types::PlantRequestCode::InjectFault.code(),
-        fault: fault.code(),
-        duration_s,
-        ..Default::default()
-    };
-    let r = plant_request(ns, req);
-    assert_eq!(r.code, 0, "fault injection refused: {}", r.message);
+    inject_fault_answered(ns, fault, duration_s);
 }
 
 /// [`inject_fault`], returning the plant's answer: its `joint_state` is the
