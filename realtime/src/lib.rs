@@ -6,7 +6,10 @@
 //!   wire) and sleeps to absolute deadlines, so work time never pushes the
 //!   next tick back;
 //! - [`options`]: SCHED_FIFO priority, CPU affinity, locked and pre-faulted
-//!   memory — each one the system refuses degrades to a warning.
+//!   memory — each one the system refuses degrades to a warning;
+//! - [`stats`]: the HDR histogram every latency is recorded in, and its
+//!   percentile summary.
 
 pub mod clock;
 pub mod options;
+pub mod stats;

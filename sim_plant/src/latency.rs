@@ -10,20 +10,7 @@
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 
-/// Highest latency tracked, ns (larger values are clamped to it).
-pub const HIGHEST_NS: u64 = 60_000_000_000;
-/// Significant decimal digits kept by the histogram.
-pub const SIGNIFICANT_DIGITS: u8 = 3;
-
-/// A new empty HDR histogram with the plant's bounds (1 ns .. 60 s, 3 digits).
-pub fn new_histogram() -> Histogram<u64> {
-    // The bounds are constants that satisfy hdrhistogram's preconditions
-    // (low ≥ 1, high ≥ 2·low, digits ≤ 5), so construction cannot fail.
-    match Histogram::new_with_bounds(1, HIGHEST_NS, SIGNIFICANT_DIGITS) {
-        Ok(h) => h,
-        Err(e) => unreachable!("constant histogram bounds rejected: {e:?}"),
-    }
-}
+pub use realtime::stats::{new_histogram, HIGHEST_NS, SIGNIFICANT_DIGITS};
 
 /// Summary of recorded latencies, µs (NaN when empty).
 #[derive(Debug, Clone, Copy, PartialEq)]

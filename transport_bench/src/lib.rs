@@ -70,13 +70,7 @@ pub trait Responder {
 
 pub use realtime::clock::{now_ns, sleep_until};
 
-/// A new histogram: 1 ns .. 60 s, 3 significant digits.
-pub fn histogram() -> Histogram<u64> {
-    match Histogram::new_with_bounds(1, 60_000_000_000, 3) {
-        Ok(h) => h,
-        Err(e) => unreachable!("constant histogram bounds rejected: {e:?}"),
-    }
-}
+pub use realtime::stats::{new_histogram as histogram, Distribution};
 
 /// What one run of the initiator measured.
 pub struct Measured {
@@ -220,36 +214,6 @@ pub fn run_initiator(i: &mut dyn Initiator, pace: Pace, duration: Duration) -> R
     stamp(&mut joint, &mut sensor, STOP_SEQ);
     i.send(&joint, &sensor)?;
     Ok(out)
-}
-
-/// Summary of a distribution, ns.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Distribution {
-    pub count: u64,
-    pub mean_ns: f64,
-    pub min_ns: u64,
-    pub p50_ns: u64,
-    pub p90_ns: u64,
-    pub p99_ns: u64,
-    pub p99_9_ns: u64,
-    pub max_ns: u64,
-}
-
-impl Distribution {
-    pub fn of(h: &Histogram<u64>) -> Self {
-        let empty = h.is_empty();
-        let q = |p: f64| if empty { 0 } else { h.value_at_quantile(p) };
-        Self {
-            count: h.len(),
-            mean_ns: if empty { 0.0 } else { h.mean() },
-            min_ns: if empty { 0 } else { h.min() },
-            p50_ns: q(0.5),
-            p90_ns: q(0.9),
-            p99_ns: q(0.99),
-            p99_9_ns: q(0.999),
-            max_ns: if empty { 0 } else { h.max() },
-        }
-    }
 }
 
 #[cfg(test)]

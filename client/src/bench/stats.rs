@@ -4,7 +4,6 @@
 
 use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
-use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
 
@@ -13,56 +12,7 @@ pub fn histogram() -> Histogram<u64> {
     sim_plant::latency::new_histogram()
 }
 
-/// Summary of one distribution, ns. All zero when `count` is 0.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Distribution {
-    pub count: u64,
-    pub mean_ns: f64,
-    pub min_ns: u64,
-    pub p50_ns: u64,
-    pub p90_ns: u64,
-    pub p99_ns: u64,
-    pub p99_9_ns: u64,
-    pub max_ns: u64,
-}
-
-impl Distribution {
-    pub fn of(h: &Histogram<u64>) -> Self {
-        if h.is_empty() {
-            return Self {
-                count: 0,
-                mean_ns: 0.0,
-                min_ns: 0,
-                p50_ns: 0,
-                p90_ns: 0,
-                p99_ns: 0,
-                p99_9_ns: 0,
-                max_ns: 0,
-            };
-        }
-        Self {
-            count: h.len(),
-            mean_ns: h.mean(),
-            min_ns: h.min(),
-            p50_ns: h.value_at_quantile(0.5),
-            p90_ns: h.value_at_quantile(0.9),
-            p99_ns: h.value_at_quantile(0.99),
-            p99_9_ns: h.value_at_quantile(0.999),
-            max_ns: h.max(),
-        }
-    }
-
-    /// The five reported quantiles in order (p50, p90, p99, p99.9, max).
-    pub fn quantiles(&self) -> [u64; 5] {
-        [
-            self.p50_ns,
-            self.p90_ns,
-            self.p99_ns,
-            self.p99_9_ns,
-            self.max_ns,
-        ]
-    }
-}
+pub use realtime::stats::Distribution;
 
 /// `a / b`, `None` when `b` is zero (or either is empty).
 pub fn ratio(a: u64, b: u64) -> Option<f64> {
@@ -135,35 +85,6 @@ pub fn write_csv(dir: &Path, hists: &[Named<'_>]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_summary_has_ordered_quantiles_and_the_exact_count() {
-        let mut h = histogram();
-        for v in 1..=10_000u64 {
-            h.record(v * 100).expect("in range");
-        }
-        let d = Distribution::of(&h);
-        assert_eq!(d.count, 10_000, "every value counted");
-        let q = d.quantiles();
-        assert!(q.windows(2).all(|w| w[0] <= w[1]), "ordered: {q:?}");
-        assert!(
-            (d.p50_ns as f64 - 500_000.0).abs() < 500.0,
-            "median ≈ 500 µs, got {}",
-            d.p50_ns
-        );
-        assert!(
-            (d.p99_ns as f64 - 990_000.0).abs() < 1_000.0,
-            "p99 ≈ 990 µs, got {}",
-            d.p99_ns
-        );
-    }
-
-    #[test]
-    fn an_empty_distribution_is_all_zero() {
-        let d = Distribution::of(&histogram());
-        assert_eq!(d.count, 0, "nothing recorded");
-        assert_eq!(d.quantiles(), [0; 5], "no quantiles");
-    }
 
     #[test]
     fn a_ratio_by_zero_is_none() {
