@@ -60,6 +60,25 @@ impl WaitStrategy {
     }
 }
 
+/// Waits up to `timeout` for `fd` to become readable (`ppoll`; a signal
+/// ends the wait early). Returns false on a `ppoll` error, so the caller can
+/// fall back to sleeping. The event sockets of
+/// iceoryx2 listeners are waited on this way: their own `timed_wait` sleeps
+/// in ~10 ms steps on this machine.
+pub fn wait_readable(fd: i32, timeout: core::time::Duration) -> bool {
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ts = libc::timespec {
+        tv_sec: timeout.as_secs() as libc::time_t,
+        tv_nsec: timeout.subsec_nanos() as libc::c_long,
+    };
+    // SAFETY: one valid pollfd, a valid timeout, no signal mask change.
+    unsafe { libc::ppoll(&mut pfd, 1, &ts, core::ptr::null()) >= 0 }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -76,5 +95,27 @@ mod tests {
         let deadline = now_ns() + 2_000_000;
         let woke = WaitStrategy::SleepThenSpin { spin_ns: 500_000 }.wait(deadline);
         assert!(woke >= deadline, "spun out before the deadline");
+    }
+
+    #[test]
+    fn wait_readable_returns_at_once_on_data_and_after_the_timeout_without() {
+        let mut fds = [0i32; 2];
+        // SAFETY: fds has room for the two descriptors pipe(2) writes.
+        assert_eq!(unsafe { libc::pipe(fds.as_mut_ptr()) }, 0, "pipe");
+        let timeout = core::time::Duration::from_millis(20);
+        let t0 = now_ns();
+        assert!(wait_readable(fds[0], timeout), "an empty pipe is no error");
+        let waited = now_ns() - t0;
+        assert!(waited >= 19_000_000, "waited the timeout: {waited} ns");
+        // SAFETY: writes one byte from a valid buffer to the pipe's write end.
+        assert_eq!(unsafe { libc::write(fds[1], [1u8].as_ptr().cast(), 1) }, 1);
+        let t1 = now_ns();
+        assert!(wait_readable(fds[0], core::time::Duration::from_secs(5)));
+        assert!(now_ns() - t1 < 1_000_000_000, "data wakes it at once");
+        // SAFETY: closes the two descriptors pipe(2) opened.
+        unsafe {
+            libc::close(fds[0]);
+            libc::close(fds[1]);
+        }
     }
 }

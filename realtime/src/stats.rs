@@ -72,6 +72,16 @@ impl Distribution {
     }
 }
 
+/// A duration in ns as µs for a table: one decimal below 100 µs, none above.
+pub fn format_us(ns: u64) -> String {
+    let v = ns as f64 / 1e3;
+    if v >= 100.0 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.1}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -282,18 +282,7 @@ impl PlantIo {
     pub fn wait_for_command_event(&mut self, timeout: Duration) {
         // SAFETY: the descriptor belongs to the listener, which outlives this call.
         let fd = unsafe { self.command_listener.file_descriptor().native_handle() };
-        let mut pfd = libc::pollfd {
-            fd,
-            events: libc::POLLIN,
-            revents: 0,
-        };
-        let ts = libc::timespec {
-            tv_sec: timeout.as_secs() as libc::time_t,
-            tv_nsec: timeout.subsec_nanos() as libc::c_long,
-        };
-        // SAFETY: one valid pollfd, a valid timeout, no signal mask.
-        let rc = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
-        if rc < 0 {
+        if !realtime::clock::wait_readable(fd, timeout) {
             std::thread::sleep(timeout);
         }
         if self.command_listener.try_wait(|_| {}).is_err() {

@@ -103,17 +103,7 @@ fn listener(node: &Node<Ipc>, name: &ServiceName) -> Result<Listener<Ipc>> {
 fn wait_event(listener: &Listener<Ipc>, timeout: Duration) -> Result<()> {
     // SAFETY: the descriptor belongs to the listener, which outlives this call.
     let fd = unsafe { listener.file_descriptor().native_handle() };
-    let mut pfd = libc::pollfd {
-        fd,
-        events: libc::POLLIN,
-        revents: 0,
-    };
-    let ts = libc::timespec {
-        tv_sec: timeout.as_secs() as libc::time_t,
-        tv_nsec: timeout.subsec_nanos() as libc::c_long,
-    };
-    // SAFETY: one valid pollfd, a valid timeout, no signal mask change.
-    unsafe { libc::ppoll(&mut pfd, 1, &ts, core::ptr::null()) };
+    realtime::clock::wait_readable(fd, timeout);
     listener
         .try_wait(|_| {})
         .map(|_| ())

@@ -8,6 +8,7 @@
 
 use anyhow::{anyhow, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
+use realtime::stats::format_us as us;
 use serde::Serialize;
 use std::io::Write;
 use std::os::unix::process::CommandExt;
@@ -404,15 +405,6 @@ fn run(args: &Args) -> Result<Report> {
         ratios,
         warnings,
     })
-}
-
-fn us(ns: u64) -> String {
-    let v = ns as f64 / 1e3;
-    if v >= 100.0 {
-        format!("{v:.0}")
-    } else {
-        format!("{v:.1}")
-    }
 }
 
 fn text(r: &Report) -> String {

@@ -5,6 +5,7 @@
 use super::machine::{Machine, RtState};
 use super::stats::Distribution;
 use super::svd::SvdReport;
+use realtime::stats::format_us as us;
 use serde::Serialize;
 use std::fmt::Write;
 
@@ -145,15 +146,6 @@ pub struct PlantFigures {
 /// Rounds to 3 decimals (the rate is reported in mHz resolution).
 pub fn round3(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
-}
-
-fn us(ns: u64) -> String {
-    let v = ns as f64 / 1e3;
-    if v >= 100.0 {
-        format!("{v:.0}")
-    } else {
-        format!("{v:.1}")
-    }
 }
 
 fn ratio_text(r: Option<f64>) -> String {
