@@ -6,6 +6,8 @@
 //! - `cartesian2d`: the 2-D Cartesian robot of Kermorgant 2014.
 //! - `camera`: pinhole camera, perspective projection, intrinsics.
 //! - `interaction`: interaction matrices (image point, PBVS t + θu).
+//! - `urdf`: any serial arm from its URDF, between a base and a tip link.
+//! - `spec`: `RobotSpec`, a built-in model's name or `urdf:FILE`.
 //! - `twist`: velocity twist transforms (cVe), pose helpers (θu ↔ R, Rxyz)
 //!   and the exponential map (integrating a twist).
 //!
@@ -20,13 +22,17 @@ pub mod cartesian2d;
 pub mod gantry;
 pub mod interaction;
 pub mod robot;
+pub mod spec;
 pub mod twist;
+pub mod urdf;
 pub mod viper850;
 
 pub use camera::{Camera, ProjectedPoint};
 pub use cartesian2d::Cartesian2d;
 pub use gantry::Gantry6;
 pub use robot::{by_name, camera_jacobian, f_m_c, JointKind, Robot, MAX_DOF, ROBOT_NAMES};
+pub use spec::{RobotSpec, RobotSpecError};
+pub use urdf::{UrdfError, UrdfRobot};
 pub use viper850::Viper850;
 
 pub use nalgebra;
