@@ -2,6 +2,7 @@
 //! limits and joint kinds read from good ones; robot spec strings.
 
 use kinematics::{JointKind, Robot, RobotSpec, RobotSpecError, UrdfError, UrdfRobot, MAX_DOF};
+use proptest::prelude::*;
 use std::f64::consts::PI;
 
 /// A URDF of `joints` (each a full `<joint>` element) over links l0..l{n}.
@@ -126,16 +127,30 @@ fn continuous_joints_get_two_turns_of_range_and_the_file_velocity() {
 #[test]
 fn unparsable_xml_is_a_parse_error() {
     let err = load_err("<robot name=\"x\"><link name=\"a\"></robot>", "a", "a");
-    assert!(matches!(err, UrdfError::Parse(_)), "got {err:?}");
+    assert!(matches!(err, UrdfError::Parse { .. }), "got {err:?}");
     let err = load_err("not xml at all", "a", "b");
-    assert!(matches!(err, UrdfError::Parse(_)), "got {err:?}");
+    assert!(matches!(err, UrdfError::Parse { .. }), "got {err:?}");
 }
 
 #[test]
 fn an_origin_without_three_numbers_is_a_parse_error() {
-    let xml = serial(1).replace("xyz=\"0 0 0.1\"", "xyz=\"0 0.1\"");
-    let err = load_err(&xml, "l0", "l1");
-    assert!(matches!(err, UrdfError::Parse(_)), "got {err:?}");
+    let xml = serial(2).replacen("xyz=\"0 0 0.1\"", "xyz=\"0 0.1\"", 2);
+    let xml = xml.replacen("xyz=\"0 0.1\"", "xyz=\"0 0 0.1\"", 1);
+    let err = load_err(&xml, "l0", "l2");
+    assert!(matches!(err, UrdfError::Parse { .. }), "got {err:?}");
+    assert_says(&err, &["in joint `j2`", "expected 3"]);
+}
+
+#[test]
+fn a_limit_without_velocity_is_a_parse_error_naming_the_joint() {
+    let xml = serial(3).replacen(" velocity=\"2\"", "", 3).replacen(
+        "<limit lower",
+        "<limit velocity=\"2\" lower",
+        2,
+    );
+    let err = load_err(&xml, "l0", "l3");
+    assert!(matches!(err, UrdfError::Parse { .. }), "got {err:?}");
+    assert_says(&err, &["in joint `j3`", "velocity"]);
 }
 
 #[test]
@@ -254,7 +269,7 @@ fn a_mimic_joint_on_the_chain_is_refused_and_one_off_the_chain_is_not() {
 
 #[test]
 fn floating_planar_and_spherical_joints_on_the_chain_are_refused() {
-    for kind in ["floating", "planar"] {
+    for kind in ["floating", "planar", "spherical"] {
         let joints = [joint("odd", kind, 0, 1, LIMIT)];
         let err = load_err(&urdf(1, &joints), "l0", "l1");
         assert!(
@@ -432,4 +447,21 @@ fn robot_specs_load_builtins_without_links_and_urdfs_with_both() {
         .map(|_| ())
         .expect_err("bad tip");
     assert!(err.to_string().contains("nowhere"), "{err}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// Truncated or corrupted files give an error or a robot, never a panic.
+    #[test]
+    fn a_damaged_urdf_never_panics(cut in 0usize..2000, at in 0usize..2000, byte in 0u8..128) {
+        let good = serial(4);
+        let mut damaged = good.as_bytes()[..cut.min(good.len())].to_vec();
+        if let Some(b) = damaged.get_mut(at) {
+            *b = byte;
+        }
+        if let Ok(text) = String::from_utf8(damaged) {
+            let _ = UrdfRobot::from_str(&text, "l0", "l4");
+        }
+    }
 }

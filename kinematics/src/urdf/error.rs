@@ -16,9 +16,10 @@ pub enum UrdfError {
         source: std::io::Error,
     },
     /// Not XML, or not a `<robot>` the URDF parser understands (a missing
-    /// attribute, a vector without three numbers, …).
-    #[error("the URDF does not parse: {0} (check that it is plain URDF, not xacro, and well-formed XML)")]
-    Parse(String),
+    /// attribute, a vector without three numbers, …). `place` names the
+    /// first `<joint>` or `<link>` at fault when one can be found.
+    #[error("the URDF does not parse{place}: {message} (check that it is plain URDF, not xacro, and well-formed XML)")]
+    Parse { place: String, message: String },
     /// `--base` or `--tip` names a link the file does not have.
     #[error("the {role} link `{link}` is not in the URDF; its links are: {available}")]
     UnknownLink {

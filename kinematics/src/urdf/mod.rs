@@ -81,7 +81,7 @@ impl UrdfRobot {
     /// Reads the chain from `base_link` to `tip_link` of a URDF document.
     #[allow(clippy::should_implement_trait)] // two links besides the text
     pub fn from_str(xml: &str, base_link: &str, tip_link: &str) -> Result<Self, UrdfError> {
-        let robot = urdf_rs::read_from_string(xml).map_err(|e| UrdfError::Parse(e.to_string()))?;
+        let robot = urdf_rs::read_from_string(xml).map_err(|e| parse::parse_error(xml, &e))?;
         let parsed = parse::chain(&robot, base_link, tip_link)?;
         Ok(Self {
             robot_name: robot.name,

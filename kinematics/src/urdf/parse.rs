@@ -200,6 +200,39 @@ pub(super) fn chain(robot: &urdf_rs::Robot, base: &str, tip: &str) -> Result<Par
     Ok(parsed)
 }
 
+/// A URDF that urdf-rs refuses. urdf-rs says what is wrong, not where:
+/// each top-level `<joint>` and `<link>` is parsed alone to name the first
+/// one at fault.
+pub(super) fn parse_error(xml: &str, err: &urdf_rs::UrdfError) -> UrdfError {
+    UrdfError::Parse {
+        place: culprit(xml).unwrap_or_default(),
+        message: err.to_string(),
+    }
+}
+
+/// " in joint `name`" (or link) of the first element that fails alone.
+fn culprit(xml: &str) -> Option<String> {
+    let root: ::xml::Element = xml.parse().ok()?;
+    // Limits and origins are read by version (URDF 1.2 changed them).
+    let version = root
+        .get_attribute("version", None)
+        .map(|v| format!(" version=\"{}\"", ::xml::escape(v)))
+        .unwrap_or_default();
+    root.children.iter().find_map(|child| {
+        let ::xml::Xml::ElementNode(element) = child else {
+            return None;
+        };
+        if element.name != "joint" && element.name != "link" {
+            return None;
+        }
+        let alone = format!("<robot name=\"probe\"{version}>{element}</robot>");
+        urdf_rs::read_from_string(&alone).err().map(|_| {
+            let name = element.get_attribute("name", None).unwrap_or("(unnamed)");
+            format!(" in {} `{name}`", element.name)
+        })
+    })
+}
+
 /// The kind of an actuated joint (`None` for a fixed one), refusing mimic
 /// joints and the types a chain cannot hold.
 fn kind(joint: &Joint) -> Result<Option<JointKind>, UrdfError> {
