@@ -1,5 +1,5 @@
 //! The shipped URDF arms against independent references: Pinocchio's
-//! kinematics of the UR5 and the Panda (fixtures written by
+//! kinematics of the UR5, the Panda and the Viper URDF (fixtures written by
 //! kinematics/fixtures/generate.py), the built-in Viper s850 for the Viper
 //! URDF written from its DH table, and finite differences of fMe.
 
@@ -125,6 +125,11 @@ fn panda_link0_to_link8_matches_pinocchio() {
 #[test]
 fn panda_link0_to_hand_tcp_matches_pinocchio() {
     compare_with_pinocchio("panda_hand_tcp");
+}
+
+#[test]
+fn viper_urdf_matches_pinocchio() {
+    compare_with_pinocchio("viper850_flange");
 }
 
 #[test]
