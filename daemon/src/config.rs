@@ -20,6 +20,13 @@ pub struct DaemonConfig {
     /// Main task: "ibvs" or "pbvs".
     pub task: Option<String>,
     pub lockstep: Option<bool>,
+    /// Real-time timing: "locked" (tick on the plant's samples, deadline as
+    /// fallback) or "clock" (own deadlines).
+    pub timing: Option<String>,
+    /// Locked: how to wait for the samples, "event" or "spin" (busy-poll).
+    pub sample_wait: Option<String>,
+    /// Locked: fallback deadline this long after the next sample is due, µs.
+    pub lock_slack_us: Option<u64>,
     pub period_us: Option<u64>,
     pub max_sample_age_ms: Option<f64>,
     pub blend_s: Option<f64>,
@@ -130,6 +137,8 @@ pub struct Resolved {
     pub task: TaskConfig,
     pub rt: crate::rt::options::RtOptions,
     pub spin_us: u64,
+    pub timing: crate::rt::locked::Timing,
+    pub lock_slack_ns: u64,
     pub log_level: String,
     /// (scheme, parameter, value) to apply after the registry is built.
     pub params: Vec<(String, String, ParamValue)>,
@@ -202,6 +211,7 @@ impl DaemonConfig {
                 bad("rt.priority", format!("{p} is outside 1..=99"));
             }
         }
+        let (timing, lock_slack_ns) = self.timing(period_us, &mut bad);
         let scheme = self.scheme.clone().unwrap_or_else(|| "hold".into());
         let params = check_schemes(&self.schemes, &scheme, &mut problems);
         if !problems.is_empty() {
@@ -223,9 +233,56 @@ impl DaemonConfig {
                 lock_memory: self.rt.lock_memory.unwrap_or(false),
             },
             spin_us: self.rt.spin_us.unwrap_or(0),
+            timing,
+            lock_slack_ns,
             log_level: self.log_level.clone().unwrap_or_else(|| "info".into()),
             params,
         })
+    }
+}
+
+/// Default of `timing` (see BENCHMARKS.md, "Locked to the plant").
+pub const DEFAULT_TIMING: &str = "locked";
+
+impl DaemonConfig {
+    /// Resolves `timing`, `sample_wait` and `lock_slack_us` (default: half a period).
+    fn timing(
+        &self,
+        period_us: u64,
+        bad: &mut impl FnMut(&str, String),
+    ) -> (crate::rt::locked::Timing, u64) {
+        use crate::rt::locked::Timing;
+        let name = self.timing.as_deref().unwrap_or(DEFAULT_TIMING);
+        let wait = self.sample_wait.as_deref().unwrap_or("event");
+        let timing = Timing::parse(name, "event").unwrap_or_else(|| {
+            bad(
+                "timing",
+                format!("{name:?} is not one of {:?}", Timing::NAMES),
+            );
+            Timing::Clock
+        });
+        let timing = match (timing, Timing::parse("locked", wait)) {
+            (Timing::Locked(_), Some(t)) => t,
+            (t, Some(_)) => t,
+            (t, None) => {
+                bad(
+                    "sample_wait",
+                    format!("{wait:?} is not one of {:?}", Timing::WAITS),
+                );
+                t
+            }
+        };
+        let slack_us = self.lock_slack_us.unwrap_or(period_us / 2);
+        if slack_us == 0 || slack_us > period_us.saturating_mul(10) {
+            bad(
+                "lock_slack_us",
+                format!(
+                    "{slack_us} is outside [1, 10 periods = {}] µs",
+                    period_us * 10
+                ),
+            );
+        }
+        (timing, slack_us * 1000)
     }
 }
 

@@ -77,6 +77,8 @@ pub struct Controller {
     pub rt_granted: u32,
     pub start_ns: u64,
     pub last_now_ns: u64,
+    /// Timing mode and counters, kept by the loop (`rt`).
+    pub timing: crate::rt::locked::TimingStatus,
 }
 
 /// Sizes every law is built for.
@@ -125,6 +127,7 @@ impl Controller {
             rt_granted: 0,
             start_ns: 0,
             last_now_ns: 0,
+            timing: Default::default(),
         })
     }
 
@@ -610,6 +613,11 @@ impl Controller {
             rt_requested: self.rt_requested,
             _pad: 0,
             target: [t.x, t.y, t.z, tu.x, tu.y, tu.z],
+            timing_mode: self.timing.mode,
+            _pad2: 0,
+            phase_ns: self.timing.phase_ns,
+            sample_ticks: self.timing.sample_ticks,
+            deadline_ticks: self.timing.deadline_ticks,
         }
     }
 

@@ -49,6 +49,8 @@ pub struct Ports {
     pub command: Publisher<Ipc, JointVelocityCommand, ()>,
     pub telemetry: Publisher<Ipc, Telemetry, ()>,
     pub server: Server<Ipc, ControlRequest, (), ControlResponse, ()>,
+    /// `sample_event` listener and `command_event` notifier.
+    pub events: crate::rt::locked::Events,
 }
 
 impl Ports {
@@ -92,7 +94,9 @@ impl Ports {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .context("control server")?;
+        let events = crate::rt::locked::Events::open(&node, names)?;
         Ok(Self {
+            events,
             node,
             joint,
             sensor,

@@ -25,7 +25,7 @@ use std::sync::Arc;
 #[command(
     version,
     after_help = "Examples:\n  servod --namespace rig1\n  servod --config /etc/servod/servod.toml\n  \
-                  servod --lockstep --scheme classic\n  servod --rt-priority 80 --cpu 1 --lock-memory\n  \
+                  servod --lockstep --scheme classic\n  servod --timing clock\n  servod --rt-priority 80 --cpu 1 --lock-memory\n  \
                   servod --scheme classic --record run.mcap\n  servod replay run.mcap\n  \
                   servod check-config /etc/servod/servod.toml"
 )]
@@ -47,6 +47,18 @@ struct Args {
     /// Answer each plant sample exactly once (reproducible runs).
     #[arg(long)]
     lockstep: bool,
+    /// Real-time timing: locked (tick when the plant's samples arrive, own
+    /// deadline as fallback) or clock (own deadlines only) [default: locked].
+    #[arg(long, value_name = "MODE")]
+    timing: Option<String>,
+    /// Locked timing: wait for the samples on the plant's event, or spin
+    /// (busy-poll the subscriber; burns a core) [default: event].
+    #[arg(long, value_name = "HOW")]
+    sample_wait: Option<String>,
+    /// Locked timing: fallback deadline this long after the next sample is
+    /// due, µs [default: half a period].
+    #[arg(long, value_name = "US")]
+    lock_slack_us: Option<u64>,
     /// Control period, µs [default: 1000].
     #[arg(long)]
     period_us: Option<u64>,
@@ -206,6 +218,9 @@ fn overlay(cfg: &mut DaemonConfig, a: &Args) {
     set(&mut cfg.scheme, &a.scheme);
     set(&mut cfg.task, &a.task);
     set(&mut cfg.period_us, &a.period_us);
+    set(&mut cfg.timing, &a.timing);
+    set(&mut cfg.sample_wait, &a.sample_wait);
+    set(&mut cfg.lock_slack_us, &a.lock_slack_us);
     set(&mut cfg.max_sample_age_ms, &a.max_sample_age_ms);
     set(&mut cfg.blend_s, &a.blend_s);
     set(&mut cfg.log_level, &a.log_level);
@@ -261,6 +276,8 @@ fn run_daemon(r: Resolved, record_path: Option<&std::path::Path>) -> Result<()> 
             us => WaitStrategy::SleepThenSpin { spin_ns: us * 1000 },
         },
         lockstep: r.controller.lockstep,
+        timing: r.timing,
+        lock_slack_ns: r.lock_slack_ns,
     };
     // The loop thread creates its own ports (iceoryx2 ports are not Send).
     let worker = std::thread::Builder::new()
@@ -325,6 +342,7 @@ fn loop_thread(
         namespace = %r.namespace,
         scheme = ctl.scheme(),
         lockstep = loop_cfg.lockstep,
+        timing = ?loop_cfg.timing,
         period_us = loop_cfg.period_ns / 1000,
         rt = %describe(grant.granted),
         "servod running"

@@ -101,6 +101,15 @@ pub struct StatusSnapshot {
     pub _pad: u32,
     /// Desired pose currently set (t m, θu rad).
     pub target: [f64; 6],
+    /// `telemetry::timing_mode` of the loop.
+    pub timing_mode: u32,
+    pub _pad2: u32,
+    /// Phase of the last tick: wake-up minus the stamp of its joint sample, ns.
+    pub phase_ns: i64,
+    /// Ticks started by a new sample (locked mode) since start.
+    pub sample_ticks: u64,
+    /// Ticks started by their deadline since start (locked mode: fallbacks).
+    pub deadline_ticks: u64,
 }
 
 /// One scheme parameter as `servoctl params` lists it.

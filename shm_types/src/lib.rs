@@ -23,7 +23,7 @@ pub use joint_state::JointState;
 pub use plant_control::{PlantFault, PlantRequest, PlantRequestCode, PlantResponse};
 pub use sensor::{CameraIntrinsics, ImagePoint, Occluder, SensorSample};
 pub use services::ServiceNames;
-pub use telemetry::Telemetry;
+pub use telemetry::{tick_cause, timing_mode, Telemetry};
 pub use text::FixedText;
 
 /// Format version of every payload in this crate; bumped on any layout change.

@@ -88,4 +88,7 @@ pub mod qos {
     pub const MAX_NODES: usize = 32;
     pub const MAX_CLIENTS: usize = 16;
     pub const MAX_SERVERS: usize = 2;
+    /// Event services (`sample_event`, `command_event`): notifiers, listeners.
+    pub const EVENT_MAX_NOTIFIERS: usize = 16;
+    pub const EVENT_MAX_LISTENERS: usize = 16;
 }

@@ -64,6 +64,51 @@ pub struct Telemetry {
     pub points_px: [[f64; 2]; MAX_POINTS],
     /// Desired image points, pixels (u, v).
     pub desired_px: [[f64; 2]; MAX_POINTS],
+    /// How the loop is timed (`timing_mode`: clock, locked, locked-spin, lockstep).
+    pub timing_mode: u32,
+    /// What started this tick (`tick_cause`: its deadline or a new sample).
+    pub tick_cause: u32,
+    /// Seq of the joint sample this tick used (0 when none).
+    pub joint_seq: u64,
+    /// Stamp of that joint sample (plant clock = CLOCK_MONOTONIC), ns.
+    pub sample_stamp_ns: u64,
+    /// When servod read it (drained it from its subscriber), ns.
+    pub sample_read_ns: u64,
+    /// When servod published this tick's command, ns.
+    pub command_published_ns: u64,
+    /// Phase of the tick: its wake-up time minus `sample_stamp_ns`, ns.
+    pub phase_ns: i64,
+}
+
+/// `Telemetry::timing_mode` codes.
+pub mod timing_mode {
+    /// Ticks on servod's own absolute deadlines, at any phase to the plant.
+    pub const CLOCK: u32 = 0;
+    /// Ticks when the plant's samples arrive (its event), deadline as fallback.
+    pub const LOCKED: u32 = 1;
+    /// As `LOCKED`, busy-polling the subscriber instead of waiting for the event.
+    pub const LOCKED_SPIN: u32 = 2;
+    /// Answers each sample once, in simulated time.
+    pub const LOCKSTEP: u32 = 3;
+
+    /// The name the CLI and the reports use.
+    pub fn name(code: u32) -> &'static str {
+        match code {
+            CLOCK => "clock",
+            LOCKED => "locked",
+            LOCKED_SPIN => "locked-spin",
+            LOCKSTEP => "lockstep",
+            _ => "unknown",
+        }
+    }
+}
+
+/// `Telemetry::tick_cause` codes.
+pub mod tick_cause {
+    /// The tick's own deadline (clock mode, or a locked loop's fallback).
+    pub const DEADLINE: u32 = 0;
+    /// The plant's new samples (locked mode, lockstep).
+    pub const SAMPLE: u32 = 1;
 }
 
 impl Default for Telemetry {
@@ -99,6 +144,13 @@ impl Default for Telemetry {
             _pad: 0,
             points_px: [[0.0; 2]; MAX_POINTS],
             desired_px: [[0.0; 2]; MAX_POINTS],
+            timing_mode: timing_mode::CLOCK,
+            tick_cause: tick_cause::DEADLINE,
+            joint_seq: 0,
+            sample_stamp_ns: 0,
+            sample_read_ns: 0,
+            command_published_ns: 0,
+            phase_ns: 0,
         }
     }
 }

@@ -32,6 +32,7 @@
 //! resumes servoing (with the controller's ramp).
 
 pub mod clock;
+pub mod locked;
 pub mod options;
 
 use crate::controller::Controller;
@@ -39,6 +40,7 @@ use crate::io::{drain, publish, Ports};
 use crate::record::Recorder;
 use clock::{now_ns, WaitStrategy};
 use core::sync::atomic::{AtomicBool, Ordering};
+use locked::{LockConfig, Timing};
 use shm_types::{ControlResponse, JointState, JointVelocityCommand, SensorSample};
 
 /// How the loop runs.
@@ -47,6 +49,10 @@ pub struct LoopConfig {
     pub period_ns: u64,
     pub wait: WaitStrategy,
     pub lockstep: bool,
+    /// Real time: on own deadlines, or locked to the plant's samples.
+    pub timing: Timing,
+    /// Locked: fallback deadline this long after the next sample's expected instant, ns.
+    pub lock_slack_ns: u64,
 }
 
 /// Totals printed when the loop ends.
@@ -151,10 +157,20 @@ pub fn run_recording(
         recorder,
     };
     ctl.start_ns = now_ns();
-    if cfg.lockstep {
-        run_lockstep(ctl, ports, stop, &mut st);
-    } else {
-        run_periodic(ctl, ports, cfg, stop, &mut st);
+    match (cfg.lockstep, cfg.timing) {
+        (true, _) => {
+            ctl.timing.mode = shm_types::timing_mode::LOCKSTEP;
+            ctl.telemetry.timing_mode = shm_types::timing_mode::LOCKSTEP;
+            run_lockstep(ctl, ports, stop, &mut st);
+        }
+        (false, Timing::Clock) => run_periodic(ctl, ports, cfg, stop, &mut st),
+        (false, Timing::Locked(wait)) => {
+            let lock = LockConfig {
+                wait,
+                slack_ns: cfg.lock_slack_ns,
+            };
+            locked::run_locked(ctl, ports, cfg, lock, stop, &mut st);
+        }
     }
     publish_zero(ctl, ports, &st.latest);
     LoopSummary {
@@ -182,11 +198,18 @@ fn run_periodic(
         let t0 = now_ns();
         ctl.step(wake, st.latest.joint.as_ref(), st.latest.sensor.as_ref());
         let compute = now_ns() - t0;
-        st.failed_sends += !publish(&ports.command, &ctl.command) as u64;
+        let (published, ok) = locked::publish_command(ctl, ports);
+        st.failed_sends += !ok as u64;
         serve_requests(ctl, ports, st);
         let end = now_ns();
         let missed = end > deadline + period;
         ctl.record_timing(compute, end - wake, wake as i64 - deadline as i64, missed);
+        ctl.timing.deadline_ticks += 1;
+        let (mode, cause) = (
+            shm_types::timing_mode::CLOCK,
+            shm_types::tick_cause::DEADLINE,
+        );
+        locked::note_tick(ctl, st, mode, cause, wake, t0, published);
         record_tick(ctl, st, wake);
         st.failed_sends += !publish(&ports.telemetry, &ctl.telemetry) as u64;
         deadline += period;
