@@ -47,9 +47,9 @@ pub mod qos {
     /// Request-response: responses buffered per pending request (iceoryx2 default).
     pub const RR_MAX_RESPONSE_BUFFER_SIZE: usize = 2;
     /// Event services (`sample_event`, `command_event`): notifiers (iceoryx2 default).
-    pub const EVENT_MAX_NOTIFIERS: usize = 16;
+    pub const EVENT_MAX_NOTIFIERS: usize = shared::EVENT_MAX_NOTIFIERS;
     /// Event services: listeners (iceoryx2 default).
-    pub const EVENT_MAX_LISTENERS: usize = 16;
+    pub const EVENT_MAX_LISTENERS: usize = shared::EVENT_MAX_LISTENERS;
 }
 
 /// An iceoryx2 set-up or transport failure, with the service it concerns.

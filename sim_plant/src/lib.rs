@@ -14,11 +14,14 @@
 //! - `plant`: `Plant`, tying them together; requests.
 //! - `io`: the iceoryx2 ports and their QoS (`io::qos`).
 //! - `run`: real-time and lockstep loops.
+//! - `apply`: when the real-time plant applies a command (on arrival, at a
+//!   latch offset, or at its tick).
 //! - `latency`: HDR latency histograms.
 //!
 //! The clock, absolute sleeps and real-time options come from the `realtime`
 //! crate, shared with `servod`.
 
+pub mod apply;
 pub mod config;
 pub mod faults;
 pub mod io;

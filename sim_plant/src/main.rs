@@ -71,6 +71,11 @@ struct Args {
     /// Sleep until this many µs before each deadline, then spin (0 = sleep only).
     #[arg(long, value_name = "US", default_value_t = 0)]
     spin_us: u64,
+    /// Real time: when a command takes effect — arrival (as it comes: the
+    /// old set-point up to that instant, the new one after), latch:US (at
+    /// US µs after the cycle's publication) or tick (at the next publication).
+    #[arg(long, value_name = "WHEN", default_value = "arrival", value_parser = sim_plant::apply::Apply::parse)]
+    apply: sim_plant::apply::Apply,
     /// On exit, write the run's statistics as JSON to FILE (end-to-end
     /// latency histogram, wake-up lateness, deadlines, RT grant). SIGUSR1
     /// restarts the measurement.
@@ -191,6 +196,7 @@ fn run(args: &Args, mut plant: Plant) -> anyhow::Result<()> {
         duration_s: args.duration_s,
         sim_duration_s: args.sim_duration_s,
         spin_ns: args.spin_us.saturating_mul(1_000),
+        apply: args.apply,
     };
     let grant: RtGrant = args.rt_options().apply();
     for w in &grant.warnings {
@@ -214,7 +220,7 @@ fn run(args: &Args, mut plant: Plant) -> anyhow::Result<()> {
     if let Some(path) = &args.latency_out {
         write_report(
             path,
-            &PlantRunReport::new(&stats, &plant, &grant, args.lockstep),
+            &PlantRunReport::new(&stats, &plant, &grant, args.lockstep, args.apply),
         )?;
     }
     Ok(())

@@ -175,6 +175,13 @@ impl Plant {
     /// `receive_command`) if fresh and valid, else holds the last one until
     /// the watchdog expires; saturates and integrates within the hard limits.
     pub fn step(&mut self, cmd: Option<&JointVelocityCommand>, dt_s: f64) {
+        self.advance(cmd, dt_s);
+        self.counters.steps += 1;
+    }
+
+    /// [`Plant::step`] without counting a step: one segment of a period in
+    /// which the set-point changed (`apply`).
+    pub fn advance(&mut self, cmd: Option<&JointVelocityCommand>, dt_s: f64) {
         if let Some(c) = cmd {
             // A rejected command is counted there and treated as absent.
             let _ = self.receive_command(c);
@@ -200,7 +207,6 @@ impl Plant {
         self.limit_hit |= hit;
         self.dq = dq;
         self.time_ns = self.time_ns.saturating_add(dt_ns);
-        self.counters.steps += 1;
     }
 
     fn take_pending(&mut self) {

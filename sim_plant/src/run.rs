@@ -1,8 +1,9 @@
 //! The two loops of `viper-sim`.
 //!
-//! - Real time: every period on absolute CLOCK_MONOTONIC deadlines, take the
-//!   newest command, step by the elapsed time, publish both samples of the
-//!   same instant, notify `sample_event`, serve `plant_control`.
+//! - Real time: every period on absolute CLOCK_MONOTONIC deadlines, publish
+//!   both samples of the same instant, notify `sample_event`, serve
+//!   `plant_control`; between publications, apply each command as it
+//!   arrives (`apply`: or at a latch offset, or at the next tick).
 //! - Lockstep: publish sample k, wait for the command answering it
 //!   (`joint_seq == k`), step exactly one period, publish k + 1. While
 //!   waiting, republish sample k every 5 ms and serve requests; simulated
@@ -20,6 +21,7 @@
 //! restart the measurement (`RunStats::reset`) through a flag checked once
 //! per tick, so the statistics cover only its window.
 
+use crate::apply::{self, Apply, Segments};
 use crate::io::{record_latency, PlantIo};
 use crate::latency::{HistogramExport, LatencyHistogram};
 use crate::plant::{Outputs, Plant, Stamp};
@@ -46,6 +48,8 @@ pub struct RunLimits {
     /// Real time: sleep until this long before each deadline, then spin on
     /// the clock (0 = sleep to the deadline), ns.
     pub spin_ns: u64,
+    /// Real time: when a received command takes effect.
+    pub apply: Apply,
 }
 
 /// What a run measured.
@@ -63,12 +67,18 @@ pub struct RunStats {
     pub republished: u64,
     /// Command latency: arrival − `joint_stamp_ns` of its sample.
     pub latency: LatencyHistogram,
+    /// Real time: receipt − the command's publication stamp.
+    pub publish_to_receipt: LatencyHistogram,
+    /// Real time: application − receipt of each applied command.
+    pub receipt_to_apply: LatencyHistogram,
+    /// Real time: application − `joint_stamp_ns` of its sample.
+    pub end_to_end_applied: LatencyHistogram,
     /// Real time: wake-up time − deadline of every tick.
     pub wake_late: LatencyHistogram,
 }
 
 impl RunStats {
-    fn new() -> Self {
+    pub(crate) fn new() -> Self {
         Self {
             ticks: 0,
             missed_deadlines: 0,
@@ -76,6 +86,9 @@ impl RunStats {
             stale_commands: 0,
             republished: 0,
             latency: LatencyHistogram::new(),
+            publish_to_receipt: LatencyHistogram::new(),
+            receipt_to_apply: LatencyHistogram::new(),
+            end_to_end_applied: LatencyHistogram::new(),
             wake_late: LatencyHistogram::new(),
         }
     }
@@ -88,12 +101,15 @@ impl RunStats {
         self.stale_commands = 0;
         self.republished = 0;
         self.latency.reset();
+        self.publish_to_receipt.reset();
+        self.receipt_to_apply.reset();
+        self.end_to_end_applied.reset();
         self.wake_late.reset();
     }
 }
 
 /// Waits until `deadline_ns`: sleeps, then spins the last `spin_ns`.
-fn wait_until(deadline_ns: u64, spin_ns: u64) {
+pub(crate) fn wait_until(deadline_ns: u64, spin_ns: u64) {
     if spin_ns == 0 {
         sleep_until(deadline_ns);
         return;
@@ -123,6 +139,14 @@ pub struct PlantRunReport {
     pub end_to_end_ns: HistogramExport,
     /// Real time: the plant's own wake-up time − deadline.
     pub wake_late_ns: HistogramExport,
+    /// Real time: when commands take effect (`apply::Apply::name`).
+    pub apply: String,
+    /// Real time: command receipt − its publication stamp.
+    pub publish_to_receipt_ns: HistogramExport,
+    /// Real time: command application − its receipt.
+    pub receipt_to_apply_ns: HistogramExport,
+    /// Real time: command application − `joint_stamp_ns` of its sample.
+    pub end_to_end_applied_ns: HistogramExport,
     /// Real-time options of the plant.
     pub rt: RtGrant,
     /// Plant counters since start (not restarted by SIGUSR1).
@@ -132,7 +156,13 @@ pub struct PlantRunReport {
 }
 
 impl PlantRunReport {
-    pub fn new(stats: &RunStats, plant: &Plant, rt: &RtGrant, lockstep: bool) -> Self {
+    pub fn new(
+        stats: &RunStats,
+        plant: &Plant,
+        rt: &RtGrant,
+        lockstep: bool,
+        apply: Apply,
+    ) -> Self {
         let c = plant.counters();
         Self {
             format: RUN_REPORT_FORMAT.into(),
@@ -143,6 +173,10 @@ impl PlantRunReport {
             stale_commands: stats.stale_commands,
             end_to_end_ns: stats.latency.export(),
             wake_late_ns: stats.wake_late.export(),
+            apply: apply.name(),
+            publish_to_receipt_ns: stats.publish_to_receipt.export(),
+            receipt_to_apply_ns: stats.receipt_to_apply.export(),
+            end_to_end_applied_ns: stats.end_to_end_applied.export(),
             rt: rt.clone(),
             commands_applied: c.commands_applied,
             commands_rejected: c.commands_rejected,
@@ -204,10 +238,10 @@ pub fn run_realtime(
     let period_ns = (plant.period_s() * 1e9).round().max(1.0) as u64;
     let max_dt_s = plant.config().watchdog_s.max(plant.period_s());
     let mut next = clock.start_ns;
-    let mut last_step = clock.start_ns;
+    let mut seg = Segments::new(limits.apply, clock.start_ns, max_dt_s);
     let mut seq = 0;
     while !stop.load(Ordering::Relaxed) {
-        wait_until(next, limits.spin_ns);
+        apply::wait_applying(plant, io, &mut seg, next, limits.spin_ns, &mut stats);
         let now = now_ns();
         if clock.expired(now) {
             break;
@@ -218,16 +252,14 @@ pub fn run_realtime(
         let late = now.saturating_sub(next);
         stats.worst_wake_late_ns = stats.worst_wake_late_ns.max(late);
         stats.wake_late.record(late);
-        io.drain_commands(|cmd| {
-            record_latency(&mut stats.latency, cmd, now);
-            let _ = plant.receive_command(cmd);
-        });
-        let dt_s = ((now - last_step) as f64 * 1e-9).min(max_dt_s);
-        last_step = now;
-        plant.step(None, dt_s);
+        // Tick mode takes its commands here; the others, those that came
+        // without an event, at this instant.
+        io.drain_commands(|cmd| seg.receive(plant, cmd, now, &mut stats));
+        seg.finish_period(plant, now);
         seq += 1;
         let out = plant.sample(Stamp { seq, stamp_ns: now });
         io.publish(&out);
+        seg.start_cycle(now);
         io.serve_requests(plant);
         stats.ticks += 1;
         clock.report(now, plant, io, &stats);
