@@ -26,6 +26,7 @@
 //! `svd` (compare-svd), `stats` (HDR summaries, CSV), `plot`, `machine`,
 //! `report` (JSON struct, table, warnings).
 
+mod breakdown;
 mod collect;
 mod floor;
 mod machine;
@@ -77,9 +78,12 @@ Examples:
   servoctl bench --task pbvs --compare-svd
   servoctl bench --rt-priority 80 --cpu 1 --lock-memory --spin-us 50
   servoctl bench --csv hist/ --plot latency.png
+  servoctl bench --timing locked --spin --rt-priority 80 --lock-memory
+  servoctl bench --apply tick --timing clock
   servoctl --namespace rig1 bench --attach --duration 30
 
-The pair is started on a private namespace (bench-<pid>) unless --attach is
+The pair is started on a private namespace (bench-<pid>-<mode>) once per
+timing mode (--timing, --spin), one mode after the other, unless --attach is
 given, which measures the servod / viper-sim already running on --namespace.";
 
 /// Options of `servoctl bench`.
@@ -121,6 +125,17 @@ pub struct BenchArgs {
     /// inputs recorded during the run.
     #[arg(long)]
     pub compare_svd: bool,
+    /// Timing modes of servod to measure, one after the other, each with a
+    /// pair and a window of its own: clock, locked, locked-spin.
+    #[arg(long, value_delimiter = ',', default_value = "clock,locked")]
+    pub timing: Vec<String>,
+    /// Also measure the locked loop busy-polling its subscriber instead of
+    /// waiting for the plant's event (locked-spin; burns a core).
+    #[arg(long)]
+    pub spin: bool,
+    /// When viper-sim applies a command: arrival, latch:US or tick.
+    #[arg(long, default_value = "arrival", value_name = "WHEN")]
+    pub apply: String,
     /// Write every histogram as CSV into DIR (plus summary.csv).
     #[arg(long, value_name = "DIR")]
     pub csv: Option<PathBuf>,
@@ -140,6 +155,8 @@ pub struct BenchArgs {
 #[derive(Debug, Clone)]
 pub struct BenchPlan {
     pub args: BenchArgs,
+    /// Timing modes to measure, in order (empty with --attach: as running).
+    pub modes: Vec<&'static str>,
     pub kind: TaskKind,
     pub rt: RtArgs,
     pub servod: PathBuf,
@@ -184,6 +201,8 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
     if let Some(s) = &args.scheme {
         crate::check_name(s, 48, "--scheme")?;
     }
+    let modes = timing_modes(args).map_err(bad)?;
+    sim_plant::apply::Apply::parse(&args.apply).map_err(|e| bad(format!("--apply {e}")))?;
     if let Some(p) = args.rt_priority {
         if !(1..=99).contains(&p) {
             return Err(bad(format!("--rt-priority must be in 1..=99, got {p}")));
@@ -196,6 +215,7 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
     };
     Ok(BenchPlan {
         args: args.clone(),
+        modes,
         kind,
         rt: RtArgs {
             priority: args.rt_priority,
@@ -206,6 +226,37 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
         servod,
         viper_sim,
     })
+}
+
+/// The timing modes asked for: `--timing`, plus locked-spin with `--spin`.
+fn timing_modes(args: &BenchArgs) -> Result<Vec<&'static str>, String> {
+    if args.attach {
+        return Ok(Vec::new());
+    }
+    let mut modes = Vec::new();
+    let asked = args.timing.iter().map(String::as_str);
+    for m in asked.chain(args.spin.then_some("locked-spin")) {
+        let known = ["clock", "locked", "locked-spin"]
+            .into_iter()
+            .find(|k| *k == m)
+            .ok_or_else(|| format!("--timing {m:?}: use clock, locked or locked-spin"))?;
+        if !modes.contains(&known) {
+            modes.push(known);
+        }
+    }
+    if modes.is_empty() {
+        return Err("--timing names no mode: use clock, locked or locked-spin".into());
+    }
+    Ok(modes)
+}
+
+/// servod's flags for a timing mode.
+fn timing_flags(mode: &str) -> [&'static str; 4] {
+    match mode {
+        "clock" => ["--timing", "clock", "--sample-wait", "event"],
+        "locked-spin" => ["--timing", "locked", "--sample-wait", "spin"],
+        _ => ["--timing", "locked", "--sample-wait", "event"],
+    }
 }
 
 /// The streams read during the run.
@@ -308,19 +359,86 @@ struct Measured {
     n_points: usize,
 }
 
+/// Format tag of the JSON document (one report per timing mode).
+pub const DOCUMENT_SCHEMA: &str = "servoctl-bench/2";
+
+/// The `--json` document: one report per timing mode, in the order measured.
+#[derive(Debug, serde::Serialize)]
+struct BenchDocument {
+    schema: &'static str,
+    modes: Vec<BenchReport>,
+}
+
 /// Runs the benchmark and prints its report (text or JSON).
 pub fn run(plan: &BenchPlan, namespace: &str, json: bool) -> Result<()> {
-    let a = &plan.args;
-    let ns = if a.attach {
-        namespace.to_string()
+    let modes: Vec<Option<&str>> = if plan.modes.is_empty() {
+        vec![None]
     } else {
-        format!("bench-{}", std::process::id())
+        plan.modes.iter().map(|m| Some(*m)).collect()
+    };
+    let several = modes.len() > 1;
+    let mut reports = Vec::new();
+    for mode in modes {
+        check_interrupt()?;
+        reports.push(run_mode(plan, namespace, mode, several)?);
+    }
+    let mut out = std::io::stdout().lock();
+    if json {
+        let doc = BenchDocument {
+            schema: DOCUMENT_SCHEMA,
+            modes: reports,
+        };
+        serde_json::to_writer_pretty(&mut out, &doc)?;
+        writeln!(out)?;
+        return Ok(());
+    }
+    for r in &reports {
+        out.write_all(r.text().as_bytes())?;
+        writeln!(out)?;
+    }
+    let breakdowns: Vec<_> = reports.iter().map(|r| &r.latency).collect();
+    writeln!(
+        out,
+        "latency decomposed (plant applies commands: {}):",
+        breakdowns[0].apply.as_deref().unwrap_or("as running")
+    )?;
+    out.write_all(breakdown::side_by_side(&breakdowns).as_bytes())?;
+    Ok(())
+}
+
+/// `path` with `-<mode>` before its extension (one file per mode).
+fn per_mode(path: &std::path::Path, mode: Option<&str>, several: bool) -> PathBuf {
+    match mode {
+        Some(m) if several => {
+            let stem = path.file_stem().map_or("".into(), |s| s.to_string_lossy());
+            let ext = path
+                .extension()
+                .map_or(String::new(), |e| format!(".{}", e.to_string_lossy()));
+            path.with_file_name(format!("{stem}-{m}{ext}"))
+        }
+        _ => path.to_path_buf(),
+    }
+}
+
+/// Measures one timing mode (`None`: the attached pair as it runs) and
+/// writes its CSV files and plot.
+fn run_mode(
+    plan: &BenchPlan,
+    namespace: &str,
+    mode: Option<&str>,
+    several: bool,
+) -> Result<BenchReport> {
+    let a = &plan.args;
+    let ns = match (a.attach, mode) {
+        (true, _) | (false, None) => namespace.to_string(),
+        (false, Some(m)) => format!("bench-{}-{m}", std::process::id()),
     };
     let (log_dir, temporary) = children::log_dir(a.log_dir.as_deref(), "bench");
+    let log_dir = per_mode(&log_dir, mode, several);
     std::fs::create_dir_all(&log_dir)
         .with_context(|| format!("cannot create the log directory {}", log_dir.display()))?;
     let mut rig = Children::new(rig::STOP_GRACE);
-    let measured = measure(plan, &ns, &log_dir, &mut rig);
+    let measured = measure(plan, mode, &ns, &log_dir, &mut rig);
     rig.stop_all();
     let measured = match measured {
         Ok(m) => m,
@@ -354,6 +472,16 @@ pub fn run(plan: &BenchPlan, namespace: &str, json: bool) -> Result<()> {
             &measured.floor.wake_jitter,
         ),
         Named::new("period", "period", &col.period),
+        Named::new(
+            "sample_to_read",
+            "sample → servod read",
+            &col.stages.sample_to_read,
+        ),
+        Named::new(
+            "read_to_publish",
+            "read → command published",
+            &col.stages.read_to_publish,
+        ),
     ];
     if let Some(dir) = &a.csv {
         let mut all = hists.to_vec();
@@ -365,31 +493,29 @@ pub fn run(plan: &BenchPlan, namespace: &str, json: bool) -> Result<()> {
                 &c.nalgebra,
             ));
         }
-        stats::write_csv(dir, &all)?;
+        stats::write_csv(&per_mode(dir, mode, several), &all)?;
     }
     if let Some(path) = &a.plot {
         let title = format!(
-            "servod {} {} — {:.0} s on {}",
-            report.config.scheme, report.config.task, a.duration, report.machine.machine.cpu_model
+            "servod {} {} {} — {:.0} s on {}",
+            report.config.scheme,
+            report.config.task,
+            report.latency.timing,
+            a.duration,
+            report.machine.machine.cpu_model
         );
         // Periods sit near 1 ms and would flatten the latency curves: not drawn.
-        if let Some(w) = plot::draw(path, &title, &hists[..5])? {
+        if let Some(w) = plot::draw(&per_mode(path, mode, several), &title, &hists[..5])? {
             report.warnings.push(w);
         }
     }
-    let mut out = std::io::stdout().lock();
-    if json {
-        serde_json::to_writer_pretty(&mut out, &report)?;
-        writeln!(out)?;
-    } else {
-        out.write_all(report.text().as_bytes())?;
-    }
-    Ok(())
+    Ok(report)
 }
 
 /// Starts (or finds) the pair, runs the window, stops the plant.
 fn measure(
     plan: &BenchPlan,
+    mode: Option<&str>,
     ns: &str,
     log_dir: &std::path::Path,
     rig: &mut Children,
@@ -416,6 +542,7 @@ fn measure(
         .iter()
         .map(|s| s.to_string())
         .collect();
+        servod_args.extend(timing_flags(mode.unwrap_or("locked")).map(String::from));
         servod_args.extend(plan.rt.flags());
         rig.spawn(
             "servod",
@@ -432,6 +559,8 @@ fn measure(
             plant_report.display().to_string(),
             "--log-level".into(),
             "warn".into(),
+            "--apply".into(),
+            a.apply.clone(),
         ];
         plant_args.extend(plan.rt.flags());
         rig.spawn(
@@ -693,6 +822,29 @@ fn assemble(
         machine,
         end_to_end_latency_ns: Distribution::of(&e2e),
         end_to_end_measured_by: measured_by,
+        latency: breakdown::LatencyBreakdown {
+            timing: breakdown::mode_name(c.stages.mode),
+            apply: m.plant.as_ref().map(|p| p.apply.clone()),
+            sample_to_read_ns: Distribution::of(&c.stages.sample_to_read),
+            read_to_publish_ns: Distribution::of(&c.stages.read_to_publish),
+            publish_to_receipt_ns: m
+                .plant
+                .as_ref()
+                .map(|p| Distribution::of(&p.publish_to_receipt_ns.to_histogram())),
+            receipt_to_apply_ns: m
+                .plant
+                .as_ref()
+                .map(|p| Distribution::of(&p.receipt_to_apply_ns.to_histogram())),
+            sample_to_receipt_ns: Distribution::of(&e2e),
+            end_to_end_ns: m
+                .plant
+                .as_ref()
+                .map(|p| Distribution::of(&p.end_to_end_applied_ns.to_histogram())),
+            phase_ns: Distribution::of(&c.stages.phase),
+            sample_ticks: c.stages.sample_ticks,
+            deadline_ticks: c.stages.deadline_ticks,
+            timer_floor_ns: floor_jitter,
+        },
         compute_ns: Distribution::of(&c.compute),
         tick_ns: Distribution::of(&c.tick),
         wake_jitter_ns: jitter,

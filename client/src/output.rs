@@ -110,6 +110,13 @@ pub struct StatusReport {
     pub rt_granted: Vec<&'static str>,
     pub target_translation_m: [f64; 3],
     pub target_thetau_rad: [f64; 3],
+    /// "clock", "locked", "locked-spin" or "lockstep".
+    pub timing: &'static str,
+    /// Last tick's wake-up minus the stamp of its joint sample, µs.
+    pub phase_us: f64,
+    /// Ticks started by a sample / by their deadline, since start.
+    pub sample_ticks: u64,
+    pub deadline_ticks: u64,
 }
 
 impl StatusReport {
@@ -135,6 +142,10 @@ impl StatusReport {
             rt_granted: rt_names(s.rt_granted),
             target_translation_m: [s.target[0], s.target[1], s.target[2]],
             target_thetau_rad: [s.target[3], s.target[4], s.target[5]],
+            timing: shm_types::timing_mode::name(s.timing_mode),
+            phase_us: s.phase_ns as f64 * 1e-3,
+            sample_ticks: s.sample_ticks,
+            deadline_ticks: s.deadline_ticks,
         }
     }
 
@@ -190,6 +201,13 @@ impl StatusReport {
         row(
             "lockstep",
             if self.lockstep { "yes" } else { "no" }.to_string(),
+        );
+        row(
+            "timing",
+            format!(
+                "{} (phase {:.1} µs; {} ticks on samples, {} on deadlines)",
+                self.timing, self.phase_us, self.sample_ticks, self.deadline_ticks
+            ),
         );
         let missing: Vec<&str> = self
             .rt_requested

@@ -317,6 +317,7 @@ impl StatusJson {
             rt_requested: self.rt_requested,
             _pad: 0,
             target: floats(self.target),
+            ..StatusSnapshot::default()
         })
     }
 }

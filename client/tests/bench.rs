@@ -72,6 +72,8 @@ fn a_two_second_bench_reports_every_figure_with_consistent_numbers() {
             "0.5",
             "--json",
             "--compare-svd",
+            "--timing",
+            "clock",
         ])
         .arg("--csv")
         .arg(&csv)
@@ -87,13 +89,21 @@ fn a_two_second_bench_reports_every_figure_with_consistent_numbers() {
         out.status
     );
     assert!(took < Duration::from_secs(30), "the bench took {took:?}");
-    let report: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
         panic!(
             "stdout is one JSON document ({e}):\n{}",
             String::from_utf8_lossy(&out.stdout)
         )
     });
-    assert_eq!(report["schema"], "servoctl-bench/1", "schema tag");
+    assert_eq!(doc["schema"], "servoctl-bench/2", "document schema tag");
+    assert_eq!(
+        doc["modes"].as_array().map(Vec::len),
+        Some(1),
+        "one report for --timing clock"
+    );
+    let report = doc["modes"][0].clone();
+    assert_eq!(report["schema"], "servoctl-bench/2", "schema tag");
+    assert_eq!(report["latency"]["timing"], "clock", "the mode measured");
     assert_eq!(report["config"]["scheme"], "classic", "default scheme");
     assert_eq!(report["config"]["features"], 8, "4 points → 8 features");
     assert_eq!(
@@ -235,5 +245,82 @@ fn a_bench_with_a_bad_argument_is_refused_before_starting_anything() {
     assert!(
         stderr.contains("--points"),
         "the message names the flag: {stderr}"
+    );
+}
+
+/// Runs `servoctl bench` with `args` and returns its JSON document.
+fn bench_json(args: &[&str]) -> Value {
+    let out = Command::new(servoctl())
+        .arg("bench")
+        .args(args)
+        .arg("--json")
+        .output()
+        .expect("servoctl runs");
+    assert!(
+        out.status.success(),
+        "exit {:?}; stderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("one JSON document")
+}
+
+#[test]
+fn both_timing_modes_are_measured_in_one_run_with_the_latency_decomposed() {
+    require_sibling("servod");
+    require_sibling("viper-sim");
+    let doc = bench_json(&["--duration", "2", "--warmup", "0.5"]);
+    let modes = doc["modes"].as_array().expect("modes");
+    let names: Vec<&str> = modes
+        .iter()
+        .map(|m| m["latency"]["timing"].as_str().unwrap_or("?"))
+        .collect();
+    assert_eq!(
+        names,
+        ["clock", "locked"],
+        "the default measures both, clock first"
+    );
+    let p50 = |m: &Value, stage: &str| {
+        let (count, q) = check_distribution(m, &format!("/latency/{stage}"));
+        assert!(count > 0, "{stage} measured");
+        q[0]
+    };
+    for m in modes {
+        for stage in [
+            "sample_to_read_ns",
+            "read_to_publish_ns",
+            "publish_to_receipt_ns",
+            "receipt_to_apply_ns",
+            "sample_to_receipt_ns",
+            "end_to_end_ns",
+            "phase_ns",
+            "timer_floor_ns",
+        ] {
+            p50(m, stage);
+        }
+        assert_eq!(
+            m["latency"]["apply"], "arrival",
+            "the plant applies on arrival"
+        );
+    }
+    let (clock, locked) = (&modes[0], &modes[1]);
+    let ticks = |m: &Value, k: &str| m["latency"][k].as_u64().expect(k);
+    assert!(
+        ticks(locked, "sample_ticks") > ticks(locked, "deadline_ticks"),
+        "locked: most ticks start on a sample: {}",
+        locked["latency"]
+    );
+    assert_eq!(
+        ticks(clock, "sample_ticks"),
+        0,
+        "clock: every tick starts on its deadline"
+    );
+    // Same run, same machine: the locked loop does not wait for its next
+    // tick, so a sample waits less before servod reads it.
+    assert!(
+        p50(locked, "sample_to_read_ns") < p50(clock, "sample_to_read_ns"),
+        "locked reads a sample sooner than clock (p50 {} vs {} ns)",
+        p50(locked, "sample_to_read_ns"),
+        p50(clock, "sample_to_read_ns")
     );
 }

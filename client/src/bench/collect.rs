@@ -115,6 +115,8 @@ pub struct Collector {
     keep_pairs: bool,
     pub pairs: Vec<(JointState, SensorSample)>,
     last_joint: Option<JointState>,
+    /// servod's stages of the latency (sample → read → published), phase.
+    pub stages: super::breakdown::DaemonStages,
 }
 
 impl Collector {
@@ -144,6 +146,7 @@ impl Collector {
             keep_pairs,
             pairs: Vec::new(),
             last_joint: None,
+            stages: Default::default(),
         }
     }
 
@@ -156,6 +159,7 @@ impl Collector {
             return;
         }
         self.telemetry_received += 1;
+        self.stages.on_telemetry(t);
         self.compute.saturating_record(t.compute_ns);
         self.tick.saturating_record(t.tick_ns);
         if t.wake_jitter_ns < 0 {

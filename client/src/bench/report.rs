@@ -10,7 +10,7 @@ use serde::Serialize;
 use std::fmt::Write;
 
 /// `schema` of the JSON document.
-pub const SCHEMA: &str = "servoctl-bench/1";
+pub const SCHEMA: &str = "servoctl-bench/2";
 
 /// The whole benchmark result.
 #[derive(Debug, Clone, Serialize)]
@@ -22,6 +22,8 @@ pub struct BenchReport {
     pub end_to_end_latency_ns: Distribution,
     /// "viper-sim" (its own histogram) or "servoctl" (reconstructed, --attach).
     pub end_to_end_measured_by: &'static str,
+    /// The timing mode measured and its latency, stage by stage.
+    pub latency: super::breakdown::LatencyBreakdown,
     /// Control tick compute time (telemetry `compute_ns`).
     pub compute_ns: Distribution,
     /// Whole tick: read, compute, publish, requests (telemetry `tick_ns`).
@@ -175,7 +177,8 @@ impl BenchReport {
         let features = c.features.map_or("?".into(), |f| f.to_string());
         let _ = writeln!(
             out,
-            "servod bench: scheme {}, task {}, {} features, {:.1} s window on namespace {}{}",
+            "servod bench, timing {}: scheme {}, task {}, {} features, {:.1} s window on namespace {}{}",
+            self.latency.timing,
             c.scheme,
             c.task,
             features,
