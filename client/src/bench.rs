@@ -163,8 +163,8 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
     }
     let kind = TaskKind::parse(&args.task).ok_or_else(|| {
         bad(format!(
-            "--task {:?}: use {}",
-            args.task,
+            "--task {}: use {}",
+            crate::shorten(&args.task),
             TaskKind::NAMES.join(" or ")
         ))
     })?;
@@ -182,7 +182,25 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
         }
     }
     if let Some(s) = &args.scheme {
-        crate::check_name(s, 48, "--scheme")?;
+        crate::check_scheme(s, "--scheme")?;
+    }
+    for (path, flag) in [
+        (&args.csv, "--csv"),
+        (&args.plot, "--plot"),
+        (&args.binaries.servod, "--servod"),
+        (&args.binaries.viper_sim, "--viper-sim"),
+        (&args.log_dir, "--log-dir"),
+    ] {
+        if let Some(p) = path {
+            crate::check_path(p, flag)?;
+        }
+    }
+    if let Some(us) = args.spin_us {
+        if us >= 1000 {
+            return Err(bad(format!(
+                "--spin-us must be shorter than the 1000 µs period, got {us}"
+            )));
+        }
     }
     if let Some(p) = args.rt_priority {
         if !(1..=99).contains(&p) {
@@ -192,6 +210,7 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
     let (servod, viper_sim) = if args.attach {
         (PathBuf::new(), PathBuf::new())
     } else {
+        crate::privilege::spawn_allowed("bench")?;
         crate::demo::resolve_binaries(&args.binaries)?
     };
     Ok(BenchPlan {
@@ -316,7 +335,7 @@ pub fn run(plan: &BenchPlan, namespace: &str, json: bool) -> Result<()> {
     } else {
         format!("bench-{}", std::process::id())
     };
-    let (log_dir, temporary) = children::log_dir(a.log_dir.as_deref(), "bench");
+    let (log_dir, temporary) = children::log_dir(a.log_dir.as_deref(), "bench")?;
     std::fs::create_dir_all(&log_dir)
         .with_context(|| format!("cannot create the log directory {}", log_dir.display()))?;
     let mut rig = Children::new(rig::STOP_GRACE);

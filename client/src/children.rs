@@ -9,7 +9,7 @@
 //! Ctrl-C and on panic alike.
 
 use anyhow::{anyhow, Context, Result};
-use std::fs::File;
+use std::os::unix::fs::OpenOptionsExt;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -49,7 +49,14 @@ impl Children {
         args: &[String],
         log: PathBuf,
     ) -> Result<u32> {
-        let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
+        // Never through a link planted at the log's path.
+        let out = std::fs::OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .custom_flags(libc::O_NOFOLLOW)
+            .open(&log)
+            .with_context(|| format!("cannot create {}", log.display()))?;
         let err = out.try_clone().context("cannot duplicate the log file")?;
         let mut command = Command::new(path);
         command
@@ -173,23 +180,28 @@ fn log_tail(path: &Path, n: usize) -> String {
     }
 }
 
-/// Where the children's logs go: `given`, or else a new directory
-/// `servoctl-<command>-<pid>` in the temporary directory. The flag says
-/// the directory is temporary, so the caller may remove it after a
-/// successful run (and keeps it on failure, for the logs).
-pub fn log_dir(given: Option<&Path>, command: &str) -> (PathBuf, bool) {
+/// Where the children's logs go: `given`, or else a fresh directory
+/// `servoctl-<command>-XXXXXX` (random suffix, mode 0700, created here so
+/// that nothing another user prepared can be reused) in the temporary
+/// directory. The flag says the directory is temporary, so the caller may
+/// remove it after a successful run (and keeps it on failure, for the logs).
+pub fn log_dir(given: Option<&Path>, command: &str) -> Result<(PathBuf, bool)> {
     match given {
-        Some(d) => (d.to_path_buf(), false),
-        None => (
-            std::env::temp_dir().join(format!("servoctl-{command}-{}", std::process::id())),
-            true,
-        ),
+        Some(d) => Ok((d.to_path_buf(), false)),
+        None => {
+            let dir = tempfile::Builder::new()
+                .prefix(&format!("servoctl-{command}-"))
+                .tempdir()
+                .context("cannot create a private log directory in the temporary directory")?;
+            Ok((dir.keep(), true))
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::os::unix::fs::PermissionsExt;
 
     const GRACE: Duration = Duration::from_secs(2);
 
@@ -315,18 +327,28 @@ mod tests {
 
     #[test]
     fn logs_go_where_asked_or_into_a_temporary_directory() {
-        let (dir, temporary) = log_dir(Some(Path::new("/var/log/rig")), "demo");
+        let (dir, temporary) = log_dir(Some(Path::new("/var/log/rig")), "demo").expect("given");
         assert_eq!(
             (dir, temporary),
             (PathBuf::from("/var/log/rig"), false),
             "given"
         );
-        let (dir, temporary) = log_dir(None, "bench");
+        let (a, temporary) = log_dir(None, "bench").expect("created");
+        let (b, _) = log_dir(None, "bench").expect("created");
+        let mode = std::fs::symlink_metadata(&a)
+            .expect("a")
+            .permissions()
+            .mode();
+        let _ = (std::fs::remove_dir(&a), std::fs::remove_dir(&b));
         assert!(temporary, "ours to remove");
-        assert_eq!(
-            dir,
-            std::env::temp_dir().join(format!("servoctl-bench-{}", std::process::id())),
-            "per command and process"
+        assert_ne!(a, b, "a fresh, unpredictable directory per run");
+        assert!(
+            a.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("servoctl-bench-")),
+            "named after the command: {}",
+            a.display()
         );
+        assert_eq!(mode & 0o777, 0o700, "private to its user");
     }
 }

@@ -109,11 +109,12 @@ pub fn check_binary(path: &Path, flag: &str) -> Result<()> {
     if path.is_file() {
         Ok(())
     } else {
-        Err(anyhow!(
+        Err(Refused::local(format!(
             "{} not found (looked for {}): build it next to servoctl (`cargo build -p daemon -p sim_plant`) or pass {flag} PATH",
             path.file_name().and_then(|n| n.to_str()).unwrap_or("binary"),
             path.display()
         ))
+        .into())
     }
 }
 
@@ -435,29 +436,54 @@ fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSu
     })
 }
 
+/// Longest `--timeout-s`, s (a day).
+pub const MAX_TIMEOUT_S: f64 = 86_400.0;
+/// Largest `--threshold-px`, px.
+pub const MAX_THRESHOLD_PX: f64 = 10_000.0;
+/// Longest `--settle-ms`, ms.
+pub const MAX_SETTLE_MS: f64 = 60_000.0;
+
 /// Validates the demo arguments into a plan.
 pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
-    let positive = |v: f64, flag: &str| {
-        if v.is_finite() && v > 0.0 {
+    let within = |v: f64, flag: &str, (min, max): (f64, f64), unit: &str| {
+        if v.is_finite() && v > min && v <= max {
             Ok(v)
         } else {
             Err(Refused::local(format!(
-                "{flag} must be a positive number, got {v}"
+                "{flag} must be in ({min}, {max}] {unit}, got {v}"
             )))
         }
     };
-    let timeout_s = positive(args.timeout_s, "--timeout-s")?;
-    let threshold_px = positive(args.threshold_px, "--threshold-px")?;
-    if !(args.settle_ms.is_finite() && args.settle_ms >= 0.0) {
-        return Err(
-            Refused::local(format!("--settle-ms must be ≥ 0, got {}", args.settle_ms)).into(),
-        );
+    let timeout_s = within(args.timeout_s, "--timeout-s", (0.0, MAX_TIMEOUT_S), "s")?;
+    let threshold_px = within(
+        args.threshold_px,
+        "--threshold-px",
+        (0.0, MAX_THRESHOLD_PX),
+        "px",
+    )?;
+    if !(args.settle_ms.is_finite() && (0.0..=MAX_SETTLE_MS).contains(&args.settle_ms)) {
+        return Err(Refused::local(format!(
+            "--settle-ms must be in [0, {MAX_SETTLE_MS}] ms, got {}",
+            args.settle_ms
+        ))
+        .into());
+    }
+    for (path, flag) in [
+        (&args.config, "--config"),
+        (&args.plant_config, "--plant-config"),
+        (&args.binaries.servod, "--servod"),
+        (&args.binaries.viper_sim, "--viper-sim"),
+        (&args.log_dir, "--log-dir"),
+    ] {
+        if let Some(p) = path {
+            crate::check_path(p, flag)?;
+        }
     }
     let target = match &args.target {
         None => DEFAULT_TARGET,
         Some(v) => crate::pose_from_user(&v[..3], &v[3..], "--target")?,
     };
-    crate::check_name(&args.scheme, 48, "--scheme")?;
+    crate::check_scheme(&args.scheme, "--scheme")?;
     for (file, flag) in [
         (&args.config, "--config"),
         (&args.plant_config, "--plant-config"),
@@ -468,11 +494,12 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
             }
         }
     }
+    crate::privilege::spawn_allowed("demo")?;
     if args.binaries.servod.is_none() && args.binaries.viper_sim.is_none() {
         build_siblings_under_cargo()?;
     }
     let (servod, viper_sim) = resolve_binaries(&args.binaries)?;
-    let (log_dir, log_dir_is_temporary) = children::log_dir(args.log_dir.as_deref(), "demo");
+    let (log_dir, log_dir_is_temporary) = children::log_dir(args.log_dir.as_deref(), "demo")?;
     Ok(DemoPlan {
         scheme: args.scheme.clone(),
         servod,

@@ -47,6 +47,9 @@ pub enum ExperimentPlan {
 }
 
 /// Checks the arguments: a known scenario name, at least one thread.
+/// Most worker threads an experiment may use.
+pub const MAX_THREADS: usize = 256;
+
 pub fn plan(args: &ExperimentArgs) -> Result<ExperimentPlan> {
     if args.list {
         return Ok(ExperimentPlan::List);
@@ -55,13 +58,23 @@ pub fn plan(args: &ExperimentArgs) -> Result<ExperimentPlan> {
         bail!("give a scenario name, or --list");
     };
     let Some(s) = scenarios::find(name) else {
-        bail!(
-            "unknown scenario {name:?}; known: {} (servoctl experiment --list)",
+        return Err(crate::rpc::Refused::local(format!(
+            "unknown scenario {}; known: {} (servoctl experiment --list)",
+            crate::shorten(name),
             scenarios::names()
-        );
+        ))
+        .into());
     };
+    if let Some(out) = &args.out {
+        crate::check_path(out, "--out")?;
+    }
     let threads = match args.threads {
-        Some(0) => bail!("--threads must be at least 1"),
+        Some(n) if !(1..=MAX_THREADS).contains(&n) => {
+            return Err(crate::rpc::Refused::local(format!(
+                "--threads must be in 1..={MAX_THREADS}, got {n}"
+            ))
+            .into())
+        }
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(2, |n| n.get()),
     };

@@ -13,6 +13,7 @@ mod children;
 mod cli;
 mod demo;
 mod experiment;
+mod privilege;
 mod remote;
 
 use client::{output, rpc, telemetry};
@@ -76,12 +77,58 @@ pub fn check_name(name: &str, capacity: usize, what: &str) -> Result<(), Refused
         Err(Refused::local(format!("{what} must not be empty")))
     } else if name.len() > capacity {
         Err(Refused::local(format!(
-            "{what} {name:?} is longer than {capacity} bytes"
+            "{what} {} is {} bytes, longer than {capacity}",
+            shorten(name),
+            name.len()
         )))
     } else {
         Ok(())
     }
 }
+
+/// A scheme name servod knows (checked here, before anything is started).
+pub fn check_scheme(name: &str, flag: &str) -> Result<(), Refused> {
+    check_name(name, 48, flag)?;
+    let registry = daemon::control::registry::Registry::new(daemon::controller::DIMS);
+    if registry.index_of(name).is_none() {
+        return Err(Refused::local(format!(
+            "{flag} {}: unknown scheme; available: {}",
+            shorten(name),
+            registry.names_joined()
+        )));
+    }
+    Ok(())
+}
+
+/// `s` quoted, cut to its first 40 characters: an error message never
+/// echoes a 100 kB argument.
+pub fn shorten(s: &str) -> String {
+    match s.char_indices().nth(40) {
+        Some((end, _)) => format!("{:?}…", &s[..end]),
+        None => format!("{s:?}"),
+    }
+}
+
+/// A path given on the command line: not empty, at most `PATH_MAX` bytes.
+pub fn check_path(path: &std::path::Path, flag: &str) -> Result<(), Refused> {
+    let len = path.as_os_str().len();
+    if len == 0 {
+        return Err(Refused::local(format!("{flag} must not be empty")));
+    }
+    if len >= libc::PATH_MAX as usize {
+        return Err(Refused::local(format!(
+            "{flag} is {len} bytes, longer than a path can be ({})",
+            libc::PATH_MAX
+        )));
+    }
+    Ok(())
+}
+
+/// Fastest `watch --rate`, Hz (the loop's own rate).
+pub const MAX_WATCH_RATE_HZ: f64 = 1000.0;
+
+/// Largest translation a target may have, m (the daemon's plausible scene).
+pub const MAX_TARGET_M: f64 = 100.0;
 
 /// A pose typed by a user (translation m, θu deg) → wire values (m, rad).
 pub fn pose_from_user(t_m: &[f64], thetau_deg: &[f64], flag: &str) -> Result<[f64; 6], Refused> {
@@ -93,6 +140,17 @@ pub fn pose_from_user(t_m: &[f64], thetau_deg: &[f64], flag: &str) -> Result<[f6
     if !t_m.iter().chain(thetau_deg).all(|v| v.is_finite()) {
         return Err(Refused::local(format!(
             "{flag}: every value must be a finite number"
+        )));
+    }
+    if t_m.iter().any(|v| v.abs() > MAX_TARGET_M) {
+        return Err(Refused::local(format!(
+            "{flag}: each translation must be within ±{MAX_TARGET_M} m, got {t_m:?}"
+        )));
+    }
+    let angle = thetau_deg.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if angle > 180.0 {
+        return Err(Refused::local(format!(
+            "{flag}: |θu| must be at most 180°, got {angle}°"
         )));
     }
     let r = |d: f64| d.to_radians();
@@ -211,9 +269,9 @@ fn validate(command: Command) -> Result<Action> {
         }
         Command::Watch(WatchArgs { rate, count }) => {
             if let Some(r) = rate {
-                if !(r.is_finite() && r > 0.0) {
+                if !(r.is_finite() && r > 0.0 && r <= MAX_WATCH_RATE_HZ) {
                     return Err(Refused::local(format!(
-                        "--rate must be a positive number, got {r}"
+                        "--rate must be in (0, {MAX_WATCH_RATE_HZ}] Hz, got {r}"
                     ))
                     .into());
                 }

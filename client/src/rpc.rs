@@ -111,11 +111,7 @@ impl Session {
     /// Opens a node for namespace `ns` (validated by `ServiceNames::new`).
     pub fn open(ns: &str) -> Result<Self> {
         let names = ServiceNames::new(ns).map_err(|e| Refused::local(e.to_string()))?;
-        let node = NodeBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| anyhow!("{e:?}"))
-            .context("cannot create an iceoryx2 node")?;
+        let node = shm_types::iox2_root::create_node()?;
         Ok(Self {
             node,
             names,

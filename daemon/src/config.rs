@@ -160,10 +160,10 @@ impl DaemonConfig {
             );
         }
         let age = self.max_sample_age_ms.unwrap_or(20.0);
-        if !(age.is_finite() && age > 0.0) {
+        if !(age.is_finite() && age > 0.0 && age <= MAX_SAMPLE_AGE_MS) {
             bad(
                 "max_sample_age_ms",
-                format!("{age} must be a positive number of ms"),
+                format!("{age} is outside (0, {MAX_SAMPLE_AGE_MS}] ms"),
             );
         }
         let blend_s = self.blend_s.unwrap_or(0.1);
@@ -182,9 +182,14 @@ impl DaemonConfig {
             kind,
             ..TaskConfig::default()
         };
+        let e_tu = self.camera.e_thetau_c_rad.unwrap_or([0.0; 3]);
+        check_thetau("camera.e_thetau_c_rad", &e_tu, &mut bad);
         if let Some(t) = self.camera.e_t_c_m {
-            let tu = self.camera.e_thetau_c_rad.unwrap_or([0.0; 3]);
-            task.e_m_c = twist::pose(t, tu);
+            check_translation("camera.e_t_c_m", &t, MAX_MOUNT_M, &mut bad);
+        }
+        if self.camera.e_t_c_m.is_some() || self.camera.e_thetau_c_rad.is_some() {
+            let t = self.camera.e_t_c_m.unwrap_or([0.0; 3]);
+            task.e_m_c = twist::pose(t, e_tu);
         }
         let cd_t = self.target.cd_t_o_m.unwrap_or([0.0, 0.0, 0.5]);
         if !(cd_t.iter().all(|v| v.is_finite()) && cd_t[2] > 0.0) {
@@ -192,15 +197,52 @@ impl DaemonConfig {
                 "target.cd_t_o_m",
                 "must be finite with z > 0 (target in front of the camera)".into(),
             );
+        } else {
+            check_translation("target.cd_t_o_m", &cd_t, MAX_SCENE_M, &mut bad);
         }
-        task.cd_m_o = twist::pose(cd_t, self.target.cd_thetau_o_rad.unwrap_or([0.0; 3]));
+        let cd_tu = self.target.cd_thetau_o_rad.unwrap_or([0.0; 3]);
+        check_thetau("target.cd_thetau_o_rad", &cd_tu, &mut bad);
+        task.cd_m_o = twist::pose(cd_t, cd_tu);
         task.visibility_constraints = self.constraints.visibility.unwrap_or(true);
         task.eye_to_hand_constraints = self.constraints.eye_to_hand.unwrap_or(true);
         task.min_visible_points = self.constraints.min_visible_points.unwrap_or(0);
+        if task.min_visible_points > shm_types::MAX_POINTS {
+            bad(
+                "constraints.min_visible_points",
+                format!(
+                    "{} is outside 0..={} (0 = all points)",
+                    task.min_visible_points,
+                    shm_types::MAX_POINTS
+                ),
+            );
+        }
         if let Some(p) = self.rt.priority {
             if !(1..=99).contains(&p) {
                 bad("rt.priority", format!("{p} is outside 1..=99"));
             }
+        }
+        if let Some(cpu) = self.rt.cpu {
+            let n = configured_cpus();
+            if cpu >= n {
+                bad(
+                    "rt.cpu",
+                    format!("{cpu} is outside 0..={} (this machine has {n} CPUs)", n - 1),
+                );
+            }
+        }
+        let spin_us = self.rt.spin_us.unwrap_or(0);
+        if spin_us >= period_us {
+            bad(
+                "rt.spin_us",
+                format!("{spin_us} µs must be shorter than the period ({period_us} µs)"),
+            );
+        }
+        let log_level = self.log_level.clone().unwrap_or_else(|| "info".into());
+        if !LOG_LEVELS.contains(&log_level.as_str()) {
+            bad(
+                "log_level",
+                format!("{log_level:?} is not one of {LOG_LEVELS:?} (RUST_LOG takes filters)"),
+            );
         }
         let scheme = self.scheme.clone().unwrap_or_else(|| "hold".into());
         let params = check_schemes(&self.schemes, &scheme, &mut problems);
@@ -222,10 +264,47 @@ impl DaemonConfig {
                 cpu: self.rt.cpu,
                 lock_memory: self.rt.lock_memory.unwrap_or(false),
             },
-            spin_us: self.rt.spin_us.unwrap_or(0),
-            log_level: self.log_level.clone().unwrap_or_else(|| "info".into()),
+            spin_us,
+            log_level,
             params,
         })
+    }
+}
+
+/// Largest staleness threshold, ms: beyond it staleness would never trip.
+pub const MAX_SAMPLE_AGE_MS: f64 = 10_000.0;
+/// Largest camera mount offset from the flange, m.
+pub const MAX_MOUNT_M: f64 = 10.0;
+/// Largest desired target distance, m (the daemon's plausible scene).
+pub const MAX_SCENE_M: f64 = crate::plausible::MAX_SCENE_M;
+/// Values `log_level` accepts.
+pub const LOG_LEVELS: [&str; 5] = ["error", "warn", "info", "debug", "trace"];
+
+/// CPUs the machine has (not only those this process may use).
+fn configured_cpus() -> usize {
+    // SAFETY: sysconf has no preconditions.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_CONF) };
+    usize::try_from(n).unwrap_or(1).max(1)
+}
+
+/// θu: finite, |θu| ≤ π.
+fn check_thetau(key: &str, tu: &[f64; 3], bad: &mut impl FnMut(&str, String)) {
+    let angle = tu.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if !(angle.is_finite() && angle <= core::f64::consts::PI) {
+        bad(
+            key,
+            format!("{tu:?}: |θu| must be finite and at most π rad (180°)"),
+        );
+    }
+}
+
+/// A translation: finite, every component within ±`max_m`.
+fn check_translation(key: &str, t: &[f64; 3], max_m: f64, bad: &mut impl FnMut(&str, String)) {
+    if !t.iter().all(|v| v.is_finite() && v.abs() <= max_m) {
+        bad(
+            key,
+            format!("{t:?}: every component must be finite and within ±{max_m} m"),
+        );
     }
 }
 
@@ -312,6 +391,36 @@ mod tests {
             "schemes.nosuch",
         ] {
             assert!(keys.contains(&k), "problem for {k} expected in {keys:?}");
+        }
+    }
+
+    #[test]
+    fn the_issue_12_bounds_are_refused_naming_each_key() {
+        let cfg = parse(
+            "max_sample_age_ms = 1e300\nlog_level = \"garbage\"\nperiod_us = 1000\n\
+             [rt]\nspin_us = 5000\ncpu = 100000\n\
+             [camera]\ne_t_c_m = [nan, 0.0, 0.0]\ne_thetau_c_rad = [4.0, 0.0, 0.0]\n\
+             [target]\ncd_t_o_m = [0.0, 0.0, 1e300]\ncd_thetau_o_rad = [0.0, inf, 0.0]\n\
+             [constraints]\nmin_visible_points = 1000\n",
+        )
+        .expect("parses");
+        let problems = cfg.resolve().expect_err("every value is out of bounds");
+        let keys: Vec<&str> = problems.iter().map(|p| p.key.as_str()).collect();
+        for k in [
+            "max_sample_age_ms",
+            "log_level",
+            "rt.spin_us",
+            "rt.cpu",
+            "camera.e_t_c_m",
+            "camera.e_thetau_c_rad",
+            "target.cd_t_o_m",
+            "target.cd_thetau_o_rad",
+            "constraints.min_visible_points",
+        ] {
+            assert!(
+                keys.contains(&k),
+                "problem for {k} expected in {problems:?}"
+            );
         }
     }
 

@@ -5,11 +5,12 @@
 
 use crate::control::registry::Registry;
 use crate::control::{norm, ControlLaw, Dims, LawError, TickReport, MAX_DOF};
+use crate::plausible::Plausibility;
 use crate::task::{TaskBuilder, TaskConfig, MAX_CONSTRAINTS, MAX_TASK};
 use core::fmt::Write;
 use shm_types::{
     fault, ControlRequest, ControlResponse, FixedText, JointState, JointVelocityCommand,
-    MalformedSample, ParamInfo, PlantState, RequestCode, ResponseCode, SensorSample,
+    MalformedSample, ParamInfo, PlantState, RequestCode, ResponseCode, RobotCode, SensorSample,
     StatusSnapshot, Telemetry, MAX_WEIGHTS,
 };
 
@@ -71,6 +72,9 @@ pub struct Controller {
     report: TickReport,
     pub counters: Counters,
     fault: u32,
+    /// Fault bits the loop adds from outside the tick (recording failures).
+    pub external_fault: u32,
+    plausible: Plausibility,
     tick: u64,
     /// Real-time options (bit 0 SCHED_FIFO, 1 mlockall, 2 affinity).
     pub rt_requested: u32,
@@ -120,6 +124,8 @@ impl Controller {
             report: TickReport::empty(),
             counters: Counters::default(),
             fault: fault::JOINT_STALE | fault::SENSOR_STALE,
+            external_fault: 0,
+            plausible: Plausibility::default(),
             tick: 0,
             rt_requested: 0,
             rt_granted: 0,
@@ -211,6 +217,9 @@ impl Controller {
                 };
             }
         }
+        if bits == 0 {
+            bits |= self.plausibility(j, s);
+        }
         let max_age = self.config.max_sample_age_ns;
         if self.config.lockstep {
             // Lockstep has no wall clock: a sensor sample is current only
@@ -244,6 +253,16 @@ impl Controller {
         Ok((j, s))
     }
 
+    /// Faults of finite, well-formed samples (see `plausible`).
+    fn plausibility(&mut self, j: &JointState, s: &SensorSample) -> u32 {
+        let Ok(code) = RobotCode::try_from(j.robot) else {
+            return fault::MALFORMED;
+        };
+        let last_sent = (self.tick > 0).then_some(self.command.seq);
+        let robot = self.builder.model(code);
+        self.plausible.check(j, s, robot, last_sent, self.tick)
+    }
+
     /// Builds the task and runs the active law into `dq_law`.
     fn compute(&mut self, joint: &JointState, sensor: &SensorSample) -> u32 {
         if let Err(bits) = self.builder.build(joint, sensor) {
@@ -261,7 +280,8 @@ impl Controller {
         self.dq_law = [0.0; MAX_DOF];
         match law.compute(&input, &mut self.dq_law[..n]) {
             Ok(report) => self.report = report,
-            Err(LawError::NonFinite) => return fault::NON_FINITE,
+            // The inputs were checked finite: the law's own arithmetic failed.
+            Err(LawError::NonFinite) => return fault::LAW_NON_FINITE,
             Err(_) => return fault::SOLVER,
         }
         if !self.dq_law.iter().all(|v| v.is_finite()) {
@@ -320,7 +340,7 @@ impl Controller {
         t.seq = self.tick;
         t.tick = self.tick;
         t.stamp_ns = self.last_now_ns;
-        t.fault = self.fault;
+        t.fault = self.fault | self.external_fault;
         t.scheme = FixedText::new(law.name());
         t.blend = b;
         t.blend_from = if b < 1.0 {
@@ -393,9 +413,12 @@ impl Controller {
     /// Handles one client request at a tick boundary; writes the response.
     /// Never allocates: messages are formatted into the fixed text.
     pub fn handle(&mut self, req: &ControlRequest, resp: &mut ControlResponse) {
+        // The status before the request, so that a refusal carries it too;
+        // refreshed below once the request is applied.
         *resp = ControlResponse {
             id: req.id,
             applied_tick: self.tick,
+            status: self.status(),
             ..Default::default()
         };
         let code = match req.kind() {
@@ -410,13 +433,15 @@ impl Controller {
         };
         if req.choice.as_str().is_none() {
             // An unreadable choice must not fall back to a numeric `value`.
+            let why = if req.choice.len as usize > req.choice.bytes.len() {
+                "is beyond capacity"
+            } else {
+                "is not valid UTF-8"
+            };
             return reply(
                 resp,
                 ResponseCode::Malformed,
-                format_args!(
-                    "malformed request: choice.len = {} is beyond capacity or not UTF-8",
-                    req.choice.len
-                ),
+                format_args!("malformed request: choice (len {}) {why}", req.choice.len),
             );
         }
         match code {
@@ -567,12 +592,20 @@ impl Controller {
     }
 
     fn set_target(&mut self, v: &[f64; 6], resp: &mut ControlResponse) {
-        if v[2] <= 0.0 || v[3..].iter().map(|x| x * x).sum::<f64>().sqrt() > core::f64::consts::PI {
+        let far = v[..3]
+            .iter()
+            .any(|x| x.abs() > crate::plausible::MAX_SCENE_M);
+        if v[2] <= 0.0
+            || far
+            || v[3..].iter().map(|x| x * x).sum::<f64>().sqrt() > core::f64::consts::PI
+        {
             return reply(
                 resp,
                 ResponseCode::OutOfRange,
                 format_args!(
-                    "target: the target must be in front of the camera (t_z > 0) and |θu| ≤ 180°"
+                    "target: the target must be in front of the camera (t_z > 0), within ±{} m, \
+                     and |θu| ≤ 180°",
+                    crate::plausible::MAX_SCENE_M
                 ),
             );
         }
@@ -593,7 +626,7 @@ impl Controller {
         let t = cd.translation.vector;
         StatusSnapshot {
             scheme: FixedText::new(law.name()),
-            fault: self.fault,
+            fault: self.fault | self.external_fault,
             lockstep: self.config.lockstep as u32,
             ticks: self.counters.ticks,
             missed_deadlines: self.counters.missed_deadlines,

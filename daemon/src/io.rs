@@ -53,10 +53,7 @@ pub struct Ports {
 
 impl Ports {
     pub fn open(names: &ServiceNames) -> Result<Self> {
-        let node = NodeBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<Ipc>()
-            .context("cannot create the iceoryx2 node")?;
+        let node = shm_types::iox2_root::create_node()?;
         let joint = stream::<JointState>(&node, &names.joint_state, qos::STREAM_BUFFER)?
             .subscriber_builder()
             .create()

@@ -9,16 +9,15 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use core::sync::atomic::{AtomicBool, Ordering};
 use daemon::config::{self, DaemonConfig, Resolved};
 use daemon::controller::Controller;
 use daemon::record;
 use daemon::rt::clock::WaitStrategy;
 use daemon::rt::options::describe;
 use daemon::rt::{run_recording, LoopConfig};
+use daemon::shutdown::Shutdown;
 use shm_types::ServiceNames;
 use std::path::PathBuf;
-use std::sync::Arc;
 
 /// Real-time visual-servoing daemon for the Viper s850 (and the papers' robots).
 #[derive(Debug, Parser)]
@@ -104,6 +103,15 @@ fn main() {
         Some(Cmd::Replay { file, json }) => std::process::exit(replay(file, *json)),
         None => {}
     }
+    // First, before any step that can block: a signal during start-up
+    // still ends servod (see `daemon::shutdown`).
+    let shutdown = match Shutdown::install() {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("servod: error: {e:#}");
+            std::process::exit(1);
+        }
+    };
     let resolved = match resolve(&args) {
         Ok(r) => r,
         Err(problems) => {
@@ -114,7 +122,7 @@ fn main() {
         }
     };
     init_logging(&resolved.log_level);
-    if let Err(e) = run_daemon(resolved, args.record.as_deref()) {
+    if let Err(e) = run_daemon(resolved, args.record.as_deref(), &shutdown) {
         eprintln!("servod: error: {e:#}");
         std::process::exit(1);
     }
@@ -230,9 +238,16 @@ fn init_logging(level: &str) {
         .init();
 }
 
-fn run_daemon(r: Resolved, record_path: Option<&std::path::Path>) -> Result<()> {
+fn run_daemon(
+    r: Resolved,
+    record_path: Option<&std::path::Path>,
+    shutdown: &Shutdown,
+) -> Result<()> {
     let names = ServiceNames::new(&r.namespace).context("namespace")?;
     let _lock = daemon::instance::InstanceLock::acquire(&r.namespace)?;
+    if stopped_during_start_up(shutdown) {
+        return Ok(());
+    }
     // Created before the loop thread (and before mlockall): the ring is
     // preallocated and pre-faulted here, the file opened and its header written.
     let recording = match record_path {
@@ -250,10 +265,10 @@ fn run_daemon(r: Resolved, record_path: Option<&std::path::Path>) -> Result<()> 
         None => None,
     };
     let (recorder, writer) = recording.unzip();
-    let stop = Arc::new(AtomicBool::new(false));
-    let handler_stop = stop.clone();
-    ctrlc::set_handler(move || handler_stop.store(true, Ordering::Relaxed))
-        .context("cannot install the SIGINT/SIGTERM handler")?;
+    if stopped_during_start_up(shutdown) {
+        return Ok(());
+    }
+    let stop = shutdown.clone();
     let loop_cfg = LoopConfig {
         period_ns: r.controller.period_ns,
         wait: match r.spin_us {
@@ -300,11 +315,20 @@ fn run_daemon(r: Resolved, record_path: Option<&std::path::Path>) -> Result<()> 
     Ok(())
 }
 
+/// Logs a stop requested before the loop started; true if there was one.
+fn stopped_during_start_up(shutdown: &Shutdown) -> bool {
+    let stopped = shutdown.requested();
+    if stopped {
+        tracing::info!("servod stopped during start-up; nothing was commanded");
+    }
+    stopped
+}
+
 fn loop_thread(
     r: Resolved,
     names: ServiceNames,
     loop_cfg: LoopConfig,
-    stop: Arc<AtomicBool>,
+    stop: Shutdown,
     mut recorder: Option<record::Recorder>,
 ) -> Result<daemon::rt::LoopSummary> {
     daemon::io::quiet_iceoryx_logs();
@@ -314,7 +338,13 @@ fn loop_thread(
             .map_err(|_| anyhow::anyhow!("schemes.{scheme}.{name}: rejected"))?;
     }
     ctl.warm_up();
+    if stopped_during_start_up(&stop) {
+        return Ok(daemon::rt::LoopSummary::default());
+    }
     let ports = daemon::io::Ports::open(&names)?;
+    if stopped_during_start_up(&stop) {
+        return Ok(daemon::rt::LoopSummary::default());
+    }
     let grant = r.rt.apply();
     for w in &grant.warnings {
         tracing::warn!("{w}");
@@ -329,11 +359,12 @@ fn loop_thread(
         rt = %describe(grant.granted),
         "servod running"
     );
+    stop.loop_started();
     Ok(run_recording(
         &mut ctl,
         &ports,
         &loop_cfg,
-        &stop,
+        stop.flag(),
         recorder.as_mut(),
     ))
 }

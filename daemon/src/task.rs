@@ -156,6 +156,11 @@ impl TaskBuilder {
         }
     }
 
+    /// The robot model a plant reports with `code`.
+    pub fn model(&self, code: RobotCode) -> &dyn Robot {
+        self.robots.get(code)
+    }
+
     /// Number of joints and main-task rows of the last build.
     pub fn dof(&self) -> usize {
         self.n
@@ -231,7 +236,10 @@ impl TaskBuilder {
         for (i, p) in points.iter().enumerate() {
             let o_p = sensor.o_p_points_m[i];
             let d = cam.project_from(&self.config.cd_m_o, &Point3::new(o_p[0], o_p[1], o_p[2]));
-            if !(p.z_m > 0.0 && d.z > 0.0) {
+            if !(d.z > 0.0) {
+                return Err(fault::DESIRED_POSE_INVALID);
+            }
+            if !(p.z_m > 0.0) {
                 return Err(fault::NOT_ENOUGH_POINTS);
             }
             self.e[2 * i] = p.x - d.x;

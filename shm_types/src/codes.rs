@@ -113,9 +113,29 @@ pub mod fault {
     pub const PLANT_NOT_READY: u32 = 1 << 6;
     /// The control law produced a non-finite command.
     pub const NON_FINITE_COMMAND: u32 = 1 << 7;
+    /// The plant's watchdog stopped the arm (its `WATCHDOG` flag): zero
+    /// velocity until the plant applies servod's commands again, then a ramp.
+    pub const PLANT_WATCHDOG: u32 = 1 << 8;
+    /// The plant applied a command servod never sent (`applied_command_seq`):
+    /// another process commands the plant.
+    pub const FOREIGN_COMMAND: u32 = 1 << 9;
+    /// Finite joint positions far outside the robot model's limits.
+    pub const JOINTS_IMPLAUSIBLE: u32 = 1 << 10;
+    /// `n_joints` or the joint limits differ from the robot model's.
+    pub const MODEL_MISMATCH: u32 = 1 << 11;
+    /// Finite target geometry (model points, pose, depths) beyond any scene.
+    pub const TARGET_IMPLAUSIBLE: u32 = 1 << 12;
+    /// A sample's seq or stamp went backwards.
+    pub const OUT_OF_ORDER: u32 = 1 << 13;
+    /// The control law met a non-finite value inside (finite inputs).
+    pub const LAW_NON_FINITE: u32 = 1 << 14;
+    /// The desired pose projects no usable point (non-finite, behind the camera).
+    pub const DESIRED_POSE_INVALID: u32 = 1 << 15;
+    /// Recording failed (disk full, I/O error): the file is incomplete.
+    pub const RECORDING_FAILED: u32 = 1 << 16;
 
     /// Human names of the bits, in bit order.
-    pub const NAMES: [(u32, &str); 8] = [
+    pub const NAMES: [(u32, &str); 17] = [
         (SENSOR_STALE, "sensor-stale"),
         (JOINT_STALE, "joint-stale"),
         (NON_FINITE, "non-finite-input"),
@@ -124,6 +144,15 @@ pub mod fault {
         (SOLVER, "solver-failure"),
         (PLANT_NOT_READY, "plant-not-ready"),
         (NON_FINITE_COMMAND, "non-finite-command"),
+        (PLANT_WATCHDOG, "plant-watchdog"),
+        (FOREIGN_COMMAND, "foreign-command"),
+        (JOINTS_IMPLAUSIBLE, "joints-implausible"),
+        (MODEL_MISMATCH, "model-mismatch"),
+        (TARGET_IMPLAUSIBLE, "target-implausible"),
+        (OUT_OF_ORDER, "out-of-order"),
+        (LAW_NON_FINITE, "law-non-finite"),
+        (DESIRED_POSE_INVALID, "desired-pose-invalid"),
+        (RECORDING_FAILED, "recording-failed"),
     ];
 
     /// Comma-separated names of the set bits ("none" when healthy).

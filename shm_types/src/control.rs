@@ -60,8 +60,11 @@ impl ControlRequest {
             return Err(MalformedSample::FormatVersion(self.format_version));
         }
         let code = RequestCode::try_from(self.code).map_err(MalformedSample::Code)?;
-        if self.name.as_str().is_none() {
+        if self.name.len as usize > self.name.bytes.len() {
             return Err(MalformedSample::Count("name.len", self.name.len));
+        }
+        if self.name.as_str().is_none() {
+            return Err(MalformedSample::NotUtf8("name"));
         }
         if code == RequestCode::SetTarget && !all_finite(&self.values) {
             return Err(MalformedSample::NonFinite("values"));

@@ -9,6 +9,7 @@
 pub mod codes;
 pub mod command;
 pub mod control;
+pub mod iox2_root;
 pub mod joint_state;
 pub mod plant_control;
 pub mod sensor;
@@ -62,6 +63,8 @@ pub enum MalformedSample {
     NonFinite(&'static str),
     /// Joint limits not ordered (q_min < q_max).
     Limits,
+    /// Text of the named field whose length fits but whose bytes are not UTF-8.
+    NotUtf8(&'static str),
 }
 
 impl core::fmt::Display for MalformedSample {
@@ -75,6 +78,7 @@ impl core::fmt::Display for MalformedSample {
             Self::Flag => f.write_str("a visibility flag is neither 0 nor 1"),
             Self::NonFinite(what) => write!(f, "non-finite value in {what}"),
             Self::Limits => f.write_str("joint limits are not ordered"),
+            Self::NotUtf8(what) => write!(f, "{what} is not valid UTF-8"),
         }
     }
 }

@@ -82,6 +82,14 @@ pub enum ConfigError {
         key: &'static str,
         why: &'static str,
     },
+    #[error("`{key}` = {value} is outside [{min}, {max}] {unit}")]
+    OutOfRange {
+        key: &'static str,
+        value: f64,
+        min: f64,
+        max: f64,
+        unit: &'static str,
+    },
 }
 
 /// The whole plant configuration (one TOML file).
@@ -525,8 +533,14 @@ impl PlantConfig {
 
     /// Checks every value; the plant assumes a validated configuration.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        positive("period_s", self.period_s)?;
-        positive("watchdog_s", self.watchdog_s)?;
+        within("period_s", self.period_s, PERIOD_S_RANGE, "s")?;
+        within("watchdog_s", self.watchdog_s, WATCHDOG_S_RANGE, "s")?;
+        if self.watchdog_s < self.period_s {
+            return Err(ConfigError::Invalid {
+                key: "watchdog_s",
+                why: "must be at least one period (period_s), or every step trips it",
+            });
+        }
         self.joints()?;
         finite3("camera.e_t_c_m", &self.camera.e_t_c_m)?;
         finite3("camera.e_thetau_c_rad", &self.camera.e_thetau_c_rad)?;
@@ -558,7 +572,7 @@ impl PlantConfig {
                     q_max: q_max[i],
                 });
             }
-            positive("limits.dq_max", dq_max[i])?;
+            within("limits.dq_max", dq_max[i], DQ_MAX_RANGE, "rad/s or m/s")?;
             if q0[i] < q_min[i] || q0[i] > q_max[i] {
                 return Err(ConfigError::Q0OutOfLimits {
                     joint: i + 1,
@@ -599,6 +613,36 @@ fn per_joint(
     Ok(out)
 }
 
+/// Range of `period_s`, s (10 µs to 1 s).
+pub const PERIOD_S_RANGE: (f64, f64) = (1e-5, 1.0);
+/// Range of `watchdog_s`, s (1 ms to 1 s: a longer watchdog keeps the arm
+/// moving that long after the daemon died).
+pub const WATCHDOG_S_RANGE: (f64, f64) = (1e-3, 1.0);
+/// Range of each `limits.dq_max`, rad/s or m/s.
+pub const DQ_MAX_RANGE: (f64, f64) = (1e-6, 100.0);
+
+/// A finite value within `[min, max]`.
+fn within(
+    key: &'static str,
+    value: f64,
+    (min, max): (f64, f64),
+    unit: &'static str,
+) -> Result<(), ConfigError> {
+    if !value.is_finite() {
+        return Err(ConfigError::NonFinite { key });
+    }
+    if !(min..=max).contains(&value) {
+        return Err(ConfigError::OutOfRange {
+            key,
+            value,
+            min,
+            max,
+            unit,
+        });
+    }
+    Ok(())
+}
+
 fn positive(key: &'static str, value: f64) -> Result<(), ConfigError> {
     if !value.is_finite() {
         return Err(ConfigError::NonFinite { key });
@@ -614,5 +658,27 @@ fn finite3(key: &'static str, v: &[f64; 3]) -> Result<(), ConfigError> {
         Ok(())
     } else {
         Err(ConfigError::NonFinite { key })
+    }
+}
+
+#[cfg(test)]
+mod bounds_tests {
+    use super::*;
+
+    #[test]
+    fn an_unbounded_watchdog_period_or_speed_is_refused_naming_the_key() {
+        for (key, text) in [
+            ("watchdog_s", "watchdog_s = 1e300\n"),
+            ("period_s", "period_s = 1e300\n"),
+            ("watchdog_s", "period_s = 0.01\nwatchdog_s = 0.001\n"),
+            (
+                "limits.dq_max",
+                "[limits]\ndq_max = [1e300, 1, 1, 1, 1, 1]\n",
+            ),
+        ] {
+            let e = PlantConfig::from_toml_str(text).expect_err(text);
+            assert!(e.to_string().contains(key), "{text:?}: {e}");
+        }
+        PlantConfig::from_toml_str("watchdog_s = 0.25\nperiod_s = 0.1\n").expect("in range");
     }
 }

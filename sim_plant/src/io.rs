@@ -163,10 +163,7 @@ impl PlantIo {
             .map_err(|e| IoError::new("bad namespace", namespace, e))?;
         let node_name = NodeName::new("viper-sim")
             .map_err(|e| IoError::new("bad node name", "viper-sim", e))?;
-        let node = NodeBuilder::new()
-            .name(&node_name)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
+        let node = shm_types::iox2_root::create_named_node(Some(&node_name))
             .map_err(|e| IoError::new("cannot create node", namespace, e))?;
         let joint_pub = open_pubsub::<JointState>(&node, &names.joint_state)?
             .publisher_builder()

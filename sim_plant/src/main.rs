@@ -115,6 +115,36 @@ impl Args {
     }
 }
 
+/// Longest `--duration-s` / `--sim-duration-s`, s (a year).
+const MAX_DURATION_S: f64 = 3.2e7;
+
+/// Flags the configuration does not check.
+fn check_flags(args: &Args, period_s: f64) -> anyhow::Result<()> {
+    for (flag, v) in [
+        ("--duration-s", args.duration_s),
+        ("--sim-duration-s", args.sim_duration_s),
+    ] {
+        if let Some(v) = v {
+            if !(v.is_finite() && v > 0.0 && v <= MAX_DURATION_S) {
+                anyhow::bail!("{flag} must be in (0, {MAX_DURATION_S}] s, got {v}");
+            }
+        }
+    }
+    if args.spin_us as f64 * 1e-6 >= period_s {
+        anyhow::bail!(
+            "--spin-us {} must be shorter than the period ({} µs)",
+            args.spin_us,
+            period_s * 1e6
+        );
+    }
+    if let Some(p) = args.rt_priority {
+        if !(1..=99).contains(&p) {
+            anyhow::bail!("--rt-priority must be in 1..=99, got {p}");
+        }
+    }
+    Ok(())
+}
+
 /// The configuration file (or the default scene) with the flags applied.
 fn config(args: &Args) -> anyhow::Result<PlantConfig> {
     let mut cfg = match &args.config {
@@ -132,6 +162,7 @@ fn config(args: &Args) -> anyhow::Result<PlantConfig> {
     cfg.start_stopped |= args.start_stopped;
     cfg.validate()
         .context("invalid configuration (check --q0 / --watchdog-ms)")?;
+    check_flags(args, cfg.period_s)?;
     Ok(cfg)
 }
 

@@ -648,17 +648,44 @@ impl Rig {
     }
 
     /// Runs servoctl as another user and group (needs root; `None` if the
-    /// process could not be started as that user).
+    /// process could not be started as that user). The binary is run from a
+    /// copy in a fresh 0755 directory: the clone (and so `target/`) may sit
+    /// under a directory that user cannot enter (a `mktemp -d` folder is
+    /// 0700), and what is tested is iceoryx2's permissions, not the clone's.
+    /// `servoctl --version` is run first and must succeed, so a refusal
+    /// afterwards cannot come from a binary the user cannot execute.
     pub fn servoctl_as(&self, uid: u32, gid: u32, args: &[&str]) -> Option<Output> {
+        use std::os::unix::fs::PermissionsExt;
         use std::os::unix::process::CommandExt;
+        let dir = tempfile::Builder::new()
+            .prefix("servoctl-as-")
+            .tempdir()
+            .expect("temp dir for the servoctl copy");
+        std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o755))
+            .expect("chmod 0755");
+        let exe = dir.path().join("servoctl");
+        std::fs::copy(bin("servoctl"), &exe).expect("copy servoctl");
+        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755))
+            .expect("chmod servoctl");
+        let run = |args: &[String]| {
+            Command::new(&exe)
+                .args(args)
+                .current_dir(dir.path())
+                .uid(uid)
+                .gid(gid)
+                .output()
+                .ok()
+        };
+        let version = run(&["--version".to_string()])?;
+        assert!(
+            version.status.success(),
+            "uid {uid} cannot run the copy of servoctl at {}: {}",
+            exe.display(),
+            String::from_utf8_lossy(&version.stderr)
+        );
         let mut full = self.with_ns(&[]);
         full.extend(args.iter().map(|s| s.to_string()));
-        Command::new(bin("servoctl"))
-            .args(&full)
-            .uid(uid)
-            .gid(gid)
-            .output()
-            .ok()
+        run(&full)
     }
 }
 

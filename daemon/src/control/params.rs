@@ -101,6 +101,11 @@ impl ParamError {
                 "{name} = {value} is outside [{}, {}] {}",
                 spec.min, spec.max, spec.unit
             ),
+            Self::UnknownChoice { spec } if spec.choices.is_empty() => write!(
+                out,
+                "{name} takes a number in [{}, {}] {}, not a name",
+                spec.min, spec.max, spec.unit
+            ),
             Self::UnknownChoice { spec } => {
                 write!(out, "{name} has no such choice; choices:")?;
                 for c in spec.choices {
@@ -195,6 +200,20 @@ impl ParamTable {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_name_given_to_a_numeric_parameter_says_it_takes_a_number() {
+        let mut t = ParamTable::new(SPECS);
+        let e = t
+            .set_choice("lambda", "fast")
+            .expect_err("lambda is a number");
+        let mut m = String::new();
+        e.describe("classic.lambda", &t, &mut m).expect("text");
+        assert_eq!(
+            m, "classic.lambda takes a number in [0, 10] 1/s, not a name",
+            "the message says what lambda accepts"
+        );
+    }
 
     const SPECS: &[ParamSpec] = &[
         ParamSpec::real("lambda", "1/s", "gain", 0.5, 0.0, 10.0),

@@ -56,6 +56,8 @@ impl Record {
 pub struct RingCounters {
     pub pushed: AtomicU64,
     pub dropped: AtomicU64,
+    /// Set by the writer when the file cannot be written any more.
+    pub failed: core::sync::atomic::AtomicBool,
 }
 
 /// The producer end, owned by the loop thread.
@@ -140,6 +142,12 @@ impl Recorder {
     /// Records dropped so far because the ring was full.
     pub fn dropped(&self) -> u64 {
         self.counters.dropped.load(Ordering::Relaxed)
+    }
+
+    /// True once the writer failed (disk full, I/O error): the file is
+    /// incomplete and every record from then on is dropped.
+    pub fn failed(&self) -> bool {
+        self.counters.failed.load(Ordering::Relaxed)
     }
 }
 

@@ -73,11 +73,17 @@ pub fn start(path: &Path, header: &Header) -> Result<(Recorder, Writer), RecordE
         .spawn(move || {
             let done = drain(&mut consumer, &mut out, &counters);
             if let Err(e) = &done {
-                let cause = std::error::Error::source(e).map(|c| c.to_string());
-                tracing::error!(
-                    "recording stopped: {e}: {}; the ring now drops every record",
-                    cause.unwrap_or_default()
-                );
+                counters.failed.store(true, Ordering::Relaxed);
+                // The whole chain: the root cause ("No space left on
+                // device") sits under mcap's own I/O error.
+                let mut cause = String::new();
+                let mut next = std::error::Error::source(e);
+                while let Some(c) = next {
+                    cause.push_str(": ");
+                    cause.push_str(&c.to_string());
+                    next = c.source();
+                }
+                tracing::error!("recording stopped: {e}{cause}; the ring now drops every record");
             }
             let summary = out.finish(&counters);
             done.and(summary)

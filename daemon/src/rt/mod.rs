@@ -33,12 +33,14 @@
 
 pub mod clock;
 pub mod options;
+pub mod requests;
 
 use crate::controller::Controller;
 use crate::io::{drain, publish, Ports};
 use crate::record::Recorder;
 use clock::{now_ns, WaitStrategy};
 use core::sync::atomic::{AtomicBool, Ordering};
+use requests::{RequestQueue, REQUESTS_PER_TICK};
 use shm_types::{ControlResponse, JointState, JointVelocityCommand, SensorSample};
 
 /// How the loop runs.
@@ -122,6 +124,7 @@ impl Due {
 struct TickState<'r> {
     latest: Latest,
     resp: ControlResponse,
+    requests: RequestQueue,
     failed_sends: u64,
     recorder: Option<&'r mut Recorder>,
 }
@@ -147,6 +150,7 @@ pub fn run_recording(
     let mut st = TickState {
         latest: Latest::default(),
         resp: ControlResponse::default(),
+        requests: RequestQueue::new(),
         failed_sends: 0,
         recorder,
     };
@@ -235,8 +239,10 @@ fn drain_joints(ports: &Ports, latest: &mut Latest) {
 }
 
 /// Hands the tick just computed at `now_ns` to the recorder (one copy into
-/// its ring; a full ring drops the record and counts it).
-fn record_tick(ctl: &Controller, st: &mut TickState, now_ns: u64) {
+/// its ring; a full ring drops the record and counts it). A failed writer
+/// is named in status and this tick's telemetry (`recording-failed`); the
+/// arm keeps servoing, the recording being a diagnostic.
+fn record_tick(ctl: &mut Controller, st: &mut TickState, now_ns: u64) {
     if let Some(rec) = st.recorder.as_deref_mut() {
         rec.tick(
             now_ns,
@@ -244,6 +250,10 @@ fn record_tick(ctl: &Controller, st: &mut TickState, now_ns: u64) {
             st.latest.sensor.as_ref(),
             ctl,
         );
+        if rec.failed() {
+            ctl.external_fault |= shm_types::fault::RECORDING_FAILED;
+            ctl.telemetry.fault |= shm_types::fault::RECORDING_FAILED;
+        }
     }
 }
 
@@ -266,10 +276,15 @@ fn lockstep_due(latest: &Latest, grace_ns: u64, now_ns: u64) -> Option<Due> {
     given_up.then_some(Due::SensorMissing(j.seq))
 }
 
-/// Serves every pending request (non-blocking); each is recorded with the
-/// tick it is applied before.
+/// Answers up to [`REQUESTS_PER_TICK`] requests, oldest first; the rest
+/// stay parked for the next ticks (see [`requests`]). Each is recorded with
+/// the tick it is applied before.
 fn serve_requests(ctl: &mut Controller, ports: &Ports, st: &mut TickState) {
-    while let Ok(Some(active)) = ports.server.receive() {
+    st.requests.take(&ports.server);
+    for _ in 0..REQUESTS_PER_TICK {
+        let Some(active) = st.requests.next() else {
+            break;
+        };
         let applied_tick = ctl.tick_index();
         ctl.handle(active.payload(), &mut st.resp);
         if let Some(rec) = st.recorder.as_deref_mut() {
