@@ -180,8 +180,8 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
     }
     let kind = TaskKind::parse(&args.task).ok_or_else(|| {
         bad(format!(
-            "--task {:?}: use {}",
-            args.task,
+            "--task {}: use {}",
+            crate::shorten(&args.task),
             TaskKind::NAMES.join(" or ")
         ))
     })?;
@@ -199,7 +199,25 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
         }
     }
     if let Some(s) = &args.scheme {
-        crate::check_name(s, 48, "--scheme")?;
+        crate::check_scheme(s, "--scheme")?;
+    }
+    for (path, flag) in [
+        (&args.csv, "--csv"),
+        (&args.plot, "--plot"),
+        (&args.binaries.servod, "--servod"),
+        (&args.binaries.viper_sim, "--viper-sim"),
+        (&args.log_dir, "--log-dir"),
+    ] {
+        if let Some(p) = path {
+            crate::check_path(p, flag)?;
+        }
+    }
+    if let Some(us) = args.spin_us {
+        if us >= 1000 {
+            return Err(bad(format!(
+                "--spin-us must be shorter than the 1000 µs period, got {us}"
+            )));
+        }
     }
     let modes = timing_modes(args).map_err(bad)?;
     sim_plant::apply::Apply::parse(&args.apply).map_err(|e| bad(format!("--apply {e}")))?;
@@ -211,6 +229,7 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
     let (servod, viper_sim) = if args.attach {
         (PathBuf::new(), PathBuf::new())
     } else {
+        crate::privilege::spawn_allowed("bench")?;
         crate::demo::resolve_binaries(&args.binaries)?
     };
     Ok(BenchPlan {
@@ -433,8 +452,12 @@ fn run_mode(
         (true, _) | (false, None) => namespace.to_string(),
         (false, Some(m)) => format!("bench-{}-{m}", std::process::id()),
     };
-    let (log_dir, temporary) = children::log_dir(a.log_dir.as_deref(), "bench");
-    let log_dir = per_mode(&log_dir, mode, several);
+    let (root, temporary) = children::log_dir(a.log_dir.as_deref(), "bench")?;
+    // One subfolder per mode, inside the private folder (never a sibling).
+    let log_dir = match mode {
+        Some(m) if several => root.join(m),
+        _ => root.clone(),
+    };
     std::fs::create_dir_all(&log_dir)
         .with_context(|| format!("cannot create the log directory {}", log_dir.display()))?;
     let mut rig = Children::new(rig::STOP_GRACE);
@@ -450,7 +473,7 @@ fn run_mode(
         }
     };
     if temporary {
-        let _ = std::fs::remove_dir_all(&log_dir);
+        let _ = std::fs::remove_dir_all(&root);
     }
     let compare = if a.compare_svd {
         Some(svd::compare(&measured.collector.pairs, plan.kind)?)
