@@ -236,10 +236,11 @@ fn validate(command: Command) -> Result<Action> {
             }
         }
         Command::Params { scheme } => {
-            let scheme = scheme.unwrap_or_default();
-            if !scheme.is_empty() {
-                check_name(&scheme, 48, "scheme")?;
+            // No name: the current scheme; an empty one given is a mistake.
+            if let Some(s) = &scheme {
+                check_name(s, 48, "scheme")?;
             }
+            let scheme = scheme.unwrap_or_default();
             Action::Params { scheme }
         }
         Command::Set { param, value } => {

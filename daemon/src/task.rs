@@ -236,10 +236,11 @@ impl TaskBuilder {
         for (i, p) in points.iter().enumerate() {
             let o_p = sensor.o_p_points_m[i];
             let d = cam.project_from(&self.config.cd_m_o, &Point3::new(o_p[0], o_p[1], o_p[2]));
-            if !(d.z > 0.0) {
+            // NaN compares false: a NaN depth is refused too.
+            if d.z.is_nan() || d.z <= 0.0 {
                 return Err(fault::DESIRED_POSE_INVALID);
             }
-            if !(p.z_m > 0.0) {
+            if p.z_m.is_nan() || p.z_m <= 0.0 {
                 return Err(fault::NOT_ENOUGH_POINTS);
             }
             self.e[2 * i] = p.x - d.x;

@@ -420,10 +420,40 @@ fn after_sigstop_behind_the_plants_watchdog_servod_resumes_with_a_ramp_not_a_ste
 #[test]
 fn a_recording_on_a_full_disk_is_a_named_fault_with_its_cause_logged_and_the_loop_keeps_running() {
     let _serial = one_at_a_time();
+    use std::os::unix::process::CommandExt;
     let mut rig = Rig::new("diskfull");
     rig.start_plant(&[]);
-    // /dev/full: every write fails with ENOSPC, as on a full disk.
-    rig.start_daemon(&["--scheme", "classic", "--record", "/dev/full"]);
+    let dir = tempfile::Builder::new()
+        .prefix("servod-diskfull")
+        .tempdir()
+        .expect("dir");
+    let file = dir.path().join("run.mcap");
+    // A file-size limit of 2 MB: the header and the first seconds fit, then
+    // every write fails (EFBIG, SIGXFSZ ignored), as on a disk that fills up
+    // while recording.
+    let mut cmd = Command::new(bin("servod"));
+    cmd.args(["--namespace", &rig.ns, "--scheme", "classic", "--record"])
+        .arg(&file)
+        .env("RUST_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    // SAFETY: signal and setrlimit are async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            let lim = libc::rlimit {
+                rlim_cur: 2 << 20,
+                rlim_max: 2 << 20,
+            };
+            libc::setrlimit(libc::RLIMIT_FSIZE, &lim);
+            Ok(())
+        });
+    }
+    rig.daemon = Some(tests::Proc {
+        child: cmd.spawn().expect("start servod"),
+        name: "servod".into(),
+    });
     rig.wait_ready(Duration::from_secs(20));
     let status = rig.wait_status(Duration::from_secs(20), "recording-failed", |v| {
         v["faults"]
@@ -449,12 +479,12 @@ fn a_recording_on_a_full_disk_is_a_named_fault_with_its_cause_logged_and_the_loo
         .expect("servod stops");
     let stderr = daemon.stderr();
     assert!(
-        stderr.contains("No space left on device"),
+        stderr.contains("File too large"),
         "the log names the root cause: {stderr}"
     );
     matrix_row(
-        "recording to a full disk (--record /dev/full)",
-        "recording-failed in status and telemetry, \"No space left on device\" logged when it happens; loop keeps ticking",
+        "recording hits a full disk (a 2 MB file-size limit) while running",
+        "recording-failed in status and telemetry, the OS error (\"File too large\"; \"No space left on device\" on a full disk) logged when it happens; loop keeps ticking",
         "a_recording_on_a_full_disk_is_a_named_fault_with_its_cause_logged_and_the_loop_keeps_running",
     );
 }

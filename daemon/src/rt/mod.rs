@@ -282,7 +282,7 @@ fn lockstep_due(latest: &Latest, grace_ns: u64, now_ns: u64) -> Option<Due> {
 fn serve_requests(ctl: &mut Controller, ports: &Ports, st: &mut TickState) {
     st.requests.take(&ports.server);
     for _ in 0..REQUESTS_PER_TICK {
-        let Some(active) = st.requests.next() else {
+        let Some(active) = st.requests.pop_oldest() else {
             break;
         };
         let applied_tick = ctl.tick_index();

@@ -67,7 +67,7 @@ impl RequestQueue {
     }
 
     /// The oldest parked request, to be answered now.
-    pub fn next(&mut self) -> Option<Active> {
+    pub fn pop_oldest(&mut self) -> Option<Active> {
         self.parked.pop_front()
     }
 
