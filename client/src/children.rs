@@ -189,8 +189,10 @@ pub fn log_dir(given: Option<&Path>, command: &str) -> Result<(PathBuf, bool)> {
     match given {
         Some(d) => Ok((d.to_path_buf(), false)),
         None => {
+            use std::os::unix::fs::PermissionsExt;
             let dir = tempfile::Builder::new()
                 .prefix(&format!("servoctl-{command}-"))
+                .permissions(std::fs::Permissions::from_mode(0o700))
                 .tempdir()
                 .context("cannot create a private log directory in the temporary directory")?;
             Ok((dir.keep(), true))
