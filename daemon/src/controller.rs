@@ -75,6 +75,8 @@ pub struct Controller {
     /// Fault bits the loop adds from outside the tick (recording failures).
     pub external_fault: u32,
     plausible: Plausibility,
+    /// This tick's `plant-watchdog` / `foreign-command` bits.
+    plant_fault: u32,
     tick: u64,
     /// Real-time options (bit 0 SCHED_FIFO, 1 mlockall, 2 affinity).
     pub rt_requested: u32,
@@ -126,6 +128,7 @@ impl Controller {
             fault: fault::JOINT_STALE | fault::SENSOR_STALE,
             external_fault: 0,
             plausible: Plausibility::default(),
+            plant_fault: 0,
             tick: 0,
             rt_requested: 0,
             rt_granted: 0,
@@ -168,7 +171,9 @@ impl Controller {
         self.last_now_ns = now_ns;
         let mut dq = [0.0; MAX_DOF];
         let fault = match self.check_samples(now_ns, joint, sensor) {
-            Ok((j, s)) => self.compute(j, s),
+            // The plant's own faults (watchdog, another commander) stop
+            // the arm but do not hide what the law would report.
+            Ok((j, s)) => self.compute(j, s) | self.plant_fault,
             Err(bits) => bits,
         };
         if fault == 0 {
@@ -217,8 +222,11 @@ impl Controller {
                 };
             }
         }
+        self.plant_fault = 0;
         if bits == 0 {
-            bits |= self.plausibility(j, s);
+            let p = self.plausibility(j, s);
+            self.plant_fault = p & (fault::PLANT_WATCHDOG | fault::FOREIGN_COMMAND);
+            bits |= p & !self.plant_fault;
         }
         let max_age = self.config.max_sample_age_ns;
         if self.config.lockstep {
@@ -248,7 +256,7 @@ impl Controller {
             bits |= fault::PLANT_NOT_READY;
         }
         if bits != 0 {
-            return Err(bits);
+            return Err(bits | self.plant_fault);
         }
         Ok((j, s))
     }
