@@ -382,4 +382,31 @@ mod tests {
         assert_eq!(r.params.len(), 2, "both parameters kept");
         assert_eq!(r.controller.initial_scheme, "classic");
     }
+
+    #[test]
+    fn timing_defaults_to_locked_and_bad_timing_keys_are_named() {
+        use crate::rt::locked::{SampleWait, Timing};
+        let r = parse("").expect("parses").resolve().expect("valid");
+        assert_eq!(
+            r.timing,
+            Timing::Locked(SampleWait::Event),
+            "default timing"
+        );
+        assert_eq!(r.lock_slack_ns, 500_000, "half a 1 ms period");
+        let r = parse("timing = \"clock\"\n").expect("parses").resolve();
+        assert_eq!(r.expect("valid").timing, Timing::Clock, "clock");
+        let r = parse("sample_wait = \"spin\"\n").expect("parses").resolve();
+        assert_eq!(
+            r.expect("valid").timing,
+            Timing::Locked(SampleWait::Spin),
+            "locked, spinning"
+        );
+        let cfg = parse("timing = \"pll\"\nsample_wait = \"futex\"\nlock_slack_us = 0\n")
+            .expect("parses");
+        let problems = cfg.resolve().expect_err("invalid timing");
+        let keys: Vec<&str> = problems.iter().map(|p| p.key.as_str()).collect();
+        for k in ["timing", "sample_wait", "lock_slack_us"] {
+            assert!(keys.contains(&k), "problem for {k} expected in {keys:?}");
+        }
+    }
 }
