@@ -117,14 +117,16 @@ fn a_plant_that_stops_publishing_gives_zero_velocity_within_two_ticks_and_the_lo
     let stopped_at = now_ns();
     plant.signal(libc::SIGSTOP);
     sleep_ms(500);
-    let during = telemetry.since(stopped_at);
+    // From a little before the stop: the last answered sample may have
+    // been received (by this watcher) just before it.
+    let during = telemetry.since(stopped_at.saturating_sub(50_000_000));
     plant.signal(libc::SIGCONT);
     let last_answer = during
         .iter()
         .filter(|t| t.tick_cause == tick_cause::SAMPLE)
         .map(|t| t.tick)
         .max()
-        .expect("the last sample before SIGSTOP arrives after it was sent, or just before");
+        .expect("samples were answered up to the stop");
     let after: Vec<&Telemetry> = during.iter().filter(|t| t.tick > last_answer).collect();
     let first_zero = after
         .iter()
