@@ -278,7 +278,7 @@ impl From<&ParamInfo> for ParamRow {
             index: p.index,
             name: p.name.to_string(),
             value: p.value,
-            default: p.default,
+            default: p.default_value,
             unit: p.unit.to_string(),
             min: p.min,
             max: p.max,

@@ -97,7 +97,7 @@ impl FakeDaemon {
             unit: FixedText::new(unit),
             help: FixedText::new(help),
             value,
-            default,
+            default_value: default,
             min,
             max,
             index,

@@ -547,7 +547,7 @@ impl Controller {
         let mut info = ParamInfo {
             unit: FixedText::new(spec.unit),
             value: law.params().get(k),
-            default: spec.default,
+            default_value: spec.default,
             min: spec.min,
             max: spec.max,
             index: k as u32,

@@ -114,7 +114,8 @@ pub struct ParamInfo {
     /// Help text; for a choice parameter it ends with the choice names.
     pub help: FixedText<160>,
     pub value: f64,
-    pub default: f64,
+    /// Default value (`default` is a C and C++ keyword).
+    pub default_value: f64,
     pub min: f64,
     pub max: f64,
     /// Position of this parameter and how many the scheme has.

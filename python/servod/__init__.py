@@ -1,0 +1,9 @@
+"""servod in Python: the plant contract's payloads (`wire`, generated from
+shm_types), a driver side (`Driver`, `Watchdog`) and a client side
+(`Client`) over the `iceoryx2` package."""
+
+from . import wire
+from .client import Client, NotRunning, Refused
+from .driver import Driver, Watchdog
+
+__all__ = ["wire", "Client", "Driver", "Watchdog", "NotRunning", "Refused"]
