@@ -160,3 +160,97 @@ pub fn run_code(code: &str, args: &[&str]) -> String {
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
+
+/// Ticks allowed between a fault becoming detectable and a zero command.
+pub const MAX_TICKS_LATE: u64 = 2;
+/// servod's default staleness threshold, ns.
+const MAX_AGE_NS: u64 = 20_000_000;
+
+type Commands = crate::StreamWatcher<shm_types::JointVelocityCommand>;
+
+/// Waits until servod servoes the rig's plant (healthy, non-zero command).
+pub fn wait_servoing(cmds: &Commands, what: &str) -> shm_types::JointVelocityCommand {
+    let since = crate::now_ns();
+    cmds.wait_for(since, std::time::Duration::from_secs(20), what, |c| {
+        c.fault == 0 && crate::max_abs(&c.dq) > 0.0
+    })
+}
+
+/// SIGKILLs the rig's plant and checks that servod's commands are flagged
+/// stale and zero within [`MAX_TICKS_LATE`] ticks of its samples going
+/// stale, and that no flagged command moves. Returns the ticks late.
+pub fn kill_plant_and_check_zero(rig: &mut crate::Rig, cmds: &Commands) -> u64 {
+    use shm_types::fault;
+    let both = fault::JOINT_STALE | fault::SENSOR_STALE;
+    let t_kill = crate::now_ns();
+    crate::Rig::kill(&mut rig.plant);
+    let first = cmds.wait_for(
+        t_kill,
+        std::time::Duration::from_secs(2),
+        "stale inputs",
+        |c| c.fault & both == both,
+    );
+    assert_eq!(
+        crate::max_abs(&first.dq),
+        0.0,
+        "zero command once the plant is gone"
+    );
+    let all = cmds.since(t_kill);
+    let d = crate::detection(&all, t_kill, both, |c| {
+        c.joint_stamp_ns.min(c.sensor_stamp_ns) + MAX_AGE_NS
+    })
+    .expect("a flagged command was recorded");
+    assert!(
+        d.ticks_late <= MAX_TICKS_LATE,
+        "{} unflagged ticks after the Python plant's samples went stale",
+        d.ticks_late
+    );
+    assert!(
+        all.iter()
+            .all(|c| c.fault == 0 || crate::max_abs(&c.dq) == 0.0),
+        "every flagged command is zero"
+    );
+    d.ticks_late
+}
+
+/// Waits for servod to refuse the NaN the plant publishes (flagged, zero,
+/// counted in status) and to resume; checks no command computed from a NaN
+/// sample went out unflagged. Returns the ticks late.
+pub fn check_nan_refused_and_resumed(rig: &crate::Rig, cmds: &Commands, since: u64) -> u64 {
+    use shm_types::fault;
+    use std::time::Duration;
+    let first = cmds.wait_for(since, Duration::from_secs(20), "NaN refused", |c| {
+        c.fault & fault::NON_FINITE != 0
+    });
+    assert_eq!(
+        crate::max_abs(&first.dq),
+        0.0,
+        "a refused sample yields zero velocity"
+    );
+    let s = rig.servoctl_json(&["status"]);
+    assert!(
+        s["rejected_samples"].as_u64().unwrap_or(0) > 0,
+        "the NaN samples are counted as rejected: {s}"
+    );
+    let back = cmds.wait_for(
+        first.stamp_ns,
+        Duration::from_secs(20),
+        "servoing resumes",
+        |c| c.fault == 0 && crate::max_abs(&c.dq) > 0.0,
+    );
+    assert!(back.tick > first.tick, "resumed after the NaN window");
+    let all = cmds.since(since);
+    assert!(
+        all.iter()
+            .all(|c| c.fault == 0 || crate::max_abs(&c.dq) == 0.0),
+        "no motion while samples are refused"
+    );
+    let d = crate::detection(&all, since, fault::NON_FINITE, |c| c.joint_stamp_ns)
+        .expect("a flagged command was recorded");
+    assert!(
+        d.ticks_late <= MAX_TICKS_LATE,
+        "{} commands computed from NaN samples went out unflagged",
+        d.ticks_late
+    );
+    d.ticks_late
+}

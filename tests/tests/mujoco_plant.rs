@@ -4,15 +4,11 @@
 //! within 2 ticks of its samples going stale, and NaN published by the
 //! Python driver is refused (zero velocity, named fault, then resumed).
 
-use shm_types::fault;
 use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
-use tests::{detection, max_abs, now_ns, python, watch_commands, Rig};
+use tests::{now_ns, python, watch_commands, Rig};
 
 const PLANT: &str = "plants/mujoco/plant.py";
-/// servod's defaults: period and staleness threshold.
-const MAX_AGE_NS: u64 = 20_000_000;
-const MAX_TICKS_LATE: u64 = 2;
 
 /// Real-time rigs one at a time: two side by side on 2 cores measure each other.
 fn one_at_a_time() -> MutexGuard<'static, ()> {
@@ -88,41 +84,9 @@ fn a_killed_python_plant_gets_zero_commands_within_2_ticks_of_its_samples_going_
     start(&mut rig, &[], &[]);
     let cmds = watch_commands(&rig.ns);
     rig.servoctl_json(&["switch", "classic"]);
-    let since = now_ns();
-    let moving = cmds.wait_for(since, Duration::from_secs(20), "servoing the Panda", |c| {
-        c.fault == 0 && max_abs(&c.dq) > 0.0
-    });
-    assert_eq!(moving.fault, 0, "healthy before the kill");
-    let both = fault::JOINT_STALE | fault::SENSOR_STALE;
-    let t_kill = now_ns();
-    Rig::kill(&mut rig.plant);
-    let first = cmds.wait_for(t_kill, Duration::from_secs(2), "stale inputs", |c| {
-        c.fault & both == both
-    });
-    assert_eq!(
-        max_abs(&first.dq),
-        0.0,
-        "zero command once the plant is gone"
-    );
-    let all = cmds.since(t_kill);
-    let d = detection(&all, t_kill, both, |c| {
-        c.joint_stamp_ns.min(c.sensor_stamp_ns) + MAX_AGE_NS
-    })
-    .expect("a flagged command was recorded");
-    assert!(
-        d.ticks_late <= MAX_TICKS_LATE,
-        "{} unflagged ticks after the Python plant's samples went stale",
-        d.ticks_late
-    );
-    let flagged_nonzero = all
-        .iter()
-        .filter(|c| c.fault != 0 && max_abs(&c.dq) != 0.0)
-        .count();
-    assert_eq!(flagged_nonzero, 0, "every flagged command is zero");
-    eprintln!(
-        "fault-matrix | python plant SIGKILL | detected {} ticks late",
-        d.ticks_late
-    );
+    python::wait_servoing(&cmds, "servoing the Panda");
+    let late = python::kill_plant_and_check_zero(&mut rig, &cmds);
+    eprintln!("fault-matrix | MuJoCo plant SIGKILL | {late} ticks late");
 }
 
 #[test]
@@ -138,50 +102,8 @@ fn nan_joint_positions_from_the_python_driver_are_refused_and_servoing_resumes()
     let cmds = watch_commands(&rig.ns);
     rig.servoctl_json(&["switch", "classic"]);
     let since = now_ns();
-    cmds.wait_for(since, Duration::from_secs(20), "servoing the Panda", |c| {
-        c.fault == 0 && max_abs(&c.dq) > 0.0
-    });
-    let first = cmds.wait_for(since, Duration::from_secs(20), "NaN refused", |c| {
-        c.fault & fault::NON_FINITE != 0
-    });
-    assert_eq!(
-        max_abs(&first.dq),
-        0.0,
-        "a refused sample yields zero velocity"
-    );
-    let s = rig.wait_status(Duration::from_secs(2), "status names the fault", |s| {
-        s["fault"]
-            .as_str()
-            .is_some_and(|f| f.contains("non-finite"))
-            || s["fault_names"].to_string().contains("non-finite")
-            || s["rejected_samples"].as_u64().unwrap_or(0) > 0
-    });
-    assert!(
-        s["rejected_samples"].as_u64().unwrap_or(0) > 0,
-        "the NaN samples are counted as rejected: {s}"
-    );
-    let back = cmds.wait_for(
-        first.stamp_ns,
-        Duration::from_secs(20),
-        "servoing resumes",
-        |c| c.fault == 0 && max_abs(&c.dq) > 0.0,
-    );
-    let all = cmds.since(since);
-    let during: Vec<_> = all
-        .iter()
-        .filter(|c| c.tick >= first.tick && c.tick < back.tick)
-        .collect();
-    assert!(
-        during.iter().all(|c| max_abs(&c.dq) == 0.0 || c.fault == 0),
-        "no motion while the NaN samples are refused"
-    );
-    let d = detection(&all, since, fault::NON_FINITE, |c| c.joint_stamp_ns)
-        .expect("a flagged command was recorded");
-    assert!(
-        d.ticks_late <= MAX_TICKS_LATE,
-        "{} ticks computed from NaN samples went out unflagged",
-        d.ticks_late
-    );
+    python::wait_servoing(&cmds, "servoing the Panda");
+    python::check_nan_refused_and_resumed(&rig, &cmds, since);
     let alive = rig
         .plant
         .as_mut()
