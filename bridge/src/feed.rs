@@ -189,8 +189,8 @@ mod tests {
     fn joint_fractions_run_from_zero_at_the_lower_limit_to_one_at_the_upper() {
         let l = JointLimits {
             n_joints: 2,
-            q_min: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            q_max: [1.0, 2.0, 0.0, 0.0, 0.0, 0.0],
+            q_min: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            q_max: [1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         };
         assert_eq!(l.fraction(0, -1.0), Some(0.0), "lower limit");
         assert_eq!(l.fraction(0, 0.0), Some(0.5), "middle");

@@ -491,13 +491,13 @@ mod tests {
         t.desired_px[0] = [5.0, 6.0];
         t.desired_px[1] = [7.0, 8.0];
         t.weights[..3].copy_from_slice(&[0.0, 0.5, 1.0]);
-        t.q = [0.0, 1.0, -1.0, 0.0, 0.0, 0.0];
+        t.q = [0.0, 1.0, -1.0, 0.0, 0.0, 0.0, 0.0];
         Sample {
             telemetry: t,
             limits: Some(JointLimits {
                 n_joints: 6,
-                q_min: [-2.0; 6],
-                q_max: [2.0; 6],
+                q_min: [-2.0; MAX_JOINTS],
+                q_max: [2.0; MAX_JOINTS],
             }),
             received_ns: 1_250_000,
         }

@@ -685,9 +685,9 @@ mod tests {
             fault: fault::PLANT_NOT_READY,
             ..Telemetry::default()
         };
-        t.q = [0.1, -0.2, 0.3, -0.4, 0.5, -0.6];
-        t.dq = [1e-3, 0.0, -1e-3, 0.0, 2e-3, 0.0];
-        t.joint_limit_distance = [0.5, 0.4, 0.3, 0.2, 0.1, 0.0];
+        t.q = [0.1, -0.2, 0.3, -0.4, 0.5, -0.6, 0.0];
+        t.dq = [1e-3, 0.0, -1e-3, 0.0, 2e-3, 0.0, 0.0];
+        t.joint_limit_distance = [0.5, 0.4, 0.3, 0.2, 0.1, 0.0, 0.0];
         t.weights[..4].copy_from_slice(&[0.0, 0.25, 1.0, 0.125]);
         t.points_px[0] = [320.5, 240.25];
         t.points_px[1] = [100.0, 50.0];

@@ -303,8 +303,8 @@ fn fake_plant() -> Result<()> {
         .map_err(|e| anyhow!("{e:?}"))?;
     let mut state = JointState {
         n_joints: 6,
-        q_min: [-3.0; 6],
-        q_max: [3.0; 6],
+        q_min: [-3.0; shm_types::MAX_JOINTS],
+        q_max: [3.0; shm_types::MAX_JOINTS],
         plant_state: PlantState::Stopped.code(),
         ..JointState::default()
     };

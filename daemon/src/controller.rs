@@ -697,10 +697,14 @@ mod tests {
 
     #[test]
     fn saturation_scales_the_whole_command_so_every_joint_is_within_its_speed() {
-        let mut dq = [1.4, -0.35, 0.7, 0.0, 0.1, 0.2];
+        let mut dq = [1.4, -0.35, 0.7, 0.0, 0.1, 0.2, 0.0];
         assert!(saturate(&mut dq, &[0.7; 6]), "1.4 > 0.7 must be scaled");
-        assert_eq!(dq, [0.7, -0.175, 0.35, 0.0, 0.05, 0.1], "uniform scale 1/2");
-        let mut small = [0.1, 0.2, 0.0, 0.0, 0.0, 9.0];
+        assert_eq!(
+            dq,
+            [0.7, -0.175, 0.35, 0.0, 0.05, 0.1, 0.0],
+            "uniform scale 1/2"
+        );
+        let mut small = [0.1, 0.2, 0.0, 0.0, 0.0, 9.0, 0.0];
         assert!(
             !saturate(&mut small, &[0.7; 5]),
             "nothing beyond the limits"

@@ -10,8 +10,10 @@
 
 use crate::control::{ConstraintKind, Constraints, OccluderView, RobotState, Task, TickInput};
 use faer::Mat;
-use kinematics::nalgebra::{Isometry3, Matrix3, Matrix6, Point3, SMatrix, Vector3};
-use kinematics::{interaction, twist, Camera, Cartesian2d, Gantry6, Robot, Viper850, MAX_DOF};
+use kinematics::nalgebra::{Isometry3, Matrix3, Point3, SMatrix, Vector3};
+use kinematics::{
+    interaction, twist, Camera, Cartesian2d, Gantry6, Jacobian, Robot, Viper850, MAX_DOF,
+};
 use shm_types::{fault, JointState, RobotCode, SensorSample, MAX_MARKERS, MAX_POINTS};
 
 /// The main task's features.
@@ -217,7 +219,7 @@ impl TaskBuilder {
         Ok(())
     }
 
-    fn build_ibvs(&mut self, sensor: &SensorSample, c_j_e: &Matrix6<f64>) -> Result<(), u32> {
+    fn build_ibvs(&mut self, sensor: &SensorSample, c_j_e: &Jacobian) -> Result<(), u32> {
         let points = sensor.points();
         let needed = match self.config.min_visible_points {
             0 => points.len(),
@@ -246,7 +248,7 @@ impl TaskBuilder {
         Ok(())
     }
 
-    fn build_pbvs(&mut self, sensor: &SensorSample, c_j_e: &Matrix6<f64>) -> Result<(), u32> {
+    fn build_pbvs(&mut self, sensor: &SensorSample, c_j_e: &Jacobian) -> Result<(), u32> {
         let c_m_o = twist::pose(sensor.c_t_o_m, sensor.c_thetau_o_rad);
         let (t, tu) = interaction::pbvs_feature(&c_m_o, &self.config.cd_m_o);
         let cd_m_c = self.config.cd_m_o * c_m_o.inverse();
@@ -290,9 +292,9 @@ impl TaskBuilder {
     fn build_constraints(
         &mut self,
         sensor: &SensorSample,
-        c_j_e: &Matrix6<f64>,
+        c_j_e: &Jacobian,
         f_m_e: &Isometry3<f64>,
-        f_j_e: &Matrix6<f64>,
+        f_j_e: &Jacobian,
     ) {
         let n = self.n;
         let mut p = 0;
@@ -331,7 +333,7 @@ impl TaskBuilder {
         p: usize,
         uv: [f64; 2],
         cam: &Camera,
-        j_uv: &SMatrix<f64, 2, 6>,
+        j_uv: &SMatrix<f64, 2, MAX_DOF>,
         kind: ConstraintKind,
     ) -> usize {
         let bounds = [cam.width, cam.height];
@@ -352,7 +354,7 @@ impl TaskBuilder {
         mut p: usize,
         sensor: &SensorSample,
         f_m_e: &Isometry3<f64>,
-        f_j_e: &Matrix6<f64>,
+        f_j_e: &Jacobian,
     ) -> usize {
         let cam = intrinsics(&sensor.fixed_camera);
         let m = &sensor.f_m_fc;
@@ -390,7 +392,7 @@ impl TaskBuilder {
         p
     }
 
-    fn build_occluder(&mut self, sensor: &SensorSample, c_j_e: &Matrix6<f64>) {
+    fn build_occluder(&mut self, sensor: &SensorSample, c_j_e: &Jacobian) {
         let o = &sensor.occluder;
         self.occluder = None;
         if o.present != 1 || o.centre.z_m <= 0.0 {
@@ -459,9 +461,9 @@ fn camera_of(sensor: &SensorSample) -> Camera {
     intrinsics(&sensor.camera)
 }
 
-/// Copies the first `n` columns of a `rows × 6` block into `out` at `row0`.
+/// Copies the first `n` columns of a `rows × MAX_DOF` block into `out` at `row0`.
 fn copy_block<const R: usize>(
-    block: &SMatrix<f64, R, 6>,
+    block: &SMatrix<f64, R, MAX_DOF>,
     rows: usize,
     n: usize,
     out: &mut Mat<f64>,

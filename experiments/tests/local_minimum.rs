@@ -260,13 +260,14 @@ fn weighted_escapes_the_shelf_and_ramp_minimum_that_traps_it_without_algorithm_1
 /// points, strict avoidance): the camera must turn back by 178° about its
 /// optical axis and retreats until joints 2 and 3 stop it beyond their
 /// activation bounds.
-const SWEEP_START_596: [f64; 6] = [
+const SWEEP_START_596: [f64; kinematics::MAX_DOF] = [
     -0.6398046875,
     -0.13724279835390946,
     -0.445392,
     -0.001439296925842548,
     1.0170050598163054,
     2.7733814072086505,
+    0.0,
 ];
 
 /// Runs start 596 of the 2011 sweep with `fusion` for `max_time_s`, one row per tick.

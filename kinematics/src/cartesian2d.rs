@@ -5,10 +5,10 @@
 //! position is I₂ (Kermorgant 2014, eq. 45). The paper's example runs from
 //! x0 = (0, 4) m to x1 = (−2, 0) or x2 = (2, 0) m past a wall, so the default
 //! limits, ±10 m on both joints, never bind there; default speed 1 m/s.
-//! Entries 2..6 of q are ignored; of the limits, zero.
+//! Entries 2.. of q are ignored; of the limits, zero.
 
-use crate::robot::{JointKind, Robot, MAX_DOF};
-use nalgebra::{Isometry3, Matrix6};
+use crate::robot::{Jacobian, JointKind, Robot, MAX_DOF};
+use nalgebra::Isometry3;
 
 /// Default joint range: [−10, 10] m on q1 and q2.
 pub const Q_RANGE_DEFAULT_M: f64 = 10.0;
@@ -29,9 +29,9 @@ impl Default for Cartesian2d {
         let r = Q_RANGE_DEFAULT_M;
         let v = DQ_MAX_DEFAULT_M_S;
         Self {
-            q_min: [-r, -r, 0.0, 0.0, 0.0, 0.0],
-            q_max: [r, r, 0.0, 0.0, 0.0, 0.0],
-            dq_max: [v, v, 0.0, 0.0, 0.0, 0.0],
+            q_min: [-r, -r, 0.0, 0.0, 0.0, 0.0, 0.0],
+            q_max: [r, r, 0.0, 0.0, 0.0, 0.0, 0.0],
+            dq_max: [v, v, 0.0, 0.0, 0.0, 0.0, 0.0],
         }
     }
 }
@@ -59,14 +59,14 @@ impl Robot for Cartesian2d {
         Isometry3::translation(q[0], q[1], 0.0)
     }
     /// Rows vx, vy are the identity on q1, q2; everything else zero.
-    fn f_j_e(&self, _q: &[f64; MAX_DOF]) -> Matrix6<f64> {
-        let mut f_j_e = Matrix6::zeros();
+    fn f_j_e(&self, _q: &[f64; MAX_DOF]) -> Jacobian {
+        let mut f_j_e = Jacobian::zeros();
         f_j_e[(0, 0)] = 1.0;
         f_j_e[(1, 1)] = 1.0;
         f_j_e
     }
     /// fRe = I, so eJe = fJe.
-    fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64> {
+    fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Jacobian {
         self.f_j_e(q)
     }
 }

@@ -19,8 +19,8 @@
 //! q3 ∈ [−496, 500] mm, q4 ∈ [−171°, 162°], q5 ∈ [−5°, 141°], q6 ∈ [−90°, 90°].
 //! Default speeds: ViSP's vpRobot defaults, 0.2 m/s and 0.7 rad/s.
 
-use crate::robot::{e_j_e_from_f_j_e, JointKind, Robot, MAX_DOF};
-use nalgebra::{Isometry3, Matrix3, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3};
+use crate::robot::{e_j_e_from_f_j_e, Jacobian, JointKind, Robot, MAX_DOF};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use std::f64::consts::PI;
 
 /// fRe at q4 = q5 = q6 = 0 (vpAfma6's fMe at zero).
@@ -53,9 +53,18 @@ impl Default for Gantry6 {
                 -171.0 * deg,
                 -5.0 * deg,
                 -90.0 * deg,
+                0.0,
             ],
-            q_max: [0.750, 0.640, 0.500, 162.0 * deg, 141.0 * deg, 90.0 * deg],
-            dq_max: [0.2, 0.2, 0.2, 0.7, 0.7, 0.7],
+            q_max: [
+                0.750,
+                0.640,
+                0.500,
+                162.0 * deg,
+                141.0 * deg,
+                90.0 * deg,
+                0.0,
+            ],
+            dq_max: [0.2, 0.2, 0.2, 0.7, 0.7, 0.7, 0.0],
         }
     }
 }
@@ -98,10 +107,10 @@ impl Robot for Gantry6 {
         )
     }
     /// [I 0; 0 [e_z  Rz(q4) e_x  z_e]]: the wrist does not move the origin.
-    fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64> {
+    fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Jacobian {
         let (s4, c4) = q[3].sin_cos();
         let (s5, c5) = q[4].sin_cos();
-        let mut f_j_e = Matrix6::zeros();
+        let mut f_j_e = Jacobian::zeros();
         f_j_e[(0, 0)] = 1.0;
         f_j_e[(1, 1)] = 1.0;
         f_j_e[(2, 2)] = 1.0;
@@ -116,7 +125,7 @@ impl Robot for Gantry6 {
         f_j_e[(5, 5)] = s5;
         f_j_e
     }
-    fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64> {
+    fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Jacobian {
         e_j_e_from_f_j_e(&f_r_e(q), &self.f_j_e(q))
     }
 }

@@ -4,10 +4,15 @@
 
 use crate::twist::velocity_twist;
 use crate::{Cartesian2d, Gantry6, Viper850};
-use nalgebra::{Isometry3, Matrix3, Matrix6};
+use nalgebra::{Isometry3, Matrix3, SMatrix};
 
-/// Largest number of joints of any model (columns of the Jacobians).
-pub const MAX_DOF: usize = 6;
+/// Largest number of joints of any model (columns of the Jacobians): seven,
+/// the redundant arms of today's labs (Panda, iiwa, Gen3, xArm7).
+pub const MAX_DOF: usize = 7;
+
+/// A 6 × `MAX_DOF` Jacobian (v, ω rows; one column per joint, columns
+/// beyond `dof()` zero).
+pub type Jacobian = SMatrix<f64, 6, MAX_DOF>;
 
 /// Kind of a joint: what its position means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -36,9 +41,9 @@ pub trait Robot: Send + Sync {
     /// Pose of the end-effector frame in the base (fixed) frame: fMe.
     fn f_m_e(&self, q: &[f64; MAX_DOF]) -> Isometry3<f64>;
     /// Jacobian in the base frame: (v, ω) of the end effector in frame f.
-    fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64>;
+    fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Jacobian;
     /// Jacobian in the end-effector frame: eJe = [fRe^T 0; 0 fRe^T] fJe.
-    fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64>;
+    fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Jacobian;
 }
 
 /// Names `by_name` accepts, in the order of the documentation.
@@ -63,7 +68,7 @@ pub fn camera_jacobian<R: Robot + ?Sized>(
     robot: &R,
     q: &[f64; MAX_DOF],
     e_m_c: &Isometry3<f64>,
-) -> Matrix6<f64> {
+) -> Jacobian {
     velocity_twist(&e_m_c.inverse()) * robot.e_j_e(q)
 }
 
@@ -77,14 +82,14 @@ pub fn f_m_c<R: Robot + ?Sized>(
 }
 
 /// eJe = [fReᵀ 0; 0 fReᵀ] fJe, shared by the models.
-pub(crate) fn e_j_e_from_f_j_e(f_r_e: &Matrix3<f64>, f_j_e: &Matrix6<f64>) -> Matrix6<f64> {
+pub(crate) fn e_j_e_from_f_j_e(f_r_e: &Matrix3<f64>, f_j_e: &Jacobian) -> Jacobian {
     let e_r_f = f_r_e.transpose();
-    let mut e_j_e = Matrix6::zeros();
+    let mut e_j_e = Jacobian::zeros();
     e_j_e
-        .fixed_view_mut::<3, 6>(0, 0)
-        .copy_from(&(e_r_f * f_j_e.fixed_view::<3, 6>(0, 0)));
+        .fixed_view_mut::<3, MAX_DOF>(0, 0)
+        .copy_from(&(e_r_f * f_j_e.fixed_view::<3, MAX_DOF>(0, 0)));
     e_j_e
-        .fixed_view_mut::<3, 6>(3, 0)
-        .copy_from(&(e_r_f * f_j_e.fixed_view::<3, 6>(3, 0)));
+        .fixed_view_mut::<3, MAX_DOF>(3, 0)
+        .copy_from(&(e_r_f * f_j_e.fixed_view::<3, MAX_DOF>(3, 0)));
     e_j_e
 }

@@ -17,9 +17,9 @@
 //! joint-space model (vpViper::getCoupl56). The Jacobians are the geometric
 //! ones of the flange origin (vpViper::get_fJe / get_eJe).
 
-use crate::robot::{e_j_e_from_f_j_e, JointKind, Robot, MAX_DOF};
+use crate::robot::{e_j_e_from_f_j_e, Jacobian, JointKind, Robot, MAX_DOF};
 use crate::twist::rxyz;
-use nalgebra::{Isometry3, Matrix3, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use std::f64::consts::PI;
 
 /// a1, m.
@@ -54,9 +54,12 @@ const fn row(a: f64, d: f64, sin_alpha: f64, cos_alpha: f64, theta_offset: f64) 
     }
 }
 
+/// Number of joints.
+const DOF: usize = 6;
+
 /// The table of the module doc, rows 1–6: (a, d, sin α, cos α, θ − q).
 #[rustfmt::skip]
-const DH: [DhRow; MAX_DOF] = [
+const DH: [DhRow; DOF] = [
     row(A1,  D1,  -1.0, 0.0, 0.0), // α = −π/2
     row(A2,  0.0,  0.0, 1.0, 0.0), // α = 0
     row(A3,  0.0, -1.0, 0.0, -PI), // α = −π/2, θ = q3 − π
@@ -68,9 +71,9 @@ const DH: [DhRow; MAX_DOF] = [
 /// Joint axes and origins along the chain, all in the base frame.
 struct Chain {
     /// z_{i-1}: axis of joint i.
-    z: [Vector3<f64>; MAX_DOF],
+    z: [Vector3<f64>; DOF],
     /// p_{i-1}: origin of frame i − 1.
-    p: [Vector3<f64>; MAX_DOF],
+    p: [Vector3<f64>; DOF],
     /// fRe.
     f_r_e: Matrix3<f64>,
     /// Flange origin f_t_e.
@@ -80,8 +83,8 @@ struct Chain {
 fn chain(q: &[f64; MAX_DOF]) -> Chain {
     let mut r = Matrix3::identity();
     let mut t = Vector3::zeros();
-    let mut z = [Vector3::zeros(); MAX_DOF];
-    let mut p = [Vector3::zeros(); MAX_DOF];
+    let mut z = [Vector3::zeros(); DOF];
+    let mut p = [Vector3::zeros(); DOF];
     for (i, (row, qi)) in DH.iter().zip(q.iter()).enumerate() {
         z[i] = r.column(2).into_owned();
         p[i] = t;
@@ -103,8 +106,8 @@ fn chain(q: &[f64; MAX_DOF]) -> Chain {
 
 /// Default maximum joint speeds (rad/s): ViSP's vpRobotViper850 saturates
 /// every joint at vpRobot's default maximum rotation velocity, 0.7 rad/s
-/// (joint 6 has its own setting, equal by default).
-pub const DQ_MAX_VISP: [f64; MAX_DOF] = [0.7; MAX_DOF];
+/// (joint 6 has its own setting, equal by default). Zero beyond joint 6.
+pub const DQ_MAX_VISP: [f64; MAX_DOF] = [0.7, 0.7, 0.7, 0.7, 0.7, 0.7, 0.0];
 
 /// Hardware maximum joint speeds (rad/s) as listed for the Adept Viper s850
 /// (328, 300, 375, 375, 375, 600 °/s). Quoted from the manufacturer's
@@ -117,6 +120,7 @@ pub const DQ_MAX_DATASHEET: [f64; MAX_DOF] = [
     375.0 * PI / 180.0,
     375.0 * PI / 180.0,
     600.0 * PI / 180.0,
+    0.0,
 ];
 
 /// The Viper s850 with configurable joint limits and maximum speeds.
@@ -140,6 +144,7 @@ impl Default for Viper850 {
                 -190.0 * deg,
                 -120.0 * deg,
                 -360.0 * deg,
+                0.0,
             ],
             q_max: [
                 170.0 * deg,
@@ -148,6 +153,7 @@ impl Default for Viper850 {
                 190.0 * deg,
                 120.0 * deg,
                 360.0 * deg,
+                0.0,
             ],
             dq_max: DQ_MAX_VISP,
         }
@@ -173,7 +179,7 @@ impl Robot for Viper850 {
         "viper850"
     }
     fn dof(&self) -> usize {
-        6
+        DOF
     }
     fn joint_kind(&self, _i: usize) -> JointKind {
         JointKind::Revolute
@@ -195,17 +201,17 @@ impl Robot for Viper850 {
         )
     }
     /// Columns [z_{i-1} × (p_e − p_{i-1}); z_{i-1}] (all joints revolute).
-    fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64> {
+    fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Jacobian {
         f_j_e_of(&chain(q))
     }
-    fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64> {
+    fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Jacobian {
         let c = chain(q);
         e_j_e_from_f_j_e(&c.f_r_e, &f_j_e_of(&c))
     }
 }
 
-fn f_j_e_of(c: &Chain) -> Matrix6<f64> {
-    let mut f_j_e = Matrix6::zeros();
+fn f_j_e_of(c: &Chain) -> Jacobian {
+    let mut f_j_e = Jacobian::zeros();
     for (i, (z, p)) in c.z.iter().zip(c.p.iter()).enumerate() {
         let v = z.cross(&(c.f_t_e - p));
         f_j_e.fixed_view_mut::<3, 1>(0, i).copy_from(&v);

@@ -203,7 +203,7 @@ fn gantry_forward_kinematics_matches_visp_afma6_at_hand_configurations() {
     );
     // Translations move the origin one for one; q4 = 90° turns the tool axis
     // from base y to −x.
-    let q = [0.1, -0.2, 0.3, PI / 2.0, 0.0, 0.0];
+    let q = [0.1, -0.2, 0.3, PI / 2.0, 0.0, 0.0, 0.0];
     let m = g.f_m_e(&q);
     assert!(
         (m.translation.vector - Vector3::new(0.1, -0.2, 0.3)).norm() < 1e-15,
@@ -215,7 +215,7 @@ fn gantry_forward_kinematics_matches_visp_afma6_at_hand_configurations() {
         "tool axis at q4 = 90° must be −x, got {z_e}"
     );
     // q5 = 90° raises the tool axis to the base z.
-    let q = [0.0, 0.0, 0.0, 0.3, PI / 2.0, -0.4];
+    let q = [0.0, 0.0, 0.0, 0.3, PI / 2.0, -0.4, 0.0];
     let z_e = g.f_m_e(&q).rotation * Vector3::z();
     assert!(
         (z_e - Vector3::z()).norm() < 1e-12,
@@ -229,17 +229,17 @@ fn gantry_wrist_is_singular_at_q5_90_degrees_and_only_there() {
     let mut rng = rng(4);
     for _ in 0..CONFIGS {
         let q = random_q(&g, &mut rng);
-        let det = g.f_j_e(&q).determinant();
+        let det = g.f_j_e(&q).fixed_view::<6, 6>(0, 0).determinant();
         assert!(
             (det - q[4].cos()).abs() < 1e-12,
             "det fJe must be cos q5 = {}, got {det}",
             q[4].cos()
         );
     }
-    let q = [0.1, 0.2, -0.1, 0.7, PI / 2.0, 0.3];
+    let q = [0.1, 0.2, -0.1, 0.7, PI / 2.0, 0.3, 0.0];
     let j = g.f_j_e(&q);
     assert!(
-        j.determinant().abs() < 1e-15,
+        j.fixed_view::<6, 6>(0, 0).determinant().abs() < 1e-15,
         "fJe must be singular at q5 = 90°"
     );
     let axis4 = j.fixed_view::<3, 1>(3, 3).into_owned();
@@ -253,7 +253,7 @@ fn gantry_wrist_is_singular_at_q5_90_degrees_and_only_there() {
 #[test]
 fn cartesian2d_moves_the_point_in_the_plane_and_ignores_extra_joints() {
     let c = Cartesian2d::default();
-    let q = [1.5, -4.0, 7.0, 8.0, 9.0, 10.0];
+    let q = [1.5, -4.0, 7.0, 8.0, 9.0, 10.0, 11.0];
     let m = c.f_m_e(&q);
     assert!(
         (m.translation.vector - Vector3::new(1.5, -4.0, 0.0)).norm() < 1e-15,
@@ -265,8 +265,8 @@ fn cartesian2d_moves_the_point_in_the_plane_and_ignores_extra_joints() {
         c.q_min()[0] <= -10.0 && c.q_max()[1] >= 10.0,
         "default limits cover the paper's ±4 m example"
     );
-    assert_eq!(c.q_min()[2..], [0.0; 4], "limits beyond dof are zero");
-    assert_eq!(c.dq_max()[2..], [0.0; 4], "speeds beyond dof are zero");
+    assert_eq!(c.q_min()[2..], [0.0; 5], "limits beyond dof are zero");
+    assert_eq!(c.dq_max()[2..], [0.0; 5], "speeds beyond dof are zero");
 }
 
 #[test]
@@ -290,6 +290,18 @@ fn camera_jacobian_maps_joint_rates_to_the_camera_twist_in_the_camera_frame() {
                     robot.name()
                 );
             }
+        }
+    }
+}
+
+#[test]
+fn every_model_has_zero_limits_and_speeds_beyond_its_joints() {
+    for name in ROBOT_NAMES {
+        let robot = by_name(name).expect("documented model");
+        for i in robot.dof()..MAX_DOF {
+            assert_eq!(robot.q_min()[i], 0.0, "{name}: q_min[{i}] beyond dof");
+            assert_eq!(robot.q_max()[i], 0.0, "{name}: q_max[{i}] beyond dof");
+            assert_eq!(robot.dq_max()[i], 0.0, "{name}: dq_max[{i}] beyond dof");
         }
     }
 }

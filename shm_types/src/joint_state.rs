@@ -24,7 +24,7 @@ pub struct JointState {
     pub plant_flags: u32,
     /// `limit` bits per joint.
     pub limit_flags: [u8; MAX_JOINTS],
-    pub _pad: [u8; 2],
+    pub _pad: [u8; 8 - MAX_JOINTS],
     /// Joint positions (rad for revolute joints, m for prismatic ones).
     pub q: [f64; MAX_JOINTS],
     /// Joint velocities actually applied (rad/s or m/s).
@@ -49,7 +49,7 @@ impl Default for JointState {
             plant_state: PlantState::Stopped.code(),
             plant_flags: 0,
             limit_flags: [0; MAX_JOINTS],
-            _pad: [0; 2],
+            _pad: [0; 8 - MAX_JOINTS],
             q: [0.0; MAX_JOINTS],
             dq: [0.0; MAX_JOINTS],
             q_min: [0.0; MAX_JOINTS],

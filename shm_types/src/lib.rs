@@ -27,10 +27,11 @@ pub use telemetry::Telemetry;
 pub use text::FixedText;
 
 /// Format version of every payload in this crate; bumped on any layout change.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
-/// Number of joints of every robot the payloads carry (unused joints are zero).
-pub const MAX_JOINTS: usize = 6;
+/// Number of joints of every robot the payloads carry (unused joints are zero):
+/// seven, for the redundant arms (Panda, iiwa, Gen3, xArm7).
+pub const MAX_JOINTS: usize = 7;
 
 /// Largest number of target points the eye-in-hand camera reports.
 pub const MAX_POINTS: usize = 16;

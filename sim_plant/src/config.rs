@@ -26,9 +26,9 @@ pub const DEFAULT_C_THETAU_O_RAD: [f64; 3] = [0.10, -0.10, 0.35];
 /// wrist away from its singularity (q5 = 0); the flange is at
 /// (0.71, 0, 0.65) m and the camera looks ahead and down (~54° below the
 /// horizon). Smallest singular value of eJe there: 0.135.
-pub const VIPER850_Q0_RAD: [f64; MAX_DOF] = [0.0, -1.2, 2.7, 0.0, 1.0, 0.0];
+pub const VIPER850_Q0_RAD: [f64; MAX_DOF] = [0.0, -1.2, 2.7, 0.0, 1.0, 0.0, 0.0];
 /// Default initial joint positions of the gantry (m, m, m, rad, rad, rad).
-pub const GANTRY6_Q0: [f64; MAX_DOF] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+pub const GANTRY6_Q0: [f64; MAX_DOF] = [0.0; MAX_DOF];
 /// Default initial joint positions of the 2-D Cartesian robot, m.
 pub const CARTESIAN2D_Q0_M: [f64; MAX_DOF] = [0.0; MAX_DOF];
 /// Default eye-to-hand camera position in the base frame, m.

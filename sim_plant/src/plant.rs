@@ -259,7 +259,7 @@ impl Plant {
             plant_state: self.state.code(),
             plant_flags,
             limit_flags: self.limit_flags,
-            _pad: [0; 2],
+            _pad: [0; 8 - MAX_DOF],
             q: self.q,
             dq: self.dq,
             q_min,

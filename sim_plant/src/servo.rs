@@ -94,14 +94,14 @@ mod tests {
             dof: 3,
             q_min: [-1.0; MAX_DOF],
             q_max: [1.0; MAX_DOF],
-            dq_max: [1.0, 2.0, 0.5, 1.0, 1.0, 1.0],
+            dq_max: [1.0, 2.0, 0.5, 1.0, 1.0, 1.0, 0.0],
         }
     }
 
     #[test]
     fn saturation_keeps_the_direction_and_respects_every_maximum() {
         let lim = limits();
-        let mut dq = [4.0, -2.0, 1.0, 9.0, 9.0, 9.0];
+        let mut dq = [4.0, -2.0, 1.0, 9.0, 9.0, 9.0, 9.0];
         let before = dq;
         let mut flags = [0; MAX_DOF];
         let s = saturate(&mut dq, &lim, &mut flags);
@@ -135,11 +135,15 @@ mod tests {
     #[test]
     fn velocities_within_their_maxima_are_untouched() {
         let lim = limits();
-        let mut dq = [0.5, -1.0, 0.5, 0.0, 0.0, 0.0];
+        let mut dq = [0.5, -1.0, 0.5, 0.0, 0.0, 0.0, 0.0];
         let mut flags = [limit::SATURATED; MAX_DOF];
         let s = saturate(&mut dq, &lim, &mut flags);
         assert_eq!(s, 1.0, "no saturation below the maxima");
-        assert_eq!(dq, [0.5, -1.0, 0.5, 0.0, 0.0, 0.0], "command unchanged");
+        assert_eq!(
+            dq,
+            [0.5, -1.0, 0.5, 0.0, 0.0, 0.0, 0.0],
+            "command unchanged"
+        );
         assert!(
             flags.iter().all(|f| f & limit::SATURATED == 0),
             "old SATURATED flags cleared"
@@ -149,8 +153,8 @@ mod tests {
     #[test]
     fn integration_stops_a_joint_exactly_on_its_limit() {
         let lim = limits();
-        let mut q = [0.95, -0.95, 0.0, 0.0, 0.0, 0.0];
-        let mut dq = [1.0, -1.0, 0.1, 0.0, 0.0, 0.0];
+        let mut q = [0.95, -0.95, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let mut dq = [1.0, -1.0, 0.1, 0.0, 0.0, 0.0, 0.0];
         let mut flags = [0; MAX_DOF];
         let hit = integrate(&mut q, &mut dq, 0.1, &lim, &mut flags);
         assert!(hit, "two joints reach a limit");

@@ -103,7 +103,7 @@ fn the_plant_binary_publishes_at_about_1_khz_follows_commands_and_stops_on_sigte
         let js = newest(&sub, Duration::from_secs(1)).expect("joint states while commanding");
         let cmd = JointVelocityCommand {
             seq,
-            dq: [0.0, 0.0, 0.0, 0.0, 0.0, 0.2],
+            dq: [0.0, 0.0, 0.0, 0.0, 0.0, 0.2, 0.0],
             joint_seq: js.seq,
             joint_stamp_ns: js.stamp_ns,
             ..JointVelocityCommand::default()

@@ -11,7 +11,10 @@ use sim_plant::{Plant, PlantConfig, Stamp, TargetLayout};
 
 const DT: f64 = 0.001;
 
-fn command(seq: u64, dq: [f64; 6]) -> JointVelocityCommand {
+/// A command of the six Viper joints (the seventh entry zero).
+fn command(seq: u64, dq6: [f64; 6]) -> JointVelocityCommand {
+    let mut dq = [0.0; shm_types::MAX_JOINTS];
+    dq[..6].copy_from_slice(&dq6);
     JointVelocityCommand {
         seq,
         dq,

@@ -210,10 +210,10 @@ pub struct SeenJoint {
     pub at: Duration,
     pub seq: u64,
     pub stamp_ns: u64,
-    pub q: [f64; 6],
-    pub dq: [f64; 6],
+    pub q: [f64; shm_types::MAX_JOINTS],
+    pub dq: [f64; shm_types::MAX_JOINTS],
     pub plant_flags: u32,
-    pub limit_flags: [u8; 6],
+    pub limit_flags: [u8; shm_types::MAX_JOINTS],
 }
 
 /// Subscribes to `<ns>/joint_state` on its own thread and keeps every sample.

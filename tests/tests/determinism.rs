@@ -78,7 +78,9 @@ fn lockstep_run(label: &str, path: &Path) -> Vec<JointVelocityCommand> {
 
 /// What must be identical between two lockstep runs: everything but the
 /// wall-clock stamps (the command's own and the echoed sample stamps).
-fn deterministic_part(c: &JointVelocityCommand) -> (u64, u64, u32, [u64; 6], u64, u64) {
+fn deterministic_part(
+    c: &JointVelocityCommand,
+) -> (u64, u64, u32, [u64; shm_types::MAX_JOINTS], u64, u64) {
     (
         c.seq,
         c.tick,

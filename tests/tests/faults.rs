@@ -34,7 +34,7 @@ const FAULT_S: f64 = 1.5;
 /// Ticks allowed between a fault becoming detectable and a zero command.
 const MAX_TICKS_LATE: u64 = 2;
 /// Viper s850 speed limits as the plant saturates them (kinematics).
-fn dq_max() -> [f64; 6] {
+fn dq_max() -> [f64; kinematics::MAX_DOF] {
     use kinematics::Robot;
     kinematics::Viper850::default().dq_max()
 }

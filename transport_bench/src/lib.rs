@@ -86,7 +86,7 @@ pub struct Measured {
 /// The command a responder computes from a sample: it echoes the stamps (and
 /// sends a small, input-dependent velocity so nothing is optimized away).
 pub fn answer(joint: &JointState, sensor: &SensorSample, seq: u64) -> JointVelocityCommand {
-    let mut dq = [0.0; 6];
+    let mut dq = [0.0; shm_types::MAX_JOINTS];
     for (d, q) in dq.iter_mut().zip(&joint.q) {
         *d = -0.5 * q;
     }
@@ -165,7 +165,7 @@ fn exchange(
 pub fn run_initiator(i: &mut dyn Initiator, pace: Pace, duration: Duration) -> Result<Measured> {
     let mut joint = JointState {
         n_joints: 6,
-        q: [0.1, -1.2, 2.7, 0.0, 1.0, 0.0],
+        q: [0.1, -1.2, 2.7, 0.0, 1.0, 0.0, 0.0],
         ..JointState::default()
     };
     let mut sensor = SensorSample {

@@ -164,8 +164,8 @@ mod tests {
         let j = JointState {
             seq: 42,
             stamp_ns: 123_456_789,
-            q: [0.1, -0.2, 0.3, -0.4, 0.5, -0.6],
-            limit_flags: [1, 0, 2, 0, 0, 3],
+            q: [0.1, -0.2, 0.3, -0.4, 0.5, -0.6, 0.0],
+            limit_flags: [1, 0, 2, 0, 0, 3, 0],
             applied_command_seq: 41,
             ..JointState::default()
         };
@@ -185,7 +185,7 @@ mod tests {
             seq: 7,
             joint_seq: 42,
             joint_stamp_ns: 123_456_789,
-            dq: [1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+            dq: [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 0.0],
             ..JointVelocityCommand::default()
         };
         let mut cb = [0u8; COMMAND_BYTES];

@@ -11,7 +11,7 @@ use daemon::control::{
     ConstraintKind, Constraints, Dims, OccluderView, RobotState, Task, TickInput,
 };
 use faer::Mat;
-use kinematics::nalgebra::{Matrix6, Point3};
+use kinematics::nalgebra::Point3;
 use kinematics::{interaction, twist, Camera, Robot, Viper850, MAX_DOF};
 
 /// Main-task sizes (rows of J) every benchmark runs at.
@@ -28,6 +28,8 @@ pub const DIMS: Dims = Dims {
 /// Owned buffers behind one `TickInput`.
 pub struct Scene {
     pub m: usize,
+    /// Joints of the robot.
+    pub n: usize,
     e: Vec<f64>,
     pub j: Mat<f64>,
     j_desired: Mat<f64>,
@@ -45,10 +47,11 @@ pub struct Scene {
     points: Vec<f64>,
 }
 
-/// Row-block copy of a 2 × 6 nalgebra product into a faer matrix.
-fn put_rows(dst: &mut Mat<f64>, row: usize, l: &kinematics::nalgebra::SMatrix<f64, 2, 6>) {
+/// Row-block copy of the first `dst.ncols()` columns of a 2 × `MAX_DOF`
+/// nalgebra product into a faer matrix.
+fn put_rows(dst: &mut Mat<f64>, row: usize, l: &kinematics::nalgebra::SMatrix<f64, 2, MAX_DOF>) {
     for r in 0..2 {
-        for c in 0..MAX_DOF {
+        for c in 0..dst.ncols() {
             dst[(row + r, c)] = l[(r, c)];
         }
     }
@@ -62,8 +65,8 @@ impl Scene {
         let k = m / 2;
         let robot = Viper850::default();
         let cam = Camera::viper_default();
-        let q = [0.1, -0.6, 0.5, 0.2, 0.7, -0.3];
-        let e_j_e: Matrix6<f64> = robot.e_j_e(&q);
+        let q = [0.1, -0.6, 0.5, 0.2, 0.7, -0.3, 0.0];
+        let e_j_e = robot.e_j_e(&q);
         let c_j_e = twist::velocity_twist(&Viper850::e_m_c_default().inverse()) * e_j_e;
         let cd_m_o = twist::pose([0.0, 0.0, 0.5], [0.0, 0.0, 0.0]);
         let c_m_o = twist::pose([0.03, -0.02, 0.58], [0.1, -0.05, 0.18]);
@@ -78,16 +81,17 @@ impl Scene {
             }
         };
         let mut e = vec![0.0; m];
-        let mut j = Mat::zeros(m, MAX_DOF);
-        let mut j_desired = Mat::zeros(m, MAX_DOF);
-        let p = MAX_DOF + m;
+        let n = robot.dof();
+        let mut j = Mat::zeros(m, n);
+        let mut j_desired = Mat::zeros(m, n);
+        let p = n + m;
         let mut c_s = vec![0.0; p];
         let mut c_lower = vec![0.0; p];
         let mut c_upper = vec![0.0; p];
         let mut c_kind = vec![ConstraintKind::Joint; p];
-        let mut c_j = Mat::zeros(p, MAX_DOF);
+        let mut c_j = Mat::zeros(p, n);
         let (q_min, q_max) = (robot.q_min(), robot.q_max());
-        for i in 0..MAX_DOF {
+        for i in 0..n {
             c_s[i] = q[i];
             c_lower[i] = q_min[i];
             c_upper[i] = q_max[i];
@@ -117,7 +121,7 @@ impl Scene {
                 2 * i,
                 &(interaction::point_xy(d.x, d.y, d.z) * c_j_e),
             );
-            let row = MAX_DOF + 2 * i;
+            let row = n + 2 * i;
             let l_uv = interaction::point_uv(cam.px, cam.py, c.x, c.y, c.z) * c_j_e;
             put_rows(&mut c_j, row, &l_uv);
             c_s[row] = c.u;
@@ -128,20 +132,21 @@ impl Scene {
             c_kind[row + 1] = ConstraintKind::ImageEyeInHand;
         }
         let x_o = [0.02, 0.01];
-        let mut j_o = Mat::zeros(2, MAX_DOF);
+        let mut j_o = Mat::zeros(2, n);
         put_rows(
             &mut j_o,
             0,
             &(interaction::point_xy(x_o[0], x_o[1], 0.3) * c_j_e),
         );
-        let mut e_j_e_m = Mat::zeros(6, MAX_DOF);
+        let mut e_j_e_m = Mat::zeros(6, n);
         for r in 0..6 {
-            for c in 0..MAX_DOF {
+            for c in 0..n {
                 e_j_e_m[(r, c)] = e_j_e[(r, c)];
             }
         }
         Self {
             m,
+            n,
             e,
             j,
             j_desired,
@@ -172,9 +177,9 @@ impl Scene {
                 px_per_unit: 868.5,
             },
             robot: RobotState {
-                q: &self.q,
-                q_min: &self.q_min,
-                q_max: &self.q_max,
+                q: &self.q[..self.n],
+                q_min: &self.q_min[..self.n],
+                q_max: &self.q_max[..self.n],
                 e_j_e: self.e_j_e.as_ref(),
             },
             constraints: Constraints {

@@ -199,18 +199,22 @@ fn det_of(n: usize, get: impl Fn(usize, usize) -> f64) -> f64 {
 }
 
 /// The signed singularity measure of a robot Jacobian (6 × n) given by
-/// `get(r, c)`: det J when n = 6 (eq. 19), and for a robot with fewer joints
-/// the manipulability √det(JᵀJ), which equals |det J| for n = 6.
+/// `get(r, c)`: det J when n = 6 (eq. 19); for a robot with fewer joints
+/// √det(JᵀJ), and for a redundant one Yoshikawa's manipulability
+/// √det(J Jᵀ); both equal |det J| for n = 6.
 fn jacobian_measure(n: usize, get: impl Fn(usize, usize) -> f64) -> f64 {
-    if n == 6 {
-        det_of(6, get)
-    } else {
-        let gram = det_of(n, |a, b| (0..6).map(|r| get(r, a) * get(r, b)).sum());
-        gram.max(0.0).sqrt()
-    }
+    let gram = match n.cmp(&6) {
+        std::cmp::Ordering::Equal => return det_of(6, get),
+        std::cmp::Ordering::Less => det_of(n, |a, b| (0..6).map(|r| get(r, a) * get(r, b)).sum()),
+        std::cmp::Ordering::Greater => {
+            det_of(6, |a, b| (0..n).map(|c| get(a, c) * get(b, c)).sum())
+        }
+    };
+    gram.max(0.0).sqrt()
 }
 
-/// det of a 6 × 6 robot Jacobian (or √det(JᵀJ) for 6 × n, n < 6), signed.
+/// det of a 6 × 6 robot Jacobian (√det(JᵀJ) for 6 × n, n < 6, and
+/// √det(J Jᵀ) for n > 6), signed for n = 6.
 pub fn jacobian_det(e_j_e: MatRef<'_, f64>) -> f64 {
     jacobian_measure(e_j_e.ncols(), |r, c| e_j_e[(r, c)])
 }
@@ -627,7 +631,9 @@ mod tests {
     }
 
     fn viper_e_j_e(robot: &Viper850, q: &[f64; 6]) -> Mat<f64> {
-        let j = robot.e_j_e(q);
+        let mut qa = [0.0; MAX_DOF];
+        qa[..6].copy_from_slice(q);
+        let j = robot.e_j_e(&qa);
         Mat::from_fn(6, 6, |r, c| j[(r, c)])
     }
 

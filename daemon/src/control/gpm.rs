@@ -630,7 +630,9 @@ mod tests {
     }
 
     fn viper_e_j_e(robot: &Viper850, q: &[f64; 6]) -> Mat<f64> {
-        let j = robot.e_j_e(q);
+        let mut qa = [0.0; MAX_DOF];
+        qa[..6].copy_from_slice(q);
+        let j = robot.e_j_e(&qa);
         Mat::from_fn(6, 6, |r, c| j[(r, c)])
     }
 

@@ -224,7 +224,7 @@ mod tests {
     fn a_sample_round_trips_through_its_exact_bytes_with_zeroed_padding() {
         let mut j = JointState {
             seq: 42,
-            q: [0.1, -0.2, 1.0 / 3.0, f64::MIN_POSITIVE, -0.0, 7.0],
+            q: [0.1, -0.2, 1.0 / 3.0, f64::MIN_POSITIVE, -0.0, 7.0, 0.0],
             ..JointState::default()
         };
         j.limit_flags[3] = 1;
@@ -238,7 +238,7 @@ mod tests {
             );
         }
         let back: JointState = decode(&bytes).expect("decodes");
-        let bits = |v: &[f64; 6]| v.map(f64::to_bits);
+        let bits = |v: &[f64; shm_types::MAX_JOINTS]| v.map(f64::to_bits);
         assert_eq!(bits(&back.q), bits(&j.q), "q round-trips bit for bit");
         assert_eq!(back, j, "every field round-trips");
         assert!(

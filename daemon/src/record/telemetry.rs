@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 use serde_json::json;
-use shm_types::{Telemetry, MAX_POINTS, MAX_WEIGHTS};
+use shm_types::{Telemetry, MAX_JOINTS, MAX_POINTS, MAX_WEIGHTS};
 
 /// The JSON form of `shm_types::Telemetry` (units in the field names).
 #[derive(Debug, Serialize)]
@@ -18,9 +18,9 @@ struct TelemetryJson<'a> {
     blend: f64,
     error_norm: f64,
     error_px: f64,
-    dq: [f64; 6],
-    q: [f64; 6],
-    joint_limit_distance: [f64; 6],
+    dq: [f64; MAX_JOINTS],
+    q: [f64; MAX_JOINTS],
+    joint_limit_distance: [f64; MAX_JOINTS],
     lambda: f64,
     secondary_cost: f64,
     task_rank: u32,

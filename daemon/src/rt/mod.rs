@@ -283,7 +283,7 @@ fn serve_requests(ctl: &mut Controller, ports: &Ports, st: &mut TickState) {
 /// still sees it, before the daemon exits.
 fn publish_zero(ctl: &Controller, ports: &Ports, latest: &Latest) {
     let mut cmd = JointVelocityCommand {
-        dq: [0.0; 6],
+        dq: [0.0; shm_types::MAX_JOINTS],
         ..ctl.command
     };
     cmd.seq = ctl.command.seq + 1;

@@ -35,7 +35,7 @@ pub const VIPER: &str = "kermorgant2011-viper";
 
 /// Gantry start of the rotation runs: the optical axis along +x of the base
 /// (q4 = −90°), so the IBVS retreat moves joint 1 down.
-pub const GANTRY_Q0: [f64; MAX_DOF] = [0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0, 0.0];
+pub const GANTRY_Q0: [f64; MAX_DOF] = [0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0];
 /// Desired target pose c*Mo of the gantry runs: 0.5 m ahead, facing the camera.
 pub const GANTRY_DEPTH_M: f64 = 0.5;
 /// Rotation between the initial and desired poses about the optical axis, rad.
@@ -45,7 +45,7 @@ pub const LAMBDA: f64 = 0.2;
 /// Joint speed limits of the gantry simulations (m/s, rad/s): high enough
 /// that the plant never saturates the command (the paper's simulations have
 /// no speed limit; ViSP's default 0.2 m/s would scale the whole command).
-pub const SIM_DQ_MAX: [f64; MAX_DOF] = [2.0, 2.0, 2.0, 6.0, 6.0, 6.0];
+pub const SIM_DQ_MAX: [f64; MAX_DOF] = [2.0, 2.0, 2.0, 6.0, 6.0, 6.0, 0.0];
 /// Joint 1's lower limit, as a fraction of the free IBVS retreat.
 pub const JOINT1_LIMIT_FRACTION: f64 = 0.8;
 /// Convergence: RMS image error below this, px.
@@ -409,6 +409,7 @@ pub fn sweep_limits() -> ([f64; MAX_DOF], [f64; MAX_DOF]) {
             s[3] - deg(120.0),
             deg(-75.0),
             deg(-180.0),
+            0.0,
         ],
         [
             s[0] + 0.4,
@@ -417,6 +418,7 @@ pub fn sweep_limits() -> ([f64; MAX_DOF], [f64; MAX_DOF]) {
             s[3] + deg(120.0),
             deg(75.0),
             deg(180.0),
+            0.0,
         ],
     )
 }
@@ -713,10 +715,10 @@ pub(crate) fn sweep_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Resul
 pub const VIPER_LAMBDA: f64 = 0.3;
 /// Start of the pure rotation: joints 2, 5 and 6 unsafe (ρ = 0.1), joint 6
 /// near its lower limit (−6.28 rad).
-pub const VIPER_Q0_ROTATION: [f64; MAX_DOF] = [0.0, 0.42, 2.9, 0.0, 1.75, -5.5];
+pub const VIPER_Q0_ROTATION: [f64; MAX_DOF] = [0.0, 0.42, 2.9, 0.0, 1.75, -5.5, 0.0];
 /// Start of the complex motion: every joint but 4 unsafe, joint 1 near its
 /// upper limit (2.97 rad).
-pub const VIPER_Q0_COMPLEX: [f64; MAX_DOF] = [2.85, 0.45, -0.15, 0.0, 1.8, -5.4];
+pub const VIPER_Q0_COMPLEX: [f64; MAX_DOF] = [2.85, 0.45, -0.15, 0.0, 1.8, -5.4, 0.0];
 
 /// One Viper run of §V: the target placed from its initial pose c0Mo, the
 /// desired pose `depth_m` ahead.

@@ -569,7 +569,7 @@ pub fn sweep_target() -> sim_plant::config::TargetConfig {
 }
 
 /// Gantry start of the sweep; optical axis along +x of the base.
-pub const SWEEP_Q0: [f64; MAX_DOF] = [0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0, 0.0];
+pub const SWEEP_Q0: [f64; MAX_DOF] = [0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0];
 /// Plant period of the sweep, s.
 pub const SWEEP_PERIOD_S: f64 = 0.01;
 pub const SWEEP_MAX_TIME_S: f64 = 30.0;
