@@ -55,6 +55,7 @@ pub fn robot_name(code: u32) -> &'static str {
         Ok(RobotCode::ViperS850) => "viper-s850",
         Ok(RobotCode::Gantry6) => "gantry6",
         Ok(RobotCode::Cartesian2d) => "cartesian2d",
+        Ok(RobotCode::PandaDh) => "panda_dh",
         Err(_) => "unknown",
     }
 }

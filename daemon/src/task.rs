@@ -12,7 +12,7 @@ use crate::control::{ConstraintKind, Constraints, OccluderView, RobotState, Task
 use faer::Mat;
 use kinematics::nalgebra::{Isometry3, Matrix3, Point3, SMatrix, Vector3};
 use kinematics::{
-    interaction, twist, Camera, Cartesian2d, Gantry6, Jacobian, Robot, Viper850, MAX_DOF,
+    interaction, twist, Camera, Cartesian2d, Gantry6, Jacobian, PandaDh, Robot, Viper850, MAX_DOF,
 };
 use shm_types::{fault, JointState, RobotCode, SensorSample, MAX_MARKERS, MAX_POINTS};
 
@@ -75,6 +75,7 @@ struct Robots {
     viper: Viper850,
     gantry: Gantry6,
     planar: Cartesian2d,
+    panda: PandaDh,
 }
 
 impl Robots {
@@ -83,6 +84,7 @@ impl Robots {
             RobotCode::ViperS850 => &self.viper,
             RobotCode::Gantry6 => &self.gantry,
             RobotCode::Cartesian2d => &self.planar,
+            RobotCode::PandaDh => &self.panda,
         }
     }
 }
@@ -129,6 +131,7 @@ impl TaskBuilder {
                 viper: Viper850::default(),
                 gantry: Gantry6::default(),
                 planar: Cartesian2d::default(),
+                panda: PandaDh::default(),
             },
             n: 0,
             m: 0,

@@ -1,12 +1,13 @@
 //! The tick allocates nothing: a counting global allocator around
 //! `Controller::step` (and the request handler), for every scheme and for
-//! the 8-, 14- and 96-feature tasks, after warm-up.
+//! the 8-, 14- and 96-feature tasks at 6 and 7 joints, after warm-up.
 //!
 //! One `#[test]` only: the counter is global, and the harness runs tests of
 //! one binary on parallel threads.
 
 use daemon::controller::{Controller, ControllerConfig};
 use daemon::task::{TaskConfig, TaskKind};
+use kinematics::Robot;
 use shm_types::{ControlRequest, ControlResponse, RequestCode};
 use sim_plant::{Plant, PlantConfig, Stamp, TargetLayout};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -61,6 +62,18 @@ fn cases() -> Vec<Case> {
     big.target.rows = 3;
     big.target.cols = 4;
     big.fixed_camera.enabled = true;
+    // The same shapes on the 7-joint Panda (fixed camera on its flange).
+    let panda = PlantConfig {
+        robot: "panda_dh".into(),
+        ..PlantConfig::default()
+    };
+    let mut panda_big = PlantConfig {
+        robot: "panda_dh".into(),
+        ..big.clone()
+    };
+    let flange = kinematics::PandaDh::default().f_m_e(&kinematics::panda_dh::Q_READY);
+    let f = flange.translation.vector;
+    panda_big.fixed_camera.look_at_m = [f.x, f.y, f.z];
     vec![
         // m = 8: 4-point IBVS; fusion/weighted add 6 joints (14 rows).
         Case {
@@ -78,6 +91,21 @@ fn cases() -> Vec<Case> {
         Case {
             label: "pbvs+12pt+30markers",
             plant: big,
+            task: TaskConfig {
+                kind: TaskKind::Pbvs,
+                ..TaskConfig::default()
+            },
+        },
+        // 7 joints: 4-point IBVS with visibility (8 + 7 + 8 rows).
+        Case {
+            label: "7dof-ibvs-4pt+vis",
+            plant: panda,
+            task: TaskConfig::default(),
+        },
+        // 7 joints, 97 rows: PBVS 6 + 2×12 + 2×30 + 7 joints.
+        Case {
+            label: "7dof-pbvs+12pt+30mk",
+            plant: panda_big,
             task: TaskConfig {
                 kind: TaskKind::Pbvs,
                 ..TaskConfig::default()
@@ -115,7 +143,7 @@ fn count_ticks(plant: &mut Plant, ctl: &mut Controller, first_seq: u64, ticks: u
 }
 
 #[test]
-fn every_scheme_ticks_without_allocating_for_8_14_and_96_features() {
+fn every_scheme_ticks_without_allocating_for_8_14_and_96_features_at_6_and_7_joints() {
     let mut report = Vec::new();
     for case in cases() {
         let probe =

@@ -4,6 +4,7 @@
 //! - `viper850`: the Adept Viper s850 as ViSP models it.
 //! - `gantry`: the 6-DOF Cartesian robot of Marchand 1996 / Kermorgant 2011.
 //! - `cartesian2d`: the 2-D Cartesian robot of Kermorgant 2014.
+//! - `panda_dh`: the 7-joint Franka Panda from its DH parameters.
 //! - `camera`: pinhole camera, perspective projection, intrinsics.
 //! - `interaction`: interaction matrices (image point, PBVS t + θu).
 //! - `twist`: velocity twist transforms (cVe), pose helpers (θu ↔ R, Rxyz)
@@ -19,6 +20,7 @@ pub mod camera;
 pub mod cartesian2d;
 pub mod gantry;
 pub mod interaction;
+pub mod panda_dh;
 pub mod robot;
 pub mod twist;
 pub mod viper850;
@@ -26,6 +28,7 @@ pub mod viper850;
 pub use camera::{Camera, ProjectedPoint};
 pub use cartesian2d::Cartesian2d;
 pub use gantry::Gantry6;
+pub use panda_dh::PandaDh;
 pub use robot::{
     by_name, camera_jacobian, f_m_c, Jacobian, JointKind, Robot, MAX_DOF, ROBOT_NAMES,
 };

@@ -3,7 +3,7 @@
 //! lookup of a model by its configuration name.
 
 use crate::twist::velocity_twist;
-use crate::{Cartesian2d, Gantry6, Viper850};
+use crate::{Cartesian2d, Gantry6, PandaDh, Viper850};
 use nalgebra::{Isometry3, Matrix3, SMatrix};
 
 /// Largest number of joints of any model (columns of the Jacobians): seven,
@@ -47,7 +47,7 @@ pub trait Robot: Send + Sync {
 }
 
 /// Names `by_name` accepts, in the order of the documentation.
-pub const ROBOT_NAMES: [&str; 3] = ["viper850", "gantry6", "cartesian2d"];
+pub const ROBOT_NAMES: [&str; 4] = ["viper850", "gantry6", "cartesian2d", "panda_dh"];
 
 /// The model a configuration names ("viper850", "gantry6", "cartesian2d"),
 /// with its default limits; `None` for any other name (list them from
@@ -57,6 +57,7 @@ pub fn by_name(name: &str) -> Option<Box<dyn Robot>> {
         "viper850" => Some(Box::new(Viper850::default())),
         "gantry6" => Some(Box::new(Gantry6::default())),
         "cartesian2d" => Some(Box::new(Cartesian2d::default())),
+        "panda_dh" => Some(Box::new(PandaDh::default())),
         _ => None,
     }
 }

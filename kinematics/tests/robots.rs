@@ -315,3 +315,37 @@ fn by_name_finds_every_documented_model_and_nothing_else() {
     assert!(by_name("puma560").is_none(), "unknown names give None");
     assert!(by_name("").is_none(), "the empty name gives None");
 }
+
+#[test]
+fn panda_jacobians_match_finite_differences_at_random_configurations() {
+    assert_jacobians_match_finite_differences(&kinematics::PandaDh::default(), 6);
+}
+
+#[test]
+fn panda_ready_pose_points_the_flange_down_in_front_of_the_base() {
+    let m = kinematics::PandaDh::default().f_m_e(&kinematics::panda_dh::Q_READY);
+    let t = m.translation.vector;
+    // Franka's ready pose: flange about 0.31 m ahead of and 0.59 m above the base.
+    assert!(
+        (t - Vector3::new(0.307, 0.0, 0.590)).abs().max() < 2e-3,
+        "flange at the ready pose, got {t}"
+    );
+    let z_e = m.rotation * Vector3::z();
+    assert!(
+        (z_e + Vector3::z()).norm() < 1e-12,
+        "flange axis points down at the ready pose, got {z_e}"
+    );
+}
+
+#[test]
+fn panda_has_one_redundant_joint_under_a_six_dof_task() {
+    let panda = kinematics::PandaDh::default();
+    let j = panda.f_j_e(&kinematics::panda_dh::Q_READY);
+    let svd = j.svd(false, false);
+    let rank = svd.singular_values.iter().filter(|s| **s > 1e-9).count();
+    assert_eq!(panda.dof(), MAX_DOF, "seven joints");
+    assert_eq!(
+        rank, 6,
+        "6 × 7 Jacobian of full row rank: one free direction"
+    );
+}

@@ -60,6 +60,8 @@ wire_code!(
         ViperS850 = 0,
         Gantry6 = 1,
         Cartesian2d = 2,
+        /// The 7-joint Franka Panda (kinematics::PandaDh).
+        PandaDh = 3,
     }
 );
 

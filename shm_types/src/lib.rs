@@ -69,7 +69,11 @@ impl core::fmt::Display for MalformedSample {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             Self::FormatVersion(v) => {
-                write!(f, "format version {v}, expected {FORMAT_VERSION}")
+                write!(
+                    f,
+                    "payload format version {v}, this build reads version {FORMAT_VERSION} \
+                     (written by another servod build: run the same build on both sides)"
+                )
             }
             Self::Code(c) => write!(f, "{c}"),
             Self::Count(what, n) => write!(f, "{what} = {n} is beyond capacity"),

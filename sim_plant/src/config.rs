@@ -8,7 +8,7 @@
 //! c*Mo = (0, 0, 0.5 m), θu = 0 is a meaningful task), no occluder, and an
 //! eye-to-hand camera watching 30 markers around the flange.
 
-use kinematics::{twist, Camera, Cartesian2d, Gantry6, Robot, Viper850, MAX_DOF};
+use kinematics::{twist, Camera, Cartesian2d, Gantry6, PandaDh, Robot, Viper850, MAX_DOF};
 use serde::{Deserialize, Serialize};
 use shm_types::{MAX_MARKERS, MAX_POINTS};
 
@@ -46,7 +46,7 @@ pub enum ConfigError {
     Read { path: String, error: std::io::Error },
     #[error("invalid TOML config: {0}")]
     Parse(toml::de::Error),
-    #[error("unknown robot {0:?}: use \"viper850\", \"gantry6\" or \"cartesian2d\"")]
+    #[error("unknown robot {0:?}: use \"viper850\", \"gantry6\", \"cartesian2d\" or \"panda_dh\"")]
     UnknownRobot(String),
     #[error("`{key}` has {got} values, the robot has {want} joints")]
     Length {
@@ -88,7 +88,7 @@ pub enum ConfigError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantConfig {
-    /// Robot model: "viper850", "gantry6" or "cartesian2d".
+    /// Robot model: "viper850", "gantry6", "cartesian2d" or "panda_dh".
     pub robot: String,
     /// Integration period, s (1 kHz by default).
     pub period_s: f64,
@@ -436,6 +436,7 @@ pub enum RobotModel {
     Viper850(Viper850),
     Gantry6(Gantry6),
     Cartesian2d(Cartesian2d),
+    PandaDh(PandaDh),
 }
 
 impl RobotModel {
@@ -445,6 +446,7 @@ impl RobotModel {
             "viper850" => Ok(Self::Viper850(Viper850::default())),
             "gantry6" => Ok(Self::Gantry6(Gantry6::default())),
             "cartesian2d" => Ok(Self::Cartesian2d(Cartesian2d::default())),
+            "panda_dh" => Ok(Self::PandaDh(PandaDh::default())),
             other => Err(ConfigError::UnknownRobot(other.to_string())),
         }
     }
@@ -454,6 +456,7 @@ impl RobotModel {
             Self::Viper850(r) => r,
             Self::Gantry6(r) => r,
             Self::Cartesian2d(r) => r,
+            Self::PandaDh(r) => r,
         }
     }
 
@@ -463,6 +466,7 @@ impl RobotModel {
             Self::Viper850(_) => shm_types::RobotCode::ViperS850,
             Self::Gantry6(_) => shm_types::RobotCode::Gantry6,
             Self::Cartesian2d(_) => shm_types::RobotCode::Cartesian2d,
+            Self::PandaDh(_) => shm_types::RobotCode::PandaDh,
         }
     }
 
@@ -472,6 +476,7 @@ impl RobotModel {
             Self::Viper850(_) => VIPER850_Q0_RAD,
             Self::Gantry6(_) => GANTRY6_Q0,
             Self::Cartesian2d(_) => CARTESIAN2D_Q0_M,
+            Self::PandaDh(_) => kinematics::panda_dh::Q_READY,
         }
     }
 
@@ -486,6 +491,7 @@ impl RobotModel {
             Self::Viper850(r) => (&mut r.q_min, &mut r.q_max, &mut r.dq_max),
             Self::Gantry6(r) => (&mut r.q_min, &mut r.q_max, &mut r.dq_max),
             Self::Cartesian2d(r) => (&mut r.q_min, &mut r.q_max, &mut r.dq_max),
+            Self::PandaDh(r) => (&mut r.q_min, &mut r.q_max, &mut r.dq_max),
         };
         *a = q_min;
         *b = q_max;

@@ -1,8 +1,8 @@
 //! Allocation-free SVD and pseudo-inverse of small task Jacobians (m × n,
-//! min(m, n) ≤ 6), in a workspace sized at construction.
+//! min(m, n) ≤ 7), in a workspace sized at construction.
 //!
 //! Fast path (`small_svd`): one Householder QR with column pivoting reduces
-//! the tall J (or Jᵀ when m < n) to its 6 × 6 factor R, whose SVD comes from
+//! the tall J (or Jᵀ when m < n) to its n × n factor R (n ≤ 7), whose SVD comes from
 //! one-sided Jacobi rotations on fixed-size arrays. U = Q W is formed only
 //! when `u()` or `pinv_into` asks for it; `solve` applies Qᵀ to b instead.
 //! faer's SVD, the original engine, is the reference (`decompose_reference`,
@@ -304,7 +304,7 @@ impl Svd {
         x.fill(0.0);
         let (m, ld) = (self.m, self.max_m);
         if r > small_svd::MAX_Q {
-            // Only the faer path (k > 6) gets here.
+            // Only the faer path (k > 7) gets here.
             let u = self.u_buf();
             for (i, &s) in self.s[..r].iter().enumerate() {
                 let ci = small_svd::dot(u.get(i * ld..i * ld + m).unwrap_or(&[]), b) / s;
@@ -506,8 +506,8 @@ mod tests {
     /// relative (unless a σ_i / σ_max lies in [1e-9, 1e-4], around rcond).
     fn agrees_with_faer(a: MatRef<'_, f64>) -> Result<Agreement, String> {
         let (m, n) = a.shape();
-        let mut fast = Svd::new(100, 6);
-        let mut reference = Svd::new(100, 6);
+        let mut fast = Svd::new(100, 7);
+        let mut reference = Svd::new(100, 7);
         fast.decompose(a)
             .map_err(|_| format!("fast path failed on {m}×{n}"))?;
         reference
@@ -581,10 +581,10 @@ mod tests {
     }
 
     #[test]
-    fn fast_path_agrees_with_faer_on_every_shape_up_to_100_by_6() {
+    fn fast_path_agrees_with_faer_on_every_shape_up_to_100_by_7() {
         let (mut full, mut total) = (0, 0);
         for m in 1..=100 {
-            for n in 1..=6 {
+            for n in 1..=7 {
                 for kind in 0..4u8 {
                     let seed = (m * 131 + n * 7 + kind as usize) as u64;
                     let a = structured(m, n, kind, seed);
@@ -608,7 +608,7 @@ mod tests {
         #[test]
         fn fast_path_agrees_with_faer_on_random_matrices(
             m in 1usize..=100,
-            n in 1usize..=6,
+            n in 1usize..=7,
             kind in 0u8..4,
             seed in proptest::prelude::any::<u64>(),
         ) {

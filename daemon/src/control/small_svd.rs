@@ -1,7 +1,7 @@
-//! Allocation-free thin SVD of a tall matrix with at most six columns, the
+//! Allocation-free thin SVD of a tall matrix with at most seven columns, the
 //! fast path of `linalg::Svd` (faer's SVD stays the reference and fallback).
 //!
-//! B (p × q, p ≥ q, q ≤ 6) is reduced to a q × q problem by one Householder
+//! B (p × q, p ≥ q, q ≤ 7) is reduced to a q × q problem by one Householder
 //! QR with column pivoting, B P = Q R (Golub & Van Loan, Matrix Computations,
 //! Alg. 5.4.1), then Rᵀ is diagonalized by one-sided Jacobi rotations
 //! (Hestenes 1958; on Rᵀ after a pivoted QR, as Drmač & Veselić 2008
@@ -16,8 +16,8 @@
 //! magnitude are scaled by a power of two first (exact), so squares neither
 //! overflow nor underflow.
 
-/// Largest number of columns.
-pub const MAX_Q: usize = 6;
+/// Largest number of columns (the joints of a 7-DOF arm).
+pub const MAX_Q: usize = 7;
 
 /// Sweeps of Jacobi rotations before giving up (2–6 are typical).
 const MAX_SWEEPS: usize = 40;
@@ -42,10 +42,36 @@ const PAIRS: [(usize, usize); 15] = [
     (2, 3),
 ];
 
+/// Every pair of 7 columns once, in 7 rounds of 3 disjoint pairs (the
+/// circle method on 7 columns and an idle eighth): the order for q = 7.
+const PAIRS7: [(usize, usize); 21] = [
+    (1, 6),
+    (2, 5),
+    (3, 4),
+    (0, 2),
+    (3, 6),
+    (4, 5),
+    (1, 3),
+    (0, 4),
+    (5, 6),
+    (2, 4),
+    (1, 5),
+    (0, 6),
+    (3, 5),
+    (2, 6),
+    (0, 1),
+    (4, 6),
+    (0, 3),
+    (1, 2),
+    (0, 5),
+    (1, 4),
+    (2, 3),
+];
+
 /// Why the fast SVD produced nothing (outputs are then unspecified).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SmallSvdError {
-    /// Buffer lengths or strides do not fit p × q, or q ∉ 1..=6, or p < q.
+    /// Buffer lengths or strides do not fit p × q, or q ∉ 1..=7, or p < q.
     Shape,
     /// A non-finite entry in B (or produced by overflow).
     NonFinite,
@@ -315,7 +341,8 @@ pub fn svd_tall(
         3 => jacobi::<3>(&rt, &mut left.w, &mut u, &mut s),
         4 => jacobi::<4>(&rt, &mut left.w, &mut u, &mut s),
         5 => jacobi::<5>(&rt, &mut left.w, &mut u, &mut s),
-        _ => jacobi::<6>(&rt, &mut left.w, &mut u, &mut s),
+        6 => jacobi::<6>(&rt, &mut left.w, &mut u, &mut s),
+        _ => jacobi::<7>(&rt, &mut left.w, &mut u, &mut s),
     };
     if !ok {
         return Err(SmallSvdError::NoConvergence);
@@ -341,7 +368,7 @@ pub fn svd_tall(
 fn householder_qr(b: &mut [f64], ldb: usize, p: usize, q: usize) -> ([f64; MAX_Q], [usize; MAX_Q]) {
     let tol3z = f64::EPSILON.sqrt();
     let mut tau = [0.0; MAX_Q];
-    let mut perm = [0, 1, 2, 3, 4, 5];
+    let mut perm: [usize; MAX_Q] = core::array::from_fn(|i| i);
     let mut nrm = [0.0; MAX_Q];
     let mut nrm0 = [0.0; MAX_Q];
     for j in 0..q {
@@ -439,7 +466,8 @@ fn jacobi<const Q: usize>(
         // Round-robin order: the 3 pairs of a round are disjoint, so their
         // (square-root- and division-bound) angles are computed side by
         // side and the CPU overlaps the three dependency chains.
-        for round in PAIRS.chunks_exact(3) {
+        let pairs: &[(usize, usize)] = if Q > 6 { &PAIRS7 } else { &PAIRS };
+        for round in pairs.chunks_exact(3) {
             let mut g = [0.0; 3];
             let mut na = [0.0; 3];
             let mut nb = [0.0; 3];
