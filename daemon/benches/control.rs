@@ -3,6 +3,7 @@
 //! - `compute`: one full `ControlLaw::compute` of every scheme at m = 8, 14,
 //!   24, 96 task rows (IBVS with m/2 points, joint + visibility constraints,
 //!   an occluder; see `common`).
+//! - `compute_7dof`: the same on the 7-joint Panda (J m × 7).
 //! - `svd_pinv`: SVD + pseudo-inverse of the same J alone, daemon's
 //!   `linalg::Svd` against faer's plain no-alloc SVD and nalgebra.
 //!
@@ -21,11 +22,15 @@ fn main() {
 }
 
 fn run_scheme(bencher: Bencher, name: &str, m: usize) {
-    let scene = Scene::new(m);
+    run_on(bencher, name, Scene::new(m));
+}
+
+fn run_on(bencher: Bencher, name: &str, scene: Scene) {
+    let m = scene.m;
     let input = scene.input();
     let mut registry = Registry::new(DIMS);
     let law = registry.get_mut(registry.index_of(name).expect("scheme is registered"));
-    let mut dq = [0.0; 6];
+    let mut dq = [0.0; kinematics::MAX_DOF];
     law.compute(&input, &mut dq)
         .unwrap_or_else(|e| panic!("{name} at m = {m} fails: {e}"));
     bencher.bench_local(|| black_box(law.compute(black_box(&input), &mut dq)).is_ok());
@@ -57,6 +62,36 @@ mod compute {
     #[divan::bench(args = SIZES)]
     fn weighted(bencher: Bencher, m: usize) {
         run_scheme(bencher, "weighted", m);
+    }
+}
+
+/// The same steps on the 7-joint Panda (J m × 7).
+mod compute_7dof {
+    use super::*;
+
+    #[divan::bench(args = SIZES)]
+    fn classic(bencher: Bencher, m: usize) {
+        run_on(bencher, "classic", Scene::panda(m));
+    }
+
+    #[divan::bench(args = SIZES)]
+    fn gpm(bencher: Bencher, m: usize) {
+        run_on(bencher, "gpm", Scene::panda(m));
+    }
+
+    #[divan::bench(args = SIZES)]
+    fn directional(bencher: Bencher, m: usize) {
+        run_on(bencher, "directional", Scene::panda(m));
+    }
+
+    #[divan::bench(args = SIZES)]
+    fn fusion(bencher: Bencher, m: usize) {
+        run_on(bencher, "fusion", Scene::panda(m));
+    }
+
+    #[divan::bench(args = SIZES)]
+    fn weighted(bencher: Bencher, m: usize) {
+        run_on(bencher, "weighted", Scene::panda(m));
     }
 }
 

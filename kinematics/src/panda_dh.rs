@@ -19,7 +19,7 @@
 //! geometric ones of the flange origin. Limits and speeds from Franka's
 //! datasheet ("Robot and interface specifications", FCI documentation).
 
-use crate::robot::{e_j_e_from_f_j_e, Jacobian, JointKind, Robot, MAX_DOF};
+use crate::robot::{e_j_e_from_f_j_e, revolute_f_j_e, Jacobian, JointKind, Robot, MAX_DOF};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 /// Number of joints.
@@ -157,11 +157,5 @@ impl Robot for PandaDh {
 }
 
 fn f_j_e_of(c: &Chain) -> Jacobian {
-    let mut f_j_e = Jacobian::zeros();
-    for (i, (z, p)) in c.z.iter().zip(c.p.iter()).enumerate() {
-        let v = z.cross(&(c.f_t_e - p));
-        f_j_e.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
-        f_j_e.fixed_view_mut::<3, 1>(3, i).copy_from(z);
-    }
-    f_j_e
+    revolute_f_j_e(&c.z, &c.p, &c.f_t_e)
 }

@@ -4,7 +4,7 @@
 
 use crate::twist::velocity_twist;
 use crate::{Cartesian2d, Gantry6, PandaDh, Viper850};
-use nalgebra::{Isometry3, Matrix3, SMatrix};
+use nalgebra::{Isometry3, Matrix3, SMatrix, Vector3};
 
 /// Largest number of joints of any model (columns of the Jacobians): seven,
 /// the redundant arms of today's labs (Panda, iiwa, Gen3, xArm7).
@@ -93,4 +93,20 @@ pub(crate) fn e_j_e_from_f_j_e(f_r_e: &Matrix3<f64>, f_j_e: &Jacobian) -> Jacobi
         .fixed_view_mut::<3, MAX_DOF>(3, 0)
         .copy_from(&(e_r_f * f_j_e.fixed_view::<3, MAX_DOF>(3, 0)));
     e_j_e
+}
+
+/// fJe of a chain of revolute joints: column i is [z_i × (p_e − p_i); z_i]
+/// for the axis z_i through p_i (base frame), p_e the end-effector origin.
+pub(crate) fn revolute_f_j_e(
+    z: &[Vector3<f64>],
+    p: &[Vector3<f64>],
+    p_e: &Vector3<f64>,
+) -> Jacobian {
+    let mut f_j_e = Jacobian::zeros();
+    for (i, (z, p)) in z.iter().zip(p.iter()).enumerate().take(MAX_DOF) {
+        let v = z.cross(&(p_e - p));
+        f_j_e.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
+        f_j_e.fixed_view_mut::<3, 1>(3, i).copy_from(z);
+    }
+    f_j_e
 }

@@ -61,13 +61,35 @@ impl Scene {
     /// The task of `m / 2` points (m even) seen from a camera displaced from
     /// the desired pose by a few centimetres and about 12°.
     pub fn new(m: usize) -> Self {
+        let q = [0.1, -0.6, 0.5, 0.2, 0.7, -0.3, 0.0];
+        Self::on(m, &Viper850::default(), q, &Viper850::e_m_c_default())
+    }
+
+    /// The same task on the 7-joint Panda, near its ready pose, the
+    /// camera 5 cm along its flange axis.
+    pub fn panda(m: usize) -> Self {
+        let mut q = kinematics::panda_dh::Q_READY;
+        q[0] += 0.1;
+        q[2] -= 0.2;
+        Self::on(
+            m,
+            &kinematics::PandaDh::default(),
+            q,
+            &kinematics::PandaDh::e_m_c_default(),
+        )
+    }
+
+    fn on(
+        m: usize,
+        robot: &dyn Robot,
+        q: [f64; MAX_DOF],
+        e_m_c: &kinematics::nalgebra::Isometry3<f64>,
+    ) -> Self {
         assert!(m % 2 == 0 && m >= 2, "m = 2 × points");
         let k = m / 2;
-        let robot = Viper850::default();
         let cam = Camera::viper_default();
-        let q = [0.1, -0.6, 0.5, 0.2, 0.7, -0.3, 0.0];
         let e_j_e = robot.e_j_e(&q);
-        let c_j_e = twist::velocity_twist(&Viper850::e_m_c_default().inverse()) * e_j_e;
+        let c_j_e = twist::velocity_twist(&e_m_c.inverse()) * e_j_e;
         let cd_m_o = twist::pose([0.0, 0.0, 0.5], [0.0, 0.0, 0.0]);
         let c_m_o = twist::pose([0.03, -0.02, 0.58], [0.1, -0.05, 0.18]);
         // Points on a square grid of the target plane, ±10 cm.

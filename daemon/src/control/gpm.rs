@@ -640,7 +640,8 @@ mod tests {
     fn global_cost_adds_k_times_the_singularity_cost_to_the_joint_cost() {
         let robot = Viper850::default();
         let q = [0.2, -1.0, 2.2, 0.3, 0.02, 0.1]; // close to the wrist singularity
-        let (lo, hi) = (robot.q_min, robot.q_max);
+        let lo: [f64; 6] = std::array::from_fn(|i| robot.q_min[i]);
+        let hi: [f64; 6] = std::array::from_fn(|i| robot.q_max[i]);
         let e_j_e = viper_e_j_e(&robot, &q);
         let w = Mat::<f64>::from_fn(2, 6, |r, c| if r == c { 1.0 } else { 0.0 });
         let e = [0.1, -0.1];
