@@ -4,6 +4,7 @@
 //! - `viper850`: the Adept Viper s850 as ViSP models it.
 //! - `gantry`: the 6-DOF Cartesian robot of Marchand 1996 / Kermorgant 2011.
 //! - `cartesian2d`: the 2-D Cartesian robot of Kermorgant 2014.
+//! - `panda_dh`: the 7-joint Franka Panda from its DH parameters.
 //! - `camera`: pinhole camera, perspective projection, intrinsics.
 //! - `interaction`: interaction matrices (image point, PBVS t + θu).
 //! - `urdf`: any serial arm from its URDF, between a base and a tip link.
@@ -21,6 +22,7 @@ pub mod camera;
 pub mod cartesian2d;
 pub mod gantry;
 pub mod interaction;
+pub mod panda_dh;
 pub mod robot;
 pub mod spec;
 pub mod twist;
@@ -30,7 +32,10 @@ pub mod viper850;
 pub use camera::{Camera, ProjectedPoint};
 pub use cartesian2d::Cartesian2d;
 pub use gantry::Gantry6;
-pub use robot::{by_name, camera_jacobian, f_m_c, JointKind, Robot, MAX_DOF, ROBOT_NAMES};
+pub use panda_dh::PandaDh;
+pub use robot::{
+    by_name, camera_jacobian, f_m_c, Jacobian, JointKind, Robot, MAX_DOF, ROBOT_NAMES,
+};
 pub use spec::{RobotSpec, RobotSpecError};
 pub use urdf::{UrdfError, UrdfRobot};
 pub use viper850::Viper850;

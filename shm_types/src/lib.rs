@@ -28,10 +28,11 @@ pub use telemetry::{tick_cause, timing_mode, Telemetry};
 pub use text::FixedText;
 
 /// Format version of every payload in this crate; bumped on any layout change.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
-/// Number of joints of every robot the payloads carry (unused joints are zero).
-pub const MAX_JOINTS: usize = 6;
+/// Number of joints of every robot the payloads carry (unused joints are zero):
+/// seven, for the redundant arms (Panda, iiwa, Gen3, xArm7).
+pub const MAX_JOINTS: usize = 7;
 
 /// Largest number of target points the eye-in-hand camera reports.
 pub const MAX_POINTS: usize = 16;
@@ -71,7 +72,11 @@ impl core::fmt::Display for MalformedSample {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             Self::FormatVersion(v) => {
-                write!(f, "format version {v}, expected {FORMAT_VERSION}")
+                write!(
+                    f,
+                    "payload format version {v}, this build reads version {FORMAT_VERSION} \
+                     (written by another servod build: run the same build on both sides)"
+                )
             }
             Self::Code(c) => write!(f, "{c}"),
             Self::Count(what, n) => write!(f, "{what} = {n} is beyond capacity"),
