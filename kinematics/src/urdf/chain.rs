@@ -13,13 +13,10 @@
 //! translation of qᵢ along it (prismatic), as URDF defines the child link
 //! frame of a joint.
 
-use nalgebra::{Isometry3, SMatrix, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
-use crate::robot::JointKind;
+use crate::robot::{e_j_e_from_f_j_e, Jacobian, JointKind};
 use crate::MAX_DOF;
-
-/// A 6 × MAX_DOF Jacobian, (v, ω) rows.
-pub(crate) type Jacobian = SMatrix<f64, 6, MAX_DOF>;
 
 /// One actuated joint of the chain.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -119,20 +116,7 @@ impl Chain {
 
     /// eJe = [fReᵀ 0; 0 fReᵀ] fJe.
     pub fn e_j_e(&self, frames: &Frames) -> Jacobian {
-        let e_r_f = frames
-            .f_m_e
-            .rotation
-            .inverse()
-            .to_rotation_matrix()
-            .into_inner();
-        let f_j_e = self.f_j_e(frames);
-        let mut e_j_e = Jacobian::zeros();
-        e_j_e
-            .fixed_view_mut::<3, MAX_DOF>(0, 0)
-            .copy_from(&(e_r_f * f_j_e.fixed_view::<3, MAX_DOF>(0, 0)));
-        e_j_e
-            .fixed_view_mut::<3, MAX_DOF>(3, 0)
-            .copy_from(&(e_r_f * f_j_e.fixed_view::<3, MAX_DOF>(3, 0)));
-        e_j_e
+        let f_r_e = frames.f_m_e.rotation.to_rotation_matrix().into_inner();
+        e_j_e_from_f_j_e(&f_r_e, &self.f_j_e(frames))
     }
 }
