@@ -6,6 +6,9 @@ use crate::twist::velocity_twist;
 use crate::{Cartesian2d, Gantry6, PandaDh, Viper850};
 use nalgebra::{Isometry3, Matrix3, SMatrix, Vector3};
 
+/// A robot as a configuration names it (a built-in name or `urdf:FILE`).
+pub use crate::spec::{RobotSpec, RobotSpecError};
+
 /// Largest number of joints of any model (columns of the Jacobians): seven,
 /// the redundant arms of today's labs (Panda, iiwa, Gen3, xArm7).
 pub const MAX_DOF: usize = 7;

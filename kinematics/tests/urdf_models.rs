@@ -138,7 +138,7 @@ fn shipped_arms_have_the_file_limits_and_joint_counts() {
     assert_eq!(panda.dof(), 7, "the Panda has seven joints");
     assert_eq!(panda.q_min()[3], -3.0718, "Panda joint 4 lower limit");
     assert_eq!(panda.q_max()[3], -0.0698, "Panda joint 4 upper limit");
-    assert_eq!(panda.dq_max()[5], 2.61, "Panda joint 6 velocity limit");
+    assert_eq!(panda.dq_max()[6], 2.61, "Panda joint 7 velocity limit");
     let ur5 = load("robots/ur5/ur5.urdf", "base_link", "tool0");
     assert_eq!(ur5.dof(), 6, "the UR5 has six joints");
     // The file's rounded π, not PI: what the URDF says is what servod uses.

@@ -36,9 +36,9 @@ use std::path::Path;
 
 use nalgebra::Isometry3;
 
-use crate::robot::{JointKind, Robot};
+use crate::robot::{Jacobian, JointKind, Robot};
 use crate::MAX_DOF;
-use chain::{Chain, Jacobian};
+use chain::Chain;
 pub use error::UrdfError;
 
 /// Position limit (±, rad) given to continuous joints: two turns of range.
