@@ -46,8 +46,8 @@ fn percentiles(mut v: Vec<f64>) -> String {
 
 /// Local telemetry for `secs`: (age µs, wake jitter µs, tick µs, missed deadlines at the end).
 fn local_phase(ns: &str, secs: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>, u64) {
-    let session = client::rpc::Session::open(ns).expect("iceoryx2 session");
-    let mut reader = client::telemetry::open_telemetry(&session).expect("telemetry");
+    let session = session::rpc::Session::open(ns).expect("iceoryx2 session");
+    let mut reader = session::telemetry::open_telemetry(&session).expect("telemetry");
     let (mut age, mut jitter, mut tick) = (Vec::new(), Vec::new(), Vec::new());
     let mut missed = 0;
     let end = Instant::now() + Duration::from_secs_f64(secs);
@@ -58,7 +58,7 @@ fn local_phase(ns: &str, secs: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>, u64) {
             tick.push(t.tick_ns as f64 * 1e-3);
             missed = t.missed_deadlines;
         }
-        std::thread::sleep(client::telemetry::POLL);
+        std::thread::sleep(session::telemetry::POLL);
     }
     (age, jitter, tick, missed)
 }
@@ -116,7 +116,7 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(20.0);
-    client::rpc::quiet_iceoryx2_logs();
+    session::rpc::quiet_iceoryx2_logs();
     let mut rig = Rig::new("latency");
     rig.start_plant(&[]);
     rig.start_daemon(&["--scheme", "classic"]);

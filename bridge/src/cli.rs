@@ -50,7 +50,7 @@ const REMOTE_HELP: &str = "\
 servoctl --remote ENDPOINT runs this helper and prints what it returns with its
 own code, so the output is that of a local servoctl.
 
-  control  reads one client::wire::RequestJson per line on stdin and writes one
+  control  reads one servod_schemas::wire::RequestJson per line on stdin and writes one
            line per request: {\"response\": {...}} or {\"error\": {\"message\": ...}}
   watch    writes one {\"telemetry\": <watch --json record>} line per sample
 

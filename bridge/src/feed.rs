@@ -10,10 +10,10 @@
 //! are counted (`Counters`), never waited for.
 
 use anyhow::Result;
-use client::rpc::Session;
-use client::telemetry::{self, Decimator, Reader};
 use serde::Serialize;
-use shm_types::{JointState, Telemetry, MAX_JOINTS};
+use session::rpc::Session;
+use session::telemetry::{self, Decimator, Reader};
+use shm_types::{JointState, SensorSample, Telemetry};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{SyncSender, TrySendError};
 use std::sync::Arc;
@@ -81,38 +81,30 @@ impl Counters {
     }
 }
 
-/// Joint limits of the plant, from its joint stream.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointLimits {
-    pub n_joints: usize,
-    pub q_min: [f64; MAX_JOINTS],
-    pub q_max: [f64; MAX_JOINTS],
-}
-
-impl JointLimits {
-    pub fn from_joint_state(j: &JointState) -> Self {
-        Self {
-            n_joints: (j.n_joints as usize).min(MAX_JOINTS),
-            q_min: j.q_min,
-            q_max: j.q_max,
-        }
-    }
-
-    /// Position of joint `i` in its range: 0 at the lower limit, 1 at the
-    /// upper; `None` for a joint without a valid range.
-    pub fn fraction(&self, i: usize, q: f64) -> Option<f64> {
-        let (lo, hi) = (*self.q_min.get(i)?, *self.q_max.get(i)?);
-        (i < self.n_joints && hi > lo && q.is_finite()).then(|| (q - lo) / (hi - lo))
-    }
-}
+pub use servod_schemas::topics::JointLimits;
 
 /// One decimated sample on its way to Zenoh and Foxglove.
 #[derive(Debug, Clone, Copy)]
 pub struct Sample {
     pub telemetry: Telemetry,
     pub limits: Option<JointLimits>,
+    /// The plant's latest joint and sensor samples (3D view, decoded inputs).
+    pub joint: Option<JointState>,
+    pub sensor: Option<SensorSample>,
     /// When the bridge read it (monotonic ns, same clock as `stamp_ns`).
     pub received_ns: u64,
+}
+
+/// Keeps the newest sample of a plant stream; drops the reader when it fails
+/// (the plant restarted), to be opened again.
+fn latest<T: telemetry::Stream>(reader: &mut Option<Reader<T>>, value: &mut Option<T>) {
+    if let Some(r) = reader.as_mut() {
+        match r.latest() {
+            Ok(Some(v)) => *value = Some(v),
+            Ok(None) => {}
+            Err(_) => *reader = None,
+        }
+    }
 }
 
 /// Reads `<ns>/telemetry` until `stop`, handing every sample the decimator
@@ -127,8 +119,10 @@ pub fn run(
     let session = Session::open(namespace)?;
     let mut reader = telemetry::open_telemetry(&session)?;
     let mut joints: Option<Reader<JointState>> = None;
+    let mut sensors: Option<Reader<SensorSample>> = None;
     let mut next_joint_try = Instant::now();
-    let mut limits: Option<JointLimits> = None;
+    let mut joint: Option<JointState> = None;
+    let mut sensor: Option<SensorSample> = None;
     let mut decimator = Decimator::new(Some(rate_hz));
     let mut warned_receive = false;
     while !stop.load(Ordering::Relaxed) {
@@ -149,20 +143,18 @@ pub fn run(
             if !decimator.take(t.stamp_ns) {
                 continue;
             }
-            if joints.is_none() && Instant::now() >= next_joint_try {
-                joints = telemetry::open_joint_state(&session).ok();
+            if (joints.is_none() || sensors.is_none()) && Instant::now() >= next_joint_try {
+                joints = joints.or_else(|| telemetry::open_joint_state(&session).ok());
+                sensors = sensors.or_else(|| telemetry::open_sensor(&session).ok());
                 next_joint_try = Instant::now() + JOINT_RETRY;
             }
-            if let Some(r) = joints.as_mut() {
-                match r.latest() {
-                    Ok(Some(j)) => limits = Some(JointLimits::from_joint_state(&j)),
-                    Ok(None) => {}
-                    Err(_) => joints = None,
-                }
-            }
+            latest(&mut joints, &mut joint);
+            latest(&mut sensors, &mut sensor);
             let sample = Sample {
                 telemetry: t,
-                limits,
+                limits: joint.as_ref().map(JointLimits::from_joint_state),
+                joint,
+                sensor,
                 received_ns,
             };
             match out.try_send(sample) {
@@ -184,21 +176,6 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn joint_fractions_run_from_zero_at_the_lower_limit_to_one_at_the_upper() {
-        let l = JointLimits {
-            n_joints: 2,
-            q_min: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            q_max: [1.0, 2.0, 0.0, 0.0, 0.0, 0.0],
-        };
-        assert_eq!(l.fraction(0, -1.0), Some(0.0), "lower limit");
-        assert_eq!(l.fraction(0, 0.0), Some(0.5), "middle");
-        assert_eq!(l.fraction(1, 2.0), Some(1.0), "upper limit");
-        assert_eq!(l.fraction(2, 0.0), None, "joint beyond n_joints");
-        assert_eq!(l.fraction(9, 0.0), None, "index beyond the arrays");
-        assert_eq!(l.fraction(0, f64::NAN), None, "non-finite position");
-    }
 
     #[test]
     fn counters_snapshot_reads_every_counter() {

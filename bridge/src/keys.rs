@@ -13,7 +13,7 @@ pub struct Keys {
     pub telemetry: String,
     /// Queryable: `servoctl status --json` plus the bridge's counters.
     pub status: String,
-    /// Queryable: control requests as JSON (`client::wire::RequestJson`).
+    /// Queryable: control requests as JSON (`servod_schemas::wire::RequestJson`).
     pub control: String,
 }
 

@@ -1,381 +1,178 @@
 //! Foxglove live view: a Foxglove WebSocket server (`foxglove` crate) with
-//! one JSON channel per quantity worth plotting, each with a JSON schema so
-//! the Foxglove app offers its fields in a Plot panel without any setup.
+//! one JSON channel per topic of `servod_schemas` (the same topics and
+//! schemas `servod --record` writes, so `foxglove-layout.json` opens both),
+//! plus `/servod/bridge`, the bridge's own lag and drops.
 //!
-//! | topic | schema | fields |
-//! |---|---|---|
-//! | `/servod/error` | `servod.TaskError` | `error_norm`, `error_px` |
-//! | `/servod/image_points` | `servod.ImagePoints` | `current[i].u/.v`, `desired[i].u/.v` (px) |
-//! | `/servod/joints` | `servod.JointRange` | `fraction[i]` (0 lower limit … 1 upper), `q_rad`, `limit_distance` |
-//! | `/servod/weights` | `servod.ConstraintWeights` | `weights[i]` (h_i), `active_constraints`, `alpha` |
-//! | `/servod/lambda` | `servod.Gain` | `lambda_per_s`, `scheme`, `blend` |
-//! | `/servod/latency` | `servod.LoopLatency` | compute / tick / wake jitter (µs), misses, bridge age and drops |
-//! | `/servod/telemetry` | `servod.Telemetry` | the whole `servoctl watch --json` record |
+//! Plots: `/servod/telemetry`, `/servod/error`, `/servod/image_points`,
+//! `/servod/joints`, `/servod/weights`, `/servod/lambda`, `/servod/latency`;
+//! decoded inputs: `/servod/joint_state`, `/servod/sensor`; 3D and Image
+//! panels: `/servod/tf`, `/servod/scene`, `/servod/camera/calibration`,
+//! `/servod/camera/annotations` (`foxglove.*` schemas). Messages are only
+//! serialized for channels that have a subscriber; the log time is wall
+//! clock, the payload keeps the loop's monotonic `stamp_ns`.
 //!
-//! Every message also carries `tick` and `stamp_ns` (loop time, monotonic
-//! ns) so it can be matched with `servoctl watch --json`. Messages are only
-//! serialized for channels that have a subscriber. Non-finite numbers are
-//! `null`.
+//! The 3D view draws the robot model the plant reports, with the camera
+//! mounted at the default eMc (`Viper850::e_m_c_default`, servod's default);
+//! a recording draws the eMc of its header.
 
 use crate::feed::{CountersSnapshot, Sample};
 use anyhow::{anyhow, Context, Result};
-use client::output::TelemetryRecord;
 use foxglove::{ChannelBuilder, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
+use kinematics::nalgebra::Isometry3;
+use kinematics::{Cartesian2d, Gantry6, Robot, Viper850};
 use serde::Serialize;
-use serde_json::{json, Value};
-use shm_types::{Telemetry, MAX_JOINTS};
+use servod_schemas::schema::{self, stamped};
+use servod_schemas::topics::{self, topic, JointStateJson, SensorJson};
+use servod_schemas::{all_specs, scene, TopicSpec};
+use shm_types::RobotCode;
 use std::sync::Arc;
 
-/// A point in the image, pixels.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Uv {
-    pub u: f64,
-    pub v: f64,
-}
+/// `/servod/bridge`: how far behind the loop the bridge is.
+pub const BRIDGE_TOPIC: &str = "/servod/bridge";
 
-/// `/servod/error`.
+/// `/servod/bridge`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct TaskError {
+pub struct BridgeLag {
     pub tick: u64,
     pub stamp_ns: u64,
-    /// ‖e‖ of the main task (normalized image units for IBVS).
-    pub error_norm: f64,
-    /// RMS feature error, px (null when the task is not in the image).
-    pub error_px: f64,
-}
-
-/// `/servod/image_points`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ImagePoints {
-    pub tick: u64,
-    pub stamp_ns: u64,
-    pub current: Vec<Uv>,
-    pub desired: Vec<Uv>,
-}
-
-/// `/servod/joints`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct JointRange {
-    pub tick: u64,
-    pub stamp_ns: u64,
-    /// (q − q_min) / (q_max − q_min): 0 at the lower limit, 1 at the upper
-    /// (null until the plant's limits are known).
-    pub fraction: Vec<Option<f64>>,
-    pub q_rad: Vec<f64>,
-    /// Distance to the nearest limit as a fraction of the range (0.5 = middle).
-    pub limit_distance: Vec<f64>,
-}
-
-/// `/servod/weights`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ConstraintWeights {
-    pub tick: u64,
-    pub stamp_ns: u64,
-    /// h_i of the fusion / weighted schemes (joints, then image u,v, then markers).
-    pub weights: Vec<f64>,
-    pub active_constraints: u32,
-    /// Local-minimum escape factor α (1 when unused).
-    pub alpha: f64,
-}
-
-/// `/servod/lambda`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Gain {
-    pub tick: u64,
-    pub stamp_ns: u64,
-    pub lambda_per_s: f64,
-    pub scheme: String,
-    /// Blend factor of a switch in progress (1 = done).
-    pub blend: f64,
-}
-
-/// `/servod/latency`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct LoopLatency {
-    pub tick: u64,
-    pub stamp_ns: u64,
-    pub compute_us: f64,
-    pub tick_us: f64,
-    pub wake_jitter_us: f64,
-    pub worst_compute_us: f64,
-    pub missed_deadlines: u64,
     /// From the loop's stamp to the bridge reading the sample, µs.
-    pub bridge_age_us: f64,
+    pub age_us: f64,
     /// Telemetry samples the bridge never saw (it fell behind the loop).
-    pub bridge_missed: u64,
+    pub missed: u64,
     /// Samples the bridge dropped because its publisher was behind.
-    pub bridge_dropped: u64,
+    pub dropped: u64,
 }
 
-fn uv(points: &[[f64; 2]]) -> Vec<Uv> {
-    points.iter().map(|p| Uv { u: p[0], v: p[1] }).collect()
-}
-
-impl TaskError {
-    pub fn new(t: &Telemetry) -> Self {
-        Self {
-            tick: t.tick,
-            stamp_ns: t.stamp_ns,
-            error_norm: t.error_norm,
-            error_px: t.error_px,
-        }
-    }
-}
-
-impl ImagePoints {
-    pub fn new(t: &Telemetry) -> Self {
-        let n = (t.n_points as usize).min(t.points_px.len());
-        Self {
-            tick: t.tick,
-            stamp_ns: t.stamp_ns,
-            current: uv(&t.points_px[..n]),
-            desired: uv(&t.desired_px[..n]),
-        }
-    }
-}
-
-impl JointRange {
-    pub fn new(s: &Sample) -> Self {
-        let t = &s.telemetry;
-        let n = s.limits.map_or(MAX_JOINTS, |l| l.n_joints);
-        Self {
-            tick: t.tick,
-            stamp_ns: t.stamp_ns,
-            fraction: (0..n)
-                .map(|i| s.limits.and_then(|l| l.fraction(i, t.q[i])))
-                .collect(),
-            q_rad: t.q[..n].to_vec(),
-            limit_distance: t.joint_limit_distance[..n].to_vec(),
-        }
-    }
-}
-
-impl ConstraintWeights {
-    pub fn new(t: &Telemetry) -> Self {
-        let n = (t.n_weights as usize).min(t.weights.len());
-        Self {
-            tick: t.tick,
-            stamp_ns: t.stamp_ns,
-            weights: t.weights[..n].to_vec(),
-            active_constraints: t.active_constraints,
-            alpha: t.alpha,
-        }
-    }
-}
-
-impl Gain {
-    pub fn new(t: &Telemetry) -> Self {
-        Self {
-            tick: t.tick,
-            stamp_ns: t.stamp_ns,
-            lambda_per_s: t.lambda,
-            scheme: t.scheme.to_string(),
-            blend: t.blend,
-        }
-    }
-}
-
-impl LoopLatency {
+impl BridgeLag {
     pub fn new(s: &Sample, counters: &CountersSnapshot) -> Self {
         let t = &s.telemetry;
-        let us = |ns: u64| ns as f64 * 1e-3;
         Self {
             tick: t.tick,
             stamp_ns: t.stamp_ns,
-            compute_us: us(t.compute_ns),
-            tick_us: us(t.tick_ns),
-            wake_jitter_us: t.wake_jitter_ns as f64 * 1e-3,
-            worst_compute_us: us(t.worst_compute_ns),
-            missed_deadlines: t.missed_deadlines,
-            bridge_age_us: us(s.received_ns.saturating_sub(t.stamp_ns)),
-            bridge_missed: counters.missed,
-            bridge_dropped: counters.handoff_dropped,
+            age_us: s.received_ns.saturating_sub(t.stamp_ns) as f64 * 1e-3,
+            missed: counters.missed,
+            dropped: counters.handoff_dropped,
         }
     }
 }
 
-// ---------------------------------------------------------------- schemas
-
-fn number() -> Value {
-    json!({"type": "number"})
-}
-fn nullable_number() -> Value {
-    json!({"type": ["number", "null"]})
-}
-fn integer() -> Value {
-    json!({"type": "integer"})
-}
-fn array(items: Value) -> Value {
-    json!({"type": "array", "items": items})
-}
-fn stamped(
-    title: &str,
-    description: &str,
-    mut properties: serde_json::Map<String, Value>,
-) -> Value {
-    properties.insert(
-        "tick".into(),
-        json!({"type": "integer", "description": "loop tick"}),
-    );
-    properties.insert(
-        "stamp_ns".into(),
-        json!({"type": "integer", "description": "loop time of the tick, monotonic ns"}),
-    );
-    let required: Vec<&String> = properties.keys().collect();
-    json!({
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": title,
-        "description": description,
-        "type": "object",
-        "properties": properties,
-        "required": required,
-    })
-}
-
-fn props(pairs: &[(&str, Value)]) -> serde_json::Map<String, Value> {
-    pairs
-        .iter()
-        .map(|(k, v)| (k.to_string(), v.clone()))
-        .collect()
-}
-
-/// One channel of the live view: topic, schema name, JSON schema.
-pub struct ChannelSpec {
-    pub topic: &'static str,
-    pub schema_name: &'static str,
-    pub schema: Value,
-}
-
-/// Every channel, in the order of the table above.
-pub fn channel_specs() -> Vec<ChannelSpec> {
-    let uv = json!({
-        "type": "object",
-        "properties": {"u": {"type": "number"}, "v": {"type": "number"}},
-        "required": ["u", "v"]
+/// Every live channel: the shared topics (not `/servod/command`, which
+/// only a recording holds), then `/servod/bridge`.
+pub fn channel_specs() -> Vec<TopicSpec> {
+    let mut specs: Vec<TopicSpec> = all_specs()
+        .into_iter()
+        .filter(|s| s.topic != topic::COMMAND)
+        .collect();
+    specs.push(TopicSpec {
+        topic: BRIDGE_TOPIC,
+        schema_name: "servod.BridgeLag",
+        schema: schema::root(
+            "servod.BridgeLag",
+            "The bridge's lag behind the loop and its drops",
+            &stamped(vec![
+                (
+                    "age_us",
+                    schema::number("loop stamp to the bridge reading the sample, µs"),
+                ),
+                (
+                    "missed",
+                    schema::unsigned("telemetry samples the bridge never saw"),
+                ),
+                (
+                    "dropped",
+                    schema::unsigned("samples dropped because the publisher was behind"),
+                ),
+            ]),
+            &[],
+        ),
     });
-    vec![
-        ChannelSpec {
-            topic: "/servod/error",
-            schema_name: "servod.TaskError",
-            schema: stamped(
-                "servod.TaskError",
-                "Error of the main task",
-                props(&[
-                    ("error_norm", nullable_number()),
-                    ("error_px", nullable_number()),
-                ]),
-            ),
-        },
-        ChannelSpec {
-            topic: "/servod/image_points",
-            schema_name: "servod.ImagePoints",
-            schema: stamped(
-                "servod.ImagePoints",
-                "Current and desired image points, px",
-                props(&[("current", array(uv.clone())), ("desired", array(uv))]),
-            ),
-        },
-        ChannelSpec {
-            topic: "/servod/joints",
-            schema_name: "servod.JointRange",
-            schema: stamped(
-                "servod.JointRange",
-                "Joint positions as a fraction of their range (0 lower limit, 1 upper)",
-                props(&[
-                    ("fraction", array(nullable_number())),
-                    ("q_rad", array(nullable_number())),
-                    ("limit_distance", array(nullable_number())),
-                ]),
-            ),
-        },
-        ChannelSpec {
-            topic: "/servod/weights",
-            schema_name: "servod.ConstraintWeights",
-            schema: stamped(
-                "servod.ConstraintWeights",
-                "Constraint weights h_i, active constraints, escape factor alpha",
-                props(&[
-                    ("weights", array(nullable_number())),
-                    ("active_constraints", integer()),
-                    ("alpha", nullable_number()),
-                ]),
-            ),
-        },
-        ChannelSpec {
-            topic: "/servod/lambda",
-            schema_name: "servod.Gain",
-            schema: stamped(
-                "servod.Gain",
-                "Gain lambda (1/s) of the active scheme",
-                props(&[
-                    ("lambda_per_s", nullable_number()),
-                    ("scheme", json!({"type": "string"})),
-                    ("blend", nullable_number()),
-                ]),
-            ),
-        },
-        ChannelSpec {
-            topic: "/servod/latency",
-            schema_name: "servod.LoopLatency",
-            schema: stamped(
-                "servod.LoopLatency",
-                "Loop timing counters (µs) and the bridge's own lag and drops",
-                props(&[
-                    ("compute_us", number()),
-                    ("tick_us", number()),
-                    ("wake_jitter_us", number()),
-                    ("worst_compute_us", number()),
-                    ("missed_deadlines", integer()),
-                    ("bridge_age_us", number()),
-                    ("bridge_missed", integer()),
-                    ("bridge_dropped", integer()),
-                ]),
-            ),
-        },
-        ChannelSpec {
-            topic: "/servod/telemetry",
-            schema_name: "servod.Telemetry",
-            schema: telemetry_schema(),
-        },
-    ]
+    specs
 }
 
-/// Schema of the `servoctl watch --json` record.
-fn telemetry_schema() -> Value {
-    let strings = array(json!({"type": "string"}));
-    let pair = json!({"type": "array", "items": {"type": ["number", "null"]}, "minItems": 2, "maxItems": 2});
-    let p = props(&[
-        ("seq", integer()),
-        ("scheme", json!({"type": "string"})),
-        ("blend_from", json!({"type": "string"})),
-        ("blend", nullable_number()),
-        ("fault_bits", integer()),
-        ("faults", strings),
-        ("error_norm", nullable_number()),
-        ("error_px", nullable_number()),
-        ("lambda_per_s", nullable_number()),
-        ("secondary_cost", nullable_number()),
-        ("task_rank", integer()),
-        ("projector_rank", integer()),
-        ("active_constraints", integer()),
-        ("weights", array(nullable_number())),
-        ("alpha", nullable_number()),
-        ("compute_ns", integer()),
-        ("tick_ns", integer()),
-        ("wake_jitter_ns", integer()),
-        ("missed_deadlines", integer()),
-        ("worst_compute_ns", integer()),
-        ("q_rad", array(nullable_number())),
-        ("dq_rad_per_s", array(nullable_number())),
-        ("joint_limit_distance", array(nullable_number())),
-        ("points_px", array(pair.clone())),
-        ("desired_px", array(pair)),
-    ]);
-    stamped(
-        "servod.Telemetry",
-        "One servod telemetry record, as `servoctl watch --json` prints it",
-        p,
-    )
+/// The robot models a plant may report.
+struct Robots {
+    viper: Viper850,
+    gantry: Gantry6,
+    planar: Cartesian2d,
+    e_m_c: Isometry3<f64>,
+}
+
+impl Robots {
+    fn new() -> Self {
+        Self {
+            viper: Viper850::default(),
+            gantry: Gantry6::default(),
+            planar: Cartesian2d::default(),
+            e_m_c: Viper850::e_m_c_default(),
+        }
+    }
+
+    fn of(&self, s: &Sample) -> &dyn Robot {
+        match s.joint.and_then(|j| RobotCode::try_from(j.robot).ok()) {
+            Some(RobotCode::Gantry6) => &self.gantry,
+            Some(RobotCode::Cartesian2d) => &self.planar,
+            _ => &self.viper,
+        }
+    }
+}
+
+/// Wall clock now, ns since the Unix epoch.
+pub fn wall_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+fn json<T: Serialize>(v: &T) -> Option<Vec<u8>> {
+    serde_json::to_vec(v).ok()
+}
+
+/// The messages of one sample for the topics in `wanted`, as (topic, JSON).
+pub fn messages(
+    s: &Sample,
+    counters: &CountersSnapshot,
+    wanted: &dyn Fn(&str) -> bool,
+    wall_ns: u64,
+) -> Vec<(&'static str, Vec<u8>)> {
+    let t = &s.telemetry;
+    let mut out: Vec<(&'static str, Vec<u8>)> = topics::telemetry_messages(t, s.limits.as_ref())
+        .into_iter()
+        .filter(|(topic, _)| wanted(topic))
+        .collect();
+    let mut push = |topic: &'static str, make: &dyn Fn() -> Option<Vec<u8>>| {
+        if wanted(topic) {
+            if let Some(bytes) = make() {
+                out.push((topic, bytes));
+            }
+        }
+    };
+    push(topic::JOINT_STATE, &|| {
+        s.joint.as_ref().and_then(|j| json(&JointStateJson::new(j)))
+    });
+    push(topic::SENSOR, &|| {
+        s.sensor.as_ref().and_then(|x| json(&SensorJson::new(x)))
+    });
+    push(BRIDGE_TOPIC, &|| json(&BridgeLag::new(s, counters)));
+    let scene_wanted = [
+        scene::topic::TF,
+        scene::topic::SCENE,
+        scene::topic::CALIBRATION,
+        scene::topic::ANNOTATIONS,
+    ]
+    .iter()
+    .any(|t| wanted(t));
+    if scene_wanted {
+        let robots = Robots::new();
+        let robot = robots.of(s);
+        for (topic, bytes) in
+            scene::scene_messages(robot, &robots.e_m_c, t, s.sensor.as_ref(), wall_ns)
+        {
+            if wanted(topic) {
+                out.push((topic, bytes));
+            }
+        }
+    }
+    out
 }
 
 // ---------------------------------------------------------------- server
@@ -446,22 +243,14 @@ impl Live {
 
     /// Logs one sample on every channel that has a subscriber.
     pub fn log(&self, s: &Sample, counters: &CountersSnapshot) {
-        let t = &s.telemetry;
-        for (i, channel) in self.channels.iter().enumerate() {
-            if !channel.has_sinks() {
-                continue;
-            }
-            let bytes = match i {
-                0 => serde_json::to_vec(&TaskError::new(t)),
-                1 => serde_json::to_vec(&ImagePoints::new(t)),
-                2 => serde_json::to_vec(&JointRange::new(s)),
-                3 => serde_json::to_vec(&ConstraintWeights::new(t)),
-                4 => serde_json::to_vec(&Gain::new(t)),
-                5 => serde_json::to_vec(&LoopLatency::new(s, counters)),
-                _ => serde_json::to_vec(&TelemetryRecord::from(t)),
-            };
-            if let Ok(bytes) = bytes {
-                channel.log(&bytes);
+        let subscribed = |topic: &str| {
+            self.channels
+                .iter()
+                .any(|c| c.topic() == topic && c.has_sinks())
+        };
+        for (topic, bytes) in messages(s, counters, &subscribed, wall_ns()) {
+            if let Some(c) = self.channels.iter().find(|c| c.topic() == topic) {
+                c.log(&bytes);
             }
         }
     }
@@ -470,9 +259,10 @@ impl Live {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::feed::JointLimits;
-    use shm_types::FixedText;
-    use std::collections::BTreeSet;
+    use serde_json::Value;
+    use servod_schemas::rules;
+    use shm_types::{FixedText, JointState, SensorSample, Telemetry};
+    use std::collections::{BTreeMap, BTreeSet};
 
     fn sample() -> Sample {
         let mut t = Telemetry {
@@ -488,81 +278,72 @@ mod tests {
         };
         t.points_px[0] = [1.0, 2.0];
         t.points_px[1] = [3.0, 4.0];
-        t.desired_px[0] = [5.0, 6.0];
-        t.desired_px[1] = [7.0, 8.0];
-        t.weights[..3].copy_from_slice(&[0.0, 0.5, 1.0]);
-        t.q = [0.0, 1.0, -1.0, 0.0, 0.0, 0.0];
+        let mut joint = JointState::default();
+        joint.q_min = [-2.0; shm_types::MAX_JOINTS];
+        joint.q_max = [2.0; shm_types::MAX_JOINTS];
+        let mut sensor = SensorSample {
+            n_points: 2,
+            c_t_o_m: [0.0, 0.0, 0.5],
+            ..SensorSample::default()
+        };
+        sensor.camera.px = 800.0;
+        sensor.camera.py = 800.0;
+        sensor.camera.width_px = 640.0;
+        sensor.camera.height_px = 480.0;
         Sample {
             telemetry: t,
-            limits: Some(JointLimits {
-                n_joints: 6,
-                q_min: [-2.0; 6],
-                q_max: [2.0; 6],
-            }),
+            limits: Some(crate::feed::JointLimits::from_joint_state(&joint)),
+            joint: Some(joint),
+            sensor: Some(sensor),
             received_ns: 1_250_000,
         }
     }
 
-    fn keys(v: &Value) -> BTreeSet<String> {
-        v.as_object()
-            .map(|o| o.keys().cloned().collect())
-            .unwrap_or_default()
-    }
-
-    /// Every message has exactly the properties its schema lists.
     #[test]
-    fn every_message_has_exactly_the_fields_of_its_schema() {
-        let s = sample();
-        let c = CountersSnapshot::default();
-        let t = &s.telemetry;
-        let messages = [
-            serde_json::to_value(TaskError::new(t)),
-            serde_json::to_value(ImagePoints::new(t)),
-            serde_json::to_value(JointRange::new(&s)),
-            serde_json::to_value(ConstraintWeights::new(t)),
-            serde_json::to_value(Gain::new(t)),
-            serde_json::to_value(LoopLatency::new(&s, &c)),
-            serde_json::to_value(TelemetryRecord::from(t)),
-        ];
+    fn every_live_channel_passes_the_foxglove_parser_rules_and_gets_messages() {
         let specs = channel_specs();
-        assert_eq!(specs.len(), messages.len(), "one message kind per channel");
-        for (spec, m) in specs.iter().zip(messages) {
-            let m = m.expect("serializes");
-            assert_eq!(
-                keys(&m),
-                keys(&spec.schema["properties"]),
-                "{}: message fields vs schema properties",
-                spec.topic
-            );
-            assert_eq!(spec.schema["title"], spec.schema_name, "{}", spec.topic);
+        for spec in &specs {
+            rules::check(&spec.schema).unwrap_or_else(|e| panic!("{}: {e}", spec.topic));
         }
+        let msgs = messages(&sample(), &CountersSnapshot::default(), &|_| true, 5);
+        let by_topic: BTreeMap<&str, Value> = msgs
+            .iter()
+            .map(|(t, b)| (*t, serde_json::from_slice(b).expect("JSON")))
+            .collect();
+        let topics: BTreeSet<&str> = specs.iter().map(|s| s.topic).collect();
+        assert_eq!(
+            by_topic.keys().copied().collect::<BTreeSet<_>>(),
+            topics,
+            "one message per advertised channel"
+        );
+        for spec in &specs {
+            let m = &by_topic[spec.topic];
+            let props = spec.schema["properties"].as_object().expect("properties");
+            for k in m.as_object().expect("object").keys() {
+                assert!(
+                    props.contains_key(k),
+                    "{}: field {k} not in the schema",
+                    spec.topic
+                );
+            }
+        }
+        assert_eq!(by_topic[BRIDGE_TOPIC]["age_us"], 250.0, "received − stamp");
+        assert!(
+            by_topic["/servod/error"].get("error_px").is_none(),
+            "NaN is absent"
+        );
     }
 
     #[test]
-    fn messages_carry_the_values_of_the_sample() {
-        let s = sample();
-        let p = ImagePoints::new(&s.telemetry);
-        assert_eq!(p.current[1], Uv { u: 3.0, v: 4.0 }, "current point 2");
-        assert_eq!(p.desired[0], Uv { u: 5.0, v: 6.0 }, "desired point 1");
-        let j = JointRange::new(&s);
-        assert_eq!(j.fraction[0], Some(0.5), "q = 0 in [-2, 2]");
-        assert_eq!(j.fraction[1], Some(0.75), "q = 1 in [-2, 2]");
-        let w = ConstraintWeights::new(&s.telemetry);
-        assert_eq!(w.weights, vec![0.0, 0.5, 1.0], "n_weights entries");
-        let l = LoopLatency::new(&s, &CountersSnapshot::default());
-        assert_eq!(l.compute_us, 12.0, "ns → µs");
-        assert_eq!(l.bridge_age_us, 250.0, "received − stamp");
-        let e = serde_json::to_value(TaskError::new(&s.telemetry)).expect("json");
-        assert!(e["error_px"].is_null(), "NaN is null");
-    }
-
-    #[test]
-    fn joint_fractions_are_null_until_the_limits_are_known() {
-        let mut s = sample();
-        s.limits = None;
-        let j = JointRange::new(&s);
-        assert_eq!(j.fraction.len(), MAX_JOINTS, "one per joint");
-        assert!(j.fraction.iter().all(Option::is_none), "all null");
+    fn only_the_wanted_topics_are_serialized() {
+        let msgs = messages(
+            &sample(),
+            &CountersSnapshot::default(),
+            &|t| t == "/servod/tf",
+            5,
+        );
+        assert_eq!(msgs.len(), 1, "just the transforms");
+        assert_eq!(msgs[0].0, "/servod/tf", "topic");
     }
 
     /// Every "/topic.field…" string of a layout value, recursively.
@@ -584,15 +365,35 @@ mod tests {
         assert!(paths.len() >= 10, "the layout plots something: {paths:?}");
         let specs = channel_specs();
         for p in &paths {
-            let (topic, field) = p.split_once('.').unwrap_or((p.as_str(), ""));
+            let (topic, field) = match p.find(['.', '{']) {
+                Some(i) => (&p[..i], &p[i..]),
+                None => (p.as_str(), ""),
+            };
             let spec = specs
                 .iter()
                 .find(|s| s.topic == topic)
                 .unwrap_or_else(|| panic!("{p}: no channel {topic}"));
-            let name = field.split(['[', '.']).next().unwrap_or("");
+            let name = field
+                .trim_start_matches('.')
+                .split(['[', '.', '{'])
+                .next()
+                .unwrap_or("");
             assert!(
                 name.is_empty() || spec.schema["properties"].get(name).is_some(),
                 "{p}: {topic} has no field {name:?}"
+            );
+        }
+        let configs = layout["configById"].as_object().expect("configById");
+        for (id, config) in configs {
+            assert!(
+                config.get("title").is_none(),
+                "{id}: Foxglove reads the panel title from foxglovePanelTitle"
+            );
+        }
+        for kind in ["3D!", "Image!", "Plot!"] {
+            assert!(
+                configs.keys().any(|k| k.starts_with(kind)),
+                "the layout has a {kind} panel"
             );
         }
     }

@@ -23,7 +23,7 @@ fn init_logging(default: &str) {
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
-    client::rpc::quiet_iceoryx2_logs();
+    session::rpc::quiet_iceoryx2_logs();
 }
 
 /// Arguments → the bridge's configuration, refusing bad values up front.

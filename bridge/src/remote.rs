@@ -6,7 +6,7 @@
 //! `servoctl` prints exactly what a local one prints and exits with the
 //! same codes, while `servoctl` itself never links Zenoh.
 //!
-//! The protocol is JSON lines (`client::wire::HelperLine`):
+//! The protocol is JSON lines (`servod_schemas::wire::HelperLine`):
 //! - `control`: one `RequestJson` per stdin line → one `{"response": ...}`
 //!   or `{"error": ...}` line per request, in order;
 //! - `watch`: one `{"telemetry": record}` line per sample of
@@ -21,7 +21,7 @@ use crate::cli::{RemoteArgs, RemoteMode};
 use crate::keys::Keys;
 use crate::zconfig::{self, Role};
 use anyhow::{anyhow, Result};
-use client::wire::{HelperLine, RemoteError, RequestJson, ResponseJson};
+use servod_schemas::wire::{HelperLine, RemoteError, RequestJson, ResponseJson};
 use std::io::{BufRead, Write};
 use std::time::{Duration, Instant};
 use zenoh::bytes::Encoding;

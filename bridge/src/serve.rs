@@ -17,10 +17,10 @@ use crate::feed::{self, Counters, CountersSnapshot, Sample};
 use crate::keys::Keys;
 use crate::live::Live;
 use anyhow::{anyhow, Result};
-use client::output::StatusReport;
-use client::rpc::{ControlClient, Session, RESPONSE_TIMEOUT};
-use client::wire::{self, RemoteError, RequestJson, ResponseJson};
 use serde::Serialize;
+use servod_schemas::status::StatusReport;
+use servod_schemas::wire::{self, RemoteError, RequestJson, ResponseJson};
+use session::rpc::{ControlClient, Session, RESPONSE_TIMEOUT};
 use shm_types::{ControlRequest, FixedText, ResponseCode};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
@@ -282,7 +282,7 @@ impl Control {
 
     fn status(&mut self, config: &BridgeConfig, counters: CountersSnapshot) -> Result<StatusReply> {
         let response = self.call(ControlRequest::new(shm_types::RequestCode::Status))?;
-        client::rpc::check(&response)?;
+        session::rpc::check(&response)?;
         Ok(StatusReply {
             status: StatusReport::new(&config.namespace, &response.status),
             bridge: BridgeInfo {

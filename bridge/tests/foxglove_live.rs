@@ -1,7 +1,8 @@
 //! The Foxglove live view seen by a WebSocket client speaking the Foxglove
 //! protocol (`foxglove.sdk.v1`): every channel is advertised with a JSON
-//! schema, and the messages carry the values `servoctl watch --json` shows
-//! for the same tick.
+//! schema the Foxglove / Lichtblick parser accepts, every channel's
+//! messages decode and fit their schema, and they carry the values
+//! `servoctl watch --json` shows for the same tick.
 
 mod common;
 
@@ -16,15 +17,10 @@ use tungstenite::client::IntoClientRequest;
 use tungstenite::http::HeaderValue;
 use tungstenite::{Message, WebSocket};
 
-const TOPICS: [&str; 7] = [
-    "/servod/error",
-    "/servod/image_points",
-    "/servod/joints",
-    "/servod/weights",
-    "/servod/lambda",
-    "/servod/latency",
-    "/servod/telemetry",
-];
+/// Every advertised topic.
+fn topics() -> Vec<&'static str> {
+    bridge::live::channel_specs().iter().map(|s| s.topic).collect()
+}
 
 type Ws = WebSocket<TcpStream>;
 
@@ -84,9 +80,10 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
     let mut ws = connect(port);
 
     // serverInfo, then one advertise per channel (or one for all).
+    let topics = topics();
     let mut channels: BTreeMap<String, Value> = BTreeMap::new();
     let deadline = Instant::now() + Duration::from_secs(10);
-    while channels.len() < TOPICS.len() {
+    while channels.len() < topics.len() {
         assert!(
             Instant::now() < deadline,
             "advertised only {:?}",
@@ -101,19 +98,18 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
             }
         }
     }
-    for topic in TOPICS {
-        let c = &channels[topic];
+    let mut schemas: BTreeMap<&str, Value> = BTreeMap::new();
+    for topic in &topics {
+        let c = &channels[*topic];
         assert_eq!(c["encoding"], "json", "{topic}: JSON messages");
         assert_eq!(c["schemaEncoding"], "jsonschema", "{topic}: JSON schema");
         let schema: Value = serde_json::from_str(c["schema"].as_str().expect("schema text"))
             .unwrap_or_else(|e| panic!("{topic}: schema is not JSON: {e}"));
-        assert_eq!(schema["type"], "object", "{topic}: object schema");
-        assert!(
-            schema["properties"]["tick"].is_object(),
-            "{topic}: messages carry the tick"
-        );
+        servod_schemas::rules::check(&schema)
+            .unwrap_or_else(|e| panic!("{topic}: the viewer's parser refuses the schema: {e}"));
+        schemas.insert(topic, schema);
     }
-    let subscriptions: Vec<Value> = TOPICS
+    let subscriptions: Vec<Value> = topics
         .iter()
         .enumerate()
         .map(|(i, t)| json!({"id": i, "channelId": channels[*t]["id"]}))
@@ -151,7 +147,7 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
     });
 
     // Foxglove messages for 1.5 s: [op 0x01][subscription u32][log time u64][JSON].
-    let mut received: Vec<Vec<Value>> = vec![Vec::new(); TOPICS.len()];
+    let mut received: Vec<Vec<Value>> = vec![Vec::new(); topics.len()];
     let until = Instant::now() + Duration::from_millis(1500);
     while Instant::now() < until {
         if let Some(Message::Binary(data)) = read(&mut ws) {
@@ -172,36 +168,39 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
         local.len()
     );
 
-    for (i, topic) in TOPICS.iter().enumerate() {
+    for (i, topic) in topics.iter().enumerate() {
         let msgs = &received[i];
         assert!(
             msgs.len() >= 30,
             "{topic}: {} messages in 1.5 s at 100 Hz (150 expected)",
             msgs.len()
         );
+        let props = schemas[topic]["properties"].as_object().expect("properties");
+        for m in msgs {
+            for k in m.as_object().expect("an object").keys() {
+                assert!(props.contains_key(k), "{topic}: field {k} is not in the schema: {m}");
+            }
+        }
+        if msgs[0].get("tick").is_none() {
+            // foxglove.* and decoded samples: checked against the kinematics
+            // and the payloads in servod_schemas' tests.
+            continue;
+        }
         let mut matched = 0;
         for m in msgs {
             let tick = m["tick"].as_u64().expect("tick");
             let Some(w) = local.get(&tick) else { continue };
             matched += 1;
-            let f = |k: &str| w[k].clone();
+            let f = |k: &str| w.get(k).cloned().unwrap_or(Value::Null);
+            let g = |k: &str| m.get(k).cloned().unwrap_or(Value::Null);
             match *topic {
                 "/servod/error" => {
-                    assert_eq!(m["error_norm"], f("error_norm"), "{topic} @ {tick}");
-                    assert_eq!(m["error_px"], f("error_px"), "{topic} @ {tick}");
+                    assert_eq!(g("error_norm"), f("error_norm"), "{topic} @ {tick}");
+                    assert_eq!(g("error_px"), f("error_px"), "{topic} @ {tick}");
                 }
                 "/servod/image_points" => {
-                    let uv = |k: &str| -> Value {
-                        Value::Array(
-                            w[k].as_array()
-                                .expect("points")
-                                .iter()
-                                .map(|p| json!({"u": p[0], "v": p[1]}))
-                                .collect(),
-                        )
-                    };
-                    assert_eq!(m["current"], uv("points_px"), "{topic} @ {tick}");
-                    assert_eq!(m["desired"], uv("desired_px"), "{topic} @ {tick}");
+                    assert_eq!(m["current"], w["points_px"], "{topic} @ {tick}");
+                    assert_eq!(m["desired"], w["desired_px"], "{topic} @ {tick}");
                 }
                 "/servod/joints" => {
                     assert_eq!(m["q_rad"], f("q_rad"), "{topic} @ {tick}");
@@ -210,7 +209,7 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
                         f("joint_limit_distance"),
                         "{topic} @ {tick}"
                     );
-                    let fr = m["fraction"].as_array().expect("fractions");
+                    let fr = m["fraction"].as_array().expect("fractions once the limits are known");
                     assert!(
                         fr.iter()
                             .all(|x| x.as_f64().is_some_and(|x| (0.0..=1.0).contains(&x))),
@@ -220,10 +219,10 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
                 "/servod/weights" => {
                     assert_eq!(m["weights"], f("weights"), "{topic} @ {tick}");
                     assert_eq!(m["active_constraints"], f("active_constraints"), "{topic}");
-                    assert_eq!(m["alpha"], f("alpha"), "{topic} @ {tick}");
+                    assert_eq!(g("alpha"), f("alpha"), "{topic} @ {tick}");
                 }
                 "/servod/lambda" => {
-                    assert_eq!(m["lambda_per_s"], f("lambda_per_s"), "{topic} @ {tick}");
+                    assert_eq!(g("lambda_per_s"), f("lambda_per_s"), "{topic} @ {tick}");
                     assert_eq!(m["scheme"], f("scheme"), "{topic} @ {tick}");
                 }
                 "/servod/latency" => {
@@ -235,12 +234,15 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
                     );
                     assert!(close(&m["tick_us"], us("tick_ns")), "{topic} @ {tick}");
                     assert_eq!(m["missed_deadlines"], f("missed_deadlines"), "{topic}");
-                    assert!(
-                        m["bridge_age_us"].as_f64().is_some_and(|a| a >= 0.0),
-                        "{topic}: the bridge's lag is measured: {m}"
-                    );
                 }
-                _ => assert_eq!(m, w, "{topic} @ {tick}: the whole watch --json record"),
+                "/servod/bridge" => assert!(
+                    m["age_us"].as_f64().is_some_and(|a| a >= 0.0),
+                    "{topic}: the bridge's lag is measured: {m}"
+                ),
+                "/servod/telemetry" => {
+                    assert_eq!(m, w, "{topic} @ {tick}: the whole watch --json record")
+                }
+                _ => {}
             }
         }
         assert!(
@@ -249,4 +251,16 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
             msgs.len()
         );
     }
+    let tf = &received[topics.iter().position(|t| *t == "/servod/tf").expect("tf")];
+    let frames: Vec<&str> = tf[0]["transforms"]
+        .as_array()
+        .expect("transforms")
+        .iter()
+        .map(|t| t["child_frame_id"].as_str().expect("child"))
+        .collect();
+    assert_eq!(
+        frames,
+        ["link1", "link2", "link3", "link4", "link5", "link6", "flange", "camera", "target"],
+        "the arm's links, its camera and the target"
+    );
 }

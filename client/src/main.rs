@@ -379,7 +379,7 @@ fn report(outcome: Outcome, json: bool) -> Result<u8> {
     };
     match outcome {
         Outcome::Status(s) if json => print_json(&s)?,
-        Outcome::Status(s) => print(s.text())?,
+        Outcome::Status(s) => print(output::status_text(&s))?,
         Outcome::Ack(a) if json => print_json(&a)?,
         Outcome::Ack(a) => print(a.text() + "\n")?,
         Outcome::Params(p) if json => print_json(&p)?,

@@ -5,57 +5,17 @@
 
 use serde::Serialize;
 use shm_types::{
-    fault, limit, plant_flag, ControlResponse, JointState, ParamInfo, PlantState, RobotCode,
-    StatusSnapshot, Telemetry, MAX_JOINTS,
+    fault, limit, plant_flag, ControlResponse, JointState, ParamInfo, Telemetry, MAX_JOINTS,
 };
 use std::fmt::Write as _;
 
-/// Names of the real-time option bits in `StatusSnapshot::rt_*`.
-pub const RT_OPTIONS: [(u32, &str); 3] = [(1, "sched-fifo"), (2, "mlockall"), (4, "affinity")];
-
-/// Names of the set fault bits.
-pub fn fault_names(bits: u32) -> Vec<&'static str> {
-    fault::NAMES
-        .iter()
-        .filter(|(b, _)| bits & b != 0)
-        .map(|(_, n)| *n)
-        .collect()
-}
-
-/// Names of the set real-time option bits.
-pub fn rt_names(bits: u32) -> Vec<&'static str> {
-    RT_OPTIONS
-        .iter()
-        .filter(|(b, _)| bits & b != 0)
-        .map(|(_, n)| *n)
-        .collect()
-}
+pub use servod_schemas::names::{fault_names, plant_state_name, robot_name, rt_names, RT_OPTIONS};
 
 fn list_or_none(names: &[&str]) -> String {
     if names.is_empty() {
         "none".to_string()
     } else {
         names.join(", ")
-    }
-}
-
-/// Name of a plant state code.
-pub fn plant_state_name(code: u32) -> &'static str {
-    match PlantState::try_from(code) {
-        Ok(PlantState::Stopped) => "stopped",
-        Ok(PlantState::VelocityControl) => "velocity-control",
-        Ok(PlantState::EmergencyStop) => "emergency-stop",
-        Err(_) => "unknown",
-    }
-}
-
-/// Name of a robot code.
-pub fn robot_name(code: u32) -> &'static str {
-    match RobotCode::try_from(code) {
-        Ok(RobotCode::ViperS850) => "viper-s850",
-        Ok(RobotCode::Gantry6) => "gantry6",
-        Ok(RobotCode::Cartesian2d) => "cartesian2d",
-        Err(_) => "unknown",
     }
 }
 
@@ -87,125 +47,75 @@ pub fn limit_names(bits: u8) -> Vec<&'static str> {
 
 // ---------------------------------------------------------------- status
 
-/// `servoctl status --json`.
-#[derive(Debug, Clone, Serialize)]
-pub struct StatusReport {
-    pub namespace: String,
-    pub pid: u32,
-    pub uptime_s: f64,
-    pub scheme: String,
-    pub fault_bits: u32,
-    pub faults: Vec<&'static str>,
-    pub lockstep: bool,
-    pub ticks: u64,
-    pub period_ms: f64,
-    pub missed_deadlines: u64,
-    pub worst_compute_us: f64,
-    pub rejected_samples: u64,
-    pub fault_ticks: u64,
-    pub lambda_per_s: f64,
-    pub error_norm: f64,
-    pub error_px: f64,
-    pub rt_requested: Vec<&'static str>,
-    pub rt_granted: Vec<&'static str>,
-    pub target_translation_m: [f64; 3],
-    pub target_thetau_rad: [f64; 3],
-}
+pub use servod_schemas::status::StatusReport;
 
-impl StatusReport {
-    pub fn new(namespace: &str, s: &StatusSnapshot) -> Self {
-        Self {
-            namespace: namespace.to_string(),
-            pid: s.pid,
-            uptime_s: s.uptime_ns as f64 * 1e-9,
-            scheme: s.scheme.to_string(),
-            fault_bits: s.fault,
-            faults: fault_names(s.fault),
-            lockstep: s.lockstep != 0,
-            ticks: s.ticks,
-            period_ms: s.period_ns as f64 * 1e-6,
-            missed_deadlines: s.missed_deadlines,
-            worst_compute_us: s.worst_compute_ns as f64 * 1e-3,
-            rejected_samples: s.rejected_samples,
-            fault_ticks: s.fault_ticks,
-            lambda_per_s: s.lambda,
-            error_norm: s.error_norm,
-            error_px: s.error_px,
-            rt_requested: rt_names(s.rt_requested),
-            rt_granted: rt_names(s.rt_granted),
-            target_translation_m: [s.target[0], s.target[1], s.target[2]],
-            target_thetau_rad: [s.target[3], s.target[4], s.target[5]],
-        }
-    }
-
-    /// The text of `servoctl status`.
-    pub fn text(&self) -> String {
-        let mut o = String::new();
-        let deg = |r: f64| r.to_degrees();
+/// The text of `servoctl status`.
+pub fn status_text(r: &StatusReport) -> String {
+    let mut o = String::new();
+    let deg = |a: f64| a.to_degrees();
+    let _ = writeln!(
+        o,
+        "servod on namespace {} (pid {}, up {:.1} s)",
+        r.namespace, r.pid, r.uptime_s
+    );
+    let mut row = |k: &str, v: String| {
+        let _ = writeln!(o, "  {k:<18}{v}");
+    };
+    row("scheme", r.scheme.clone());
+    row("fault", list_or_none(&r.faults));
+    row(
+        "ticks",
+        format!("{} (period {:.3} ms)", r.ticks, r.period_ms),
+    );
+    row("missed deadlines", r.missed_deadlines.to_string());
+    row("worst compute", format!("{:.1} µs", r.worst_compute_us));
+    row("lambda", format!("{:.4} 1/s", r.lambda_per_s));
+    row(
+        "error",
+        format!("{} ({})", num(r.error_norm, 6), px(r.error_px)),
+    );
+    row("rejected samples", r.rejected_samples.to_string());
+    row("fault ticks", r.fault_ticks.to_string());
+    let t = r.target_translation_m;
+    let th = r.target_thetau_rad;
+    row(
+        "target c*Mo",
+        format!(
+            "t = ({:.4}, {:.4}, {:.4}) m, θu = ({:.2}, {:.2}, {:.2}) deg",
+            t[0],
+            t[1],
+            t[2],
+            deg(th[0]),
+            deg(th[1]),
+            deg(th[2])
+        ),
+    );
+    row(
+        "real-time",
+        format!(
+            "requested {}; granted {}",
+            list_or_none(&r.rt_requested),
+            list_or_none(&r.rt_granted)
+        ),
+    );
+    row(
+        "lockstep",
+        if r.lockstep { "yes" } else { "no" }.to_string(),
+    );
+    let missing: Vec<&str> = r
+        .rt_requested
+        .iter()
+        .filter(|n| !r.rt_granted.contains(n))
+        .copied()
+        .collect();
+    if !missing.is_empty() {
         let _ = writeln!(
             o,
-            "servod on namespace {} (pid {}, up {:.1} s)",
-            self.namespace, self.pid, self.uptime_s
+            "warning: real-time options refused: {} (run servod with CAP_SYS_NICE / CAP_IPC_LOCK or as root)",
+            missing.join(", ")
         );
-        let mut row = |k: &str, v: String| {
-            let _ = writeln!(o, "  {k:<18}{v}");
-        };
-        row("scheme", self.scheme.clone());
-        row("fault", list_or_none(&self.faults));
-        row(
-            "ticks",
-            format!("{} (period {:.3} ms)", self.ticks, self.period_ms),
-        );
-        row("missed deadlines", self.missed_deadlines.to_string());
-        row("worst compute", format!("{:.1} µs", self.worst_compute_us));
-        row("lambda", format!("{:.4} 1/s", self.lambda_per_s));
-        row(
-            "error",
-            format!("{} ({})", num(self.error_norm, 6), px(self.error_px)),
-        );
-        row("rejected samples", self.rejected_samples.to_string());
-        row("fault ticks", self.fault_ticks.to_string());
-        let t = self.target_translation_m;
-        let r = self.target_thetau_rad;
-        row(
-            "target c*Mo",
-            format!(
-                "t = ({:.4}, {:.4}, {:.4}) m, θu = ({:.2}, {:.2}, {:.2}) deg",
-                t[0],
-                t[1],
-                t[2],
-                deg(r[0]),
-                deg(r[1]),
-                deg(r[2])
-            ),
-        );
-        row(
-            "real-time",
-            format!(
-                "requested {}; granted {}",
-                list_or_none(&self.rt_requested),
-                list_or_none(&self.rt_granted)
-            ),
-        );
-        row(
-            "lockstep",
-            if self.lockstep { "yes" } else { "no" }.to_string(),
-        );
-        let missing: Vec<&str> = self
-            .rt_requested
-            .iter()
-            .filter(|n| !self.rt_granted.contains(n))
-            .copied()
-            .collect();
-        if !missing.is_empty() {
-            let _ = writeln!(
-                o,
-                "warning: real-time options refused: {} (run servod with CAP_SYS_NICE / CAP_IPC_LOCK or as root)",
-                missing.join(", ")
-            );
-        }
-        o
     }
+    o
 }
 
 /// A number with `digits` significant decimals, "n/a" when not finite.
@@ -375,73 +285,7 @@ pub fn params_table(rows: &[ParamRow]) -> String {
 
 // ---------------------------------------------------------------- watch
 
-/// One line of `servoctl watch --json`.
-#[derive(Debug, Clone, Serialize)]
-pub struct TelemetryRecord {
-    pub seq: u64,
-    pub stamp_ns: u64,
-    pub tick: u64,
-    pub scheme: String,
-    pub blend_from: String,
-    pub blend: f64,
-    pub fault_bits: u32,
-    pub faults: Vec<&'static str>,
-    pub error_norm: f64,
-    pub error_px: f64,
-    pub lambda_per_s: f64,
-    pub secondary_cost: f64,
-    pub task_rank: u32,
-    pub projector_rank: u32,
-    pub active_constraints: u32,
-    pub weights: Vec<f64>,
-    pub alpha: f64,
-    pub compute_ns: u64,
-    pub tick_ns: u64,
-    pub wake_jitter_ns: i64,
-    pub missed_deadlines: u64,
-    pub worst_compute_ns: u64,
-    pub q_rad: [f64; MAX_JOINTS],
-    pub dq_rad_per_s: [f64; MAX_JOINTS],
-    pub joint_limit_distance: [f64; MAX_JOINTS],
-    pub points_px: Vec<[f64; 2]>,
-    pub desired_px: Vec<[f64; 2]>,
-}
-
-impl From<&Telemetry> for TelemetryRecord {
-    fn from(t: &Telemetry) -> Self {
-        let n_w = (t.n_weights as usize).min(t.weights.len());
-        let n_p = (t.n_points as usize).min(t.points_px.len());
-        Self {
-            seq: t.seq,
-            stamp_ns: t.stamp_ns,
-            tick: t.tick,
-            scheme: t.scheme.to_string(),
-            blend_from: t.blend_from.to_string(),
-            blend: t.blend,
-            fault_bits: t.fault,
-            faults: fault_names(t.fault),
-            error_norm: t.error_norm,
-            error_px: t.error_px,
-            lambda_per_s: t.lambda,
-            secondary_cost: t.secondary_cost,
-            task_rank: t.task_rank,
-            projector_rank: t.projector_rank,
-            active_constraints: t.active_constraints,
-            weights: t.weights[..n_w].to_vec(),
-            alpha: t.alpha,
-            compute_ns: t.compute_ns,
-            tick_ns: t.tick_ns,
-            wake_jitter_ns: t.wake_jitter_ns,
-            missed_deadlines: t.missed_deadlines,
-            worst_compute_ns: t.worst_compute_ns,
-            q_rad: t.q,
-            dq_rad_per_s: t.dq,
-            joint_limit_distance: t.joint_limit_distance,
-            points_px: t.points_px[..n_p].to_vec(),
-            desired_px: t.desired_px[..n_p].to_vec(),
-        }
-    }
-}
+pub use servod_schemas::telemetry::TelemetryRecord;
 
 /// One human line of `servoctl watch`.
 pub fn watch_line(t: &Telemetry) -> String {
@@ -629,7 +473,7 @@ impl DemoSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shm_types::FixedText;
+    use shm_types::{FixedText, PlantState, StatusSnapshot};
 
     fn snapshot() -> StatusSnapshot {
         StatusSnapshot {
@@ -654,7 +498,7 @@ mod tests {
 
     #[test]
     fn status_text_names_faults_units_and_refused_rt_options() {
-        let text = StatusReport::new("rig", &snapshot()).text();
+        let text = status_text(&StatusReport::new("rig", &snapshot()));
         assert!(
             text.contains("sensor-stale, plant-not-ready"),
             "fault names: {text}"
@@ -701,7 +545,7 @@ mod tests {
             "NaN must be null, got {}",
             json["error_px"]
         );
-        assert!(report.text().contains("n/a px"), "NaN shown as n/a");
+        assert!(status_text(&report).contains("n/a px"), "NaN shown as n/a");
     }
 
     #[test]

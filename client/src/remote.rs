@@ -247,7 +247,7 @@ impl Drop for Helper {
 fn next_sample(helper: &mut Helper, timeout: Duration) -> Result<Option<Telemetry>> {
     match helper.next_line(timeout)? {
         Some(HelperLine::Telemetry(v)) => {
-            let json: client::wire::TelemetryJson = serde_json::from_value(v)
+            let json: TelemetryRecord = serde_json::from_value(v)
                 .context("servod-bridge sent telemetry that is not a watch --json record")?;
             Ok(Some(json.to_telemetry().map_err(|e| anyhow!("{e}"))?))
         }

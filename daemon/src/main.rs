@@ -93,6 +93,18 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Rewrite a recording servod never finished (killed, power cut) into a
+    /// valid indexed MCAP file that replays up to its last complete tick:
+    /// exit 0 recovered, 1 the file cannot be read or written.
+    Recover {
+        /// The unfinished file.
+        input: PathBuf,
+        /// The file to write (created or replaced).
+        output: PathBuf,
+        /// Print the report as one JSON document.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn main() {
@@ -102,6 +114,11 @@ fn main() {
     match &args.command {
         Some(Cmd::CheckConfig { file }) => std::process::exit(check_config(file)),
         Some(Cmd::Replay { file, json }) => std::process::exit(replay(file, *json)),
+        Some(Cmd::Recover {
+            input,
+            output,
+            json,
+        }) => std::process::exit(recover(input, output, *json)),
         None => {}
     }
     let resolved = match resolve(&args) {
@@ -157,6 +174,45 @@ fn replay(file: &std::path::Path, json: bool) -> i32 {
     } else {
         3
     }
+}
+
+/// `servod recover`: the report on stdout, errors on stderr.
+fn recover(input: &std::path::Path, output: &std::path::Path, json: bool) -> i32 {
+    let r = match record::recover_file(input, output) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("servod: error: {}: {e}", input.display());
+            return 1;
+        }
+    };
+    if json {
+        match serde_json::to_string_pretty(&r) {
+            Ok(text) => println!("{text}"),
+            Err(e) => eprintln!("servod: error: cannot print the report: {e}"),
+        }
+        return 0;
+    }
+    println!(
+        "{} → {}: {} ticks, {} requests, {} messages kept ({} bytes)",
+        input.display(),
+        output.display(),
+        r.ticks,
+        r.requests,
+        r.messages,
+        r.bytes_written
+    );
+    if r.messages_dropped > 0 {
+        println!(
+            "left out {} messages of the incomplete last tick",
+            r.messages_dropped
+        );
+    }
+    match (&r.stopped_at, r.was_finished) {
+        (Some(why), _) => println!("reading stopped at the unfinished end: {why}"),
+        (None, true) => println!("the input was a finished recording"),
+        (None, false) => {}
+    }
+    0
 }
 
 fn print_replay(file: &std::path::Path, r: &record::ReplayReport) {

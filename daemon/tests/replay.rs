@@ -330,3 +330,138 @@ fn two_in_process_lockstep_runs_record_bit_identical_command_streams() {
         report(&out)
     );
 }
+
+/// Every channel of `bytes` with its schema (name, encoding, data).
+fn channels(bytes: &[u8]) -> Vec<(String, String, String, Vec<u8>, String)> {
+    let summary = mcap::Summary::read(bytes)
+        .expect("summary")
+        .expect("an indexed file");
+    summary
+        .channels
+        .values()
+        .map(|c| {
+            let s = c.schema.as_ref().expect("every channel has a schema");
+            (
+                c.topic.clone(),
+                s.name.clone(),
+                s.encoding.clone(),
+                s.data.to_vec(),
+                c.message_encoding.clone(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn every_recorded_viewer_schema_passes_the_foxglove_parser_rules_and_log_time_is_wall_clock() {
+    let path = temp_path("viewer.mcap");
+    record_run(&path, false);
+    let bytes = std::fs::read(&path).expect("read");
+    let mut json_topics = std::collections::BTreeSet::new();
+    for (topic, name, encoding, data, message_encoding) in channels(&bytes) {
+        if encoding == "jsonschema" {
+            let schema: serde_json::Value = serde_json::from_slice(&data).expect("schema JSON");
+            servod_schemas::rules::check(&schema)
+                .unwrap_or_else(|e| panic!("{topic} ({name}): {e}"));
+            assert_eq!(message_encoding, "json", "{topic}: JSON messages");
+            json_topics.insert(topic);
+        } else {
+            assert!(encoding.starts_with("servod-raw/"), "{topic}: raw bytes");
+            assert!(
+                topic.starts_with("/servod/raw/"),
+                "{topic}: under /servod/raw"
+            );
+        }
+    }
+    let shared: std::collections::BTreeSet<String> = servod_schemas::all_specs()
+        .iter()
+        .map(|s| s.topic.to_string())
+        .collect();
+    assert_eq!(
+        json_topics, shared,
+        "the live view's topics, one schema each"
+    );
+    let mut counts = std::collections::BTreeMap::<String, u64>::new();
+    let year_2020_ns = 1_577_836_800_000_000_000u64;
+    for m in mcap::MessageStream::new(&bytes).expect("stream") {
+        let m = m.expect("message");
+        assert!(
+            m.log_time > year_2020_ns,
+            "{}: log time {} is wall clock",
+            m.channel.topic,
+            m.log_time
+        );
+        if m.channel.message_encoding == "json" {
+            let _: serde_json::Value = serde_json::from_slice(&m.data)
+                .unwrap_or_else(|e| panic!("{}: JSON message: {e}", m.channel.topic));
+        }
+        *counts.entry(m.channel.topic.clone()).or_default() += 1;
+    }
+    assert_eq!(counts["/servod/telemetry"], TICKS, "telemetry per tick");
+    assert_eq!(counts["/servod/command"], TICKS, "decoded command per tick");
+    assert!(
+        counts["/servod/joint_state"] > TICKS / 2,
+        "decoded joint samples"
+    );
+    assert!(
+        counts["/servod/sensor"] > TICKS / 2,
+        "decoded sensor samples"
+    );
+    assert!(
+        (70..=90).contains(&counts["/servod/tf"]),
+        "3D at 30 Hz of loop time: {} in 2.5 s",
+        counts["/servod/tf"]
+    );
+    cleanup(&[&path]);
+}
+
+fn recover(input: &Path, output: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_servod"))
+        .args(["recover", "--json"])
+        .arg(input)
+        .arg(output)
+        .output()
+        .expect("run servod recover")
+}
+
+#[test]
+fn a_recording_cut_anywhere_is_recovered_into_one_that_replays_its_complete_ticks() {
+    let path = temp_path("to-recover.mcap");
+    record_run(&path, false);
+    let bytes = std::fs::read(&path).expect("read");
+    let out_path = temp_path("recovered.mcap");
+    let mut last_ticks = 0;
+    for fraction in [0.3, 0.6, 0.97] {
+        let cut = temp_path("cut.mcap");
+        std::fs::write(&cut, &bytes[..(bytes.len() as f64 * fraction) as usize]).expect("write");
+        let out = recover(&cut, &out_path);
+        let r = report(&out);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "cut at {fraction}: recovered: {r}"
+        );
+        let ticks = r["ticks"].as_u64().expect("ticks");
+        assert!(ticks > last_ticks, "a longer file keeps more ticks: {r}");
+        last_ticks = ticks;
+        let replayed = replay(&out_path);
+        let rr = report(&replayed);
+        assert_eq!(
+            replayed.status.code(),
+            Some(0),
+            "cut at {fraction}: replays: {rr}"
+        );
+        assert_eq!(rr["ticks"], ticks, "every kept tick replayed");
+        assert_eq!(rr["matched"], true, "bit for bit");
+        cleanup(&[&cut]);
+    }
+    let out = recover(&path, &out_path);
+    assert_eq!(
+        report(&out)["ticks"],
+        TICKS,
+        "a finished file keeps every tick"
+    );
+    let out = recover(&temp_path("no-such.mcap"), &out_path);
+    assert_eq!(out.status.code(), Some(1), "a missing file: exit 1");
+    cleanup(&[&path, &out_path]);
+}

@@ -26,7 +26,9 @@ pub mod viper850;
 pub use camera::{Camera, ProjectedPoint};
 pub use cartesian2d::Cartesian2d;
 pub use gantry::Gantry6;
-pub use robot::{by_name, camera_jacobian, f_m_c, JointKind, Robot, MAX_DOF, ROBOT_NAMES};
+pub use robot::{
+    by_name, camera_jacobian, f_m_c, JointKind, Robot, MAX_DOF, MAX_LINK_FRAMES, ROBOT_NAMES,
+};
 pub use viper850::Viper850;
 
 pub use nalgebra;

@@ -9,6 +9,10 @@ use nalgebra::{Isometry3, Matrix3, Matrix6};
 /// Largest number of joints of any model (columns of the Jacobians).
 pub const MAX_DOF: usize = 6;
 
+/// Most frames [`Robot::link_frames`] writes: the base, one per joint, the
+/// end effector.
+pub const MAX_LINK_FRAMES: usize = MAX_DOF + 2;
+
 /// Kind of a joint: what its position means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum JointKind {
@@ -39,6 +43,19 @@ pub trait Robot: Send + Sync {
     fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64>;
     /// Jacobian in the end-effector frame: eJe = [fRe^T 0; 0 fRe^T] fJe.
     fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64>;
+    /// Poses in the base frame of the frames along the chain, to draw the
+    /// arm: `out[0]` the base, then the frames the joints move, and last
+    /// the end effector (equal to fMe). Returns how many were written.
+    /// Allocation-free. By default only the base and fMe.
+    fn link_frames(
+        &self,
+        q: &[f64; MAX_DOF],
+        out: &mut [Isometry3<f64>; MAX_LINK_FRAMES],
+    ) -> usize {
+        out[0] = Isometry3::identity();
+        out[1] = self.f_m_e(q);
+        2
+    }
 }
 
 /// Names `by_name` accepts, in the order of the documentation.

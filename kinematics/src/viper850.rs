@@ -17,7 +17,7 @@
 //! joint-space model (vpViper::getCoupl56). The Jacobians are the geometric
 //! ones of the flange origin (vpViper::get_fJe / get_eJe).
 
-use crate::robot::{e_j_e_from_f_j_e, JointKind, Robot, MAX_DOF};
+use crate::robot::{e_j_e_from_f_j_e, JointKind, Robot, MAX_DOF, MAX_LINK_FRAMES};
 use crate::twist::rxyz;
 use nalgebra::{Isometry3, Matrix3, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3};
 use std::f64::consts::PI;
@@ -54,6 +54,23 @@ const fn row(a: f64, d: f64, sin_alpha: f64, cos_alpha: f64, theta_offset: f64) 
     }
 }
 
+impl DhRow {
+    /// Rz(θ) Tz(d) Tx(a) Rx(α) with θ = q + offset, as (rotation, translation).
+    fn transform(&self, q: f64) -> (Matrix3<f64>, Vector3<f64>) {
+        let (st, ct) = (q + self.theta_offset).sin_cos();
+        let (sa, ca) = (self.sin_alpha, self.cos_alpha);
+        let r = Matrix3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca);
+        (r, Vector3::new(self.a * ct, self.a * st, self.d))
+    }
+}
+
+fn isometry(r: &Matrix3<f64>, t: &Vector3<f64>) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::from(*t),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r)),
+    )
+}
+
 /// The table of the module doc, rows 1–6: (a, d, sin α, cos α, θ − q).
 #[rustfmt::skip]
 const DH: [DhRow; MAX_DOF] = [
@@ -85,10 +102,7 @@ fn chain(q: &[f64; MAX_DOF]) -> Chain {
     for (i, (row, qi)) in DH.iter().zip(q.iter()).enumerate() {
         z[i] = r.column(2).into_owned();
         p[i] = t;
-        let (st, ct) = (qi + row.theta_offset).sin_cos();
-        let (sa, ca) = (row.sin_alpha, row.cos_alpha);
-        let r_i = Matrix3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca);
-        let t_i = Vector3::new(row.a * ct, row.a * st, row.d);
+        let (r_i, t_i) = row.transform(*qi);
         t += r * t_i;
         r *= r_i;
     }
@@ -189,10 +203,25 @@ impl Robot for Viper850 {
     }
     fn f_m_e(&self, q: &[f64; MAX_DOF]) -> Isometry3<f64> {
         let c = chain(q);
-        Isometry3::from_parts(
-            Translation3::from(c.f_t_e),
-            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(c.f_r_e)),
-        )
+        isometry(&c.f_r_e, &c.f_t_e)
+    }
+    /// The base, the DH frames 1–6 and the flange (frame 6 moved by d6).
+    fn link_frames(
+        &self,
+        q: &[f64; MAX_DOF],
+        out: &mut [Isometry3<f64>; MAX_LINK_FRAMES],
+    ) -> usize {
+        let (mut r, mut t) = (Matrix3::identity(), Vector3::zeros());
+        out[0] = Isometry3::identity();
+        for (i, (row, qi)) in DH.iter().zip(q.iter()).enumerate() {
+            let (r_i, t_i) = row.transform(*qi);
+            t += r * t_i;
+            r *= r_i;
+            out[i + 1] = isometry(&r, &t);
+        }
+        let n = DH.len() + 1;
+        out[n] = isometry(&r, &(t + r.column(2) * D6));
+        n + 1
     }
     /// Columns [z_{i-1} × (p_e − p_{i-1}); z_{i-1}] (all joints revolute).
     fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Matrix6<f64> {
@@ -212,4 +241,42 @@ fn f_j_e_of(c: &Chain) -> Matrix6<f64> {
         f_j_e.fixed_view_mut::<3, 1>(3, i).copy_from(z);
     }
     f_j_e
+}
+
+#[cfg(test)]
+mod link_frame_tests {
+    use super::*;
+
+    fn configurations() -> impl Iterator<Item = [f64; MAX_DOF]> {
+        (0..50).map(|k| {
+            let mut q = [0.0; MAX_DOF];
+            for (i, qi) in q.iter_mut().enumerate().take(6) {
+                *qi = ((k * 7 + i * 13) as f64 * 0.37).sin() * 2.5;
+            }
+            q
+        })
+    }
+
+    #[test]
+    fn the_last_link_frame_is_f_m_e_and_the_inner_ones_carry_the_jacobian_axes() {
+        let robot = Viper850::default();
+        for q in configurations() {
+            let mut frames = [Isometry3::identity(); MAX_LINK_FRAMES];
+            let n = robot.link_frames(&q, &mut frames);
+            assert_eq!(n, 8, "base, 6 DH frames, flange");
+            let f_m_e = robot.f_m_e(&q);
+            let d = frames[n - 1].inverse() * f_m_e;
+            assert!(
+                d.translation.vector.norm() < 1e-9 && d.rotation.angle() < 1e-9,
+                "last frame = fMe at {q:?}"
+            );
+            let c = chain(&q);
+            for i in 0..6 {
+                let origin = frames[i].translation.vector;
+                let axis = frames[i].rotation * Vector3::z();
+                assert!((origin - c.p[i]).norm() < 1e-9, "origin of frame {i}");
+                assert!((axis - c.z[i]).norm() < 1e-9, "axis of joint {}", i + 1);
+            }
+        }
+    }
 }

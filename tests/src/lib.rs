@@ -5,6 +5,8 @@
 //! The binaries are looked up beside the test executable
 //! (`target/<profile>/`); `cargo test --workspace` builds them first.
 
+pub mod python;
+
 use serde_json::Value;
 use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};

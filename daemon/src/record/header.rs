@@ -14,7 +14,7 @@ use std::collections::BTreeMap;
 /// Name of the header metadata record.
 pub const METADATA_NAME: &str = "servod";
 /// Version of the recording layout (channels, tick stamps, header keys).
-pub const RECORD_FORMAT: &str = "servod-record/1";
+pub const RECORD_FORMAT: &str = "servod-record/2";
 /// The git revision servod was built from (build.rs), or "unknown".
 pub const GIT_REVISION: &str = env!("SERVOD_GIT_REVISION");
 

@@ -27,8 +27,9 @@ pub enum ReplayError {
     #[error("not an MCAP file (it does not start with the MCAP magic bytes)")]
     NotMcap,
     #[error(
-        "truncated: the file ends in the middle of a record (servod was killed before it \
-         finished the file, or the copy is incomplete)"
+        "truncated: the file ends before its summary (servod was killed before it finished \
+         the file, or the copy is incomplete); `servod recover FILE OUT` rewrites what it \
+         holds into a file that replays"
     )]
     Truncated,
     #[error("corrupt MCAP file: {0}")]
@@ -88,7 +89,7 @@ pub struct ReplayReport {
 
 /// Which stream a channel carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Stream {
+pub(crate) enum Stream {
     Request,
     Joint,
     Sensor,
@@ -100,8 +101,20 @@ enum Stream {
 /// Largest read from the file at once.
 const READ_CHUNK: usize = 1 << 20;
 
+/// The stream a recording's topic carries (`Other` for the viewer topics).
+pub(crate) fn stream_of(t: &str) -> Stream {
+    match t {
+        topic::REQUEST => Stream::Request,
+        topic::JOINT => Stream::Joint,
+        topic::SENSOR => Stream::Sensor,
+        topic::TICK => Stream::Tick,
+        topic::COMMAND => Stream::Command,
+        _ => Stream::Other,
+    }
+}
+
 /// Calls `f` on every record of the file, in file order (chunks opened).
-fn for_each_record(
+pub(crate) fn for_each_record(
     path: &Path,
     mut f: impl FnMut(Record<'_>) -> Result<(), ReplayError>,
 ) -> Result<(), ReplayError> {
@@ -159,13 +172,14 @@ impl Channels {
                     }
                     Ok(())
                 };
-                let (stream, schema) = match c.topic.as_str() {
-                    topic::REQUEST => (Stream::Request, ControlRequest::TYPE_NAME),
-                    topic::JOINT => (Stream::Joint, JointState::TYPE_NAME),
-                    topic::SENSOR => (Stream::Sensor, SensorSample::TYPE_NAME),
-                    topic::TICK => (Stream::Tick, TickStamp::TYPE_NAME),
-                    topic::COMMAND => (Stream::Command, JointVelocityCommand::TYPE_NAME),
-                    _ => (Stream::Other, ""),
+                let stream = stream_of(&c.topic);
+                let schema = match stream {
+                    Stream::Request => ControlRequest::TYPE_NAME,
+                    Stream::Joint => JointState::TYPE_NAME,
+                    Stream::Sensor => SensorSample::TYPE_NAME,
+                    Stream::Tick => TickStamp::TYPE_NAME,
+                    Stream::Command => JointVelocityCommand::TYPE_NAME,
+                    Stream::Other => "",
                 };
                 if stream != Stream::Other {
                     expect(schema)?;

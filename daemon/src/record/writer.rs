@@ -1,16 +1,29 @@
 //! The writer thread: drains the ring into the MCAP file. Per tick it
 //! writes, in this order: the requests applied before the tick, the joint
-//! and sensor samples when they differ from the last ones written, the
-//! tick stamp, the command, the telemetry. The file is finished (summary,
-//! footer) when the loop drops its `Recorder`.
+//! and sensor samples when they differ from the last ones written (raw,
+//! then decoded), the tick stamp, the raw command, then the viewer topics
+//! (decoded command, telemetry and the quantities derived from it, and at
+//! `SCENE_PERIOD_NS` the 3D and Image panel messages). The file is
+//! finished (summary, footer) when the loop drops its `Recorder`.
+//!
+//! Crash safety: the MCAP writer does not seek; it holds the open chunk in
+//! memory and writes it whole when closed, which happens after a whole
+//! tick at least every `FLUSH_PERIOD`. A SIGKILLed servod therefore leaves
+//! complete chunks ending on tick boundaries (and perhaps a torn last
+//! one): `servod recover` rewrites them into an indexed file.
 
 use super::header::Header;
 use super::raw::{self, PlainData, TickStamp};
 use super::ring::{ring, Record, Recorder, RingCounters, TickRecord, RING_CAPACITY};
-use super::{telemetry, topic, SUMMARY_NAME};
+use super::{topic, CLOCK_NAME, SUMMARY_NAME};
 use core::sync::atomic::Ordering;
+use kinematics::nalgebra::Isometry3;
+use kinematics::{Cartesian2d, Gantry6, Robot, Viper850};
 use mcap::records::{MessageHeader, Metadata};
-use shm_types::ControlRequest;
+use mcap::write::NoSeek;
+use servod_schemas::topics::{CommandJson, JointLimits, JointStateJson, SensorJson};
+use servod_schemas::{scene, topics};
+use shm_types::{ControlRequest, JointState, RobotCode, SensorSample};
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
@@ -20,6 +33,12 @@ use std::time::{Duration, Instant};
 
 /// How long the writer sleeps when the ring is empty.
 const IDLE: Duration = Duration::from_millis(2);
+
+/// Longest time a written tick stays in the open chunk (what a SIGKILL loses).
+pub const FLUSH_PERIOD: Duration = Duration::from_millis(500);
+
+/// Loop time between two 3D / Image panel updates (30 Hz).
+pub const SCENE_PERIOD_NS: u64 = 33_333_333;
 
 /// Why recording failed.
 #[derive(Debug, thiserror::Error)]
@@ -65,7 +84,7 @@ pub fn start(path: &Path, header: &Header) -> Result<(Recorder, Writer), RecordE
         path: path.to_path_buf(),
         source,
     })?;
-    let mut out = McapOut::new(BufWriter::with_capacity(1 << 20, file), header)?;
+    let mut out = McapOut::new(NoSeek::new(BufWriter::with_capacity(1 << 20, file)), header)?;
     let (recorder, mut consumer) = ring(RING_CAPACITY);
     let counters = recorder.counters.clone();
     let thread = std::thread::Builder::new()
@@ -100,7 +119,9 @@ fn drain<W: Write + Seek>(
         while let Ok(record) = consumer.pop() {
             idle = false;
             out.write(&record)?;
+            out.flush_if_due()?;
         }
+        out.flush_if_due()?;
         if abandoned {
             return Ok(());
         }
@@ -129,12 +150,49 @@ struct Channels {
     sensor: u16,
     request: u16,
     command: u16,
-    telemetry: u16,
+    /// The viewer-readable (JSON) topics of `servod_schemas`.
+    json: BTreeMap<&'static str, u16>,
+}
+
+/// What the 3D view needs besides the tick: the robot models and eMc.
+struct SceneModel {
+    viper: Viper850,
+    gantry: Gantry6,
+    planar: Cartesian2d,
+    e_m_c: Isometry3<f64>,
+}
+
+impl SceneModel {
+    fn robot(&self, joint: &JointState) -> &dyn Robot {
+        match RobotCode::try_from(joint.robot) {
+            Ok(RobotCode::Gantry6) => &self.gantry,
+            Ok(RobotCode::Cartesian2d) => &self.planar,
+            _ => &self.viper,
+        }
+    }
+}
+
+/// CLOCK_REALTIME − CLOCK_MONOTONIC now, ns: added to the loop's monotonic
+/// stamps to get the MCAP log time (wall clock, as rosbag2 logs).
+fn wall_minus_monotonic_ns() -> i128 {
+    let wall = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i128);
+    wall - realtime::clock::now_ns() as i128
 }
 
 struct McapOut<W: Write + Seek> {
     mcap: mcap::Writer<W>,
     ch: Channels,
+    scene: SceneModel,
+    /// Wall clock minus monotonic clock, ns.
+    clock_offset_ns: i128,
+    last_flush: Instant,
+    /// Ticks written since the last flush.
+    unflushed: u64,
+    next_scene_ns: u64,
+    joint_state: Option<JointState>,
+    sensor_sample: Option<SensorSample>,
     /// Sequence number per channel id.
     sequence: BTreeMap<u16, u32>,
     last_joint: Vec<u8>,
@@ -163,6 +221,7 @@ impl<W: Write + Seek> McapOut<W> {
         let mut mcap = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_threads(0)
+            .disable_seeking(true)
             .profile("")
             .library(format!("servod {}", env!("CARGO_PKG_VERSION")))
             .create(w)?;
@@ -170,28 +229,47 @@ impl<W: Write + Seek> McapOut<W> {
             name: super::header::METADATA_NAME.into(),
             metadata: header.to_metadata(),
         })?;
-        use shm_types::{ControlRequest, JointState, JointVelocityCommand, SensorSample};
-        let telemetry_schema = mcap.add_schema(
-            "shm_types::Telemetry",
-            "jsonschema",
-            telemetry::schema().as_bytes(),
-        )?;
+        let clock_offset_ns = wall_minus_monotonic_ns();
+        mcap.write_metadata(&Metadata {
+            name: CLOCK_NAME.into(),
+            metadata: BTreeMap::from([(
+                "wall_minus_monotonic_ns".to_string(),
+                clock_offset_ns.to_string(),
+            )]),
+        })?;
+        use shm_types::{JointVelocityCommand, SensorSample};
+        let mut json = BTreeMap::new();
+        for spec in servod_schemas::all_specs() {
+            let data = serde_json::to_vec(&spec.schema).unwrap_or_default();
+            let schema = mcap.add_schema(spec.schema_name, "jsonschema", &data)?;
+            json.insert(
+                spec.topic,
+                mcap.add_channel(schema, spec.topic, "json", &BTreeMap::new())?,
+            );
+        }
         let ch = Channels {
             request: raw_channel::<ControlRequest, W>(&mut mcap, topic::REQUEST)?,
             joint: raw_channel::<JointState, W>(&mut mcap, topic::JOINT)?,
             sensor: raw_channel::<SensorSample, W>(&mut mcap, topic::SENSOR)?,
             tick: raw_channel::<TickStamp, W>(&mut mcap, topic::TICK)?,
             command: raw_channel::<JointVelocityCommand, W>(&mut mcap, topic::COMMAND)?,
-            telemetry: mcap.add_channel(
-                telemetry_schema,
-                topic::TELEMETRY,
-                "json",
-                &BTreeMap::new(),
-            )?,
+            json,
         };
         Ok(Self {
             mcap,
             ch,
+            scene: SceneModel {
+                viper: Viper850::default(),
+                gantry: Gantry6::default(),
+                planar: Cartesian2d::default(),
+                e_m_c: header.task.e_m_c,
+            },
+            clock_offset_ns,
+            last_flush: Instant::now(),
+            unflushed: 0,
+            next_scene_ns: 0,
+            joint_state: None,
+            sensor_sample: None,
             sequence: BTreeMap::new(),
             last_joint: Vec::new(),
             last_sensor: Vec::new(),
@@ -199,6 +277,62 @@ impl<W: Write + Seek> McapOut<W> {
             buf: Vec::new(),
             summary: WriterSummary::default(),
         })
+    }
+
+    /// Closes the open chunk (whole ticks only) when it is `FLUSH_PERIOD` old.
+    fn flush_if_due(&mut self) -> Result<(), mcap::McapError> {
+        if self.unflushed > 0 && self.last_flush.elapsed() >= FLUSH_PERIOD {
+            self.mcap.flush()?;
+            self.unflushed = 0;
+            self.last_flush = Instant::now();
+        }
+        Ok(())
+    }
+
+    /// A monotonic stamp as wall-clock ns.
+    fn wall(&self, monotonic_ns: u64) -> u64 {
+        (monotonic_ns as i128 + self.clock_offset_ns).clamp(0, u64::MAX as i128) as u64
+    }
+
+    /// Writes `bytes` on the JSON channel of `topic` at loop time `now`.
+    fn json(&mut self, topic: &str, now: u64, bytes: &[u8]) -> Result<(), mcap::McapError> {
+        let Some(&id) = self.ch.json.get(topic) else {
+            return Ok(());
+        };
+        self.buf.clear();
+        self.buf.extend_from_slice(bytes);
+        self.message(id, now, now)
+    }
+
+    /// The viewer topics of one tick.
+    fn write_views(&mut self, t: &TickRecord) -> Result<(), mcap::McapError> {
+        let now = t.stamp.now_ns;
+        let n_joints = self
+            .joint_state
+            .map_or(shm_types::MAX_JOINTS, |j| j.n_joints as usize);
+        let command =
+            serde_json::to_vec(&CommandJson::new(&t.command, n_joints)).unwrap_or_default();
+        self.json(topics::topic::COMMAND, now, &command)?;
+        let limits = self.joint_state.as_ref().map(JointLimits::from_joint_state);
+        for (topic, bytes) in topics::telemetry_messages(&t.telemetry, limits.as_ref()) {
+            self.json(topic, now, &bytes)?;
+        }
+        if now >= self.next_scene_ns {
+            self.next_scene_ns = now.saturating_add(SCENE_PERIOD_NS);
+            let joint = self.joint_state.unwrap_or_default();
+            let robot = self.scene.robot(&joint);
+            let messages = scene::scene_messages(
+                robot,
+                &self.scene.e_m_c,
+                &t.telemetry,
+                self.sensor_sample.as_ref(),
+                self.wall(now),
+            );
+            for (topic, bytes) in messages {
+                self.json(topic, now, &bytes)?;
+            }
+        }
+        Ok(())
     }
 
     fn write(&mut self, record: &Record) -> Result<(), mcap::McapError> {
@@ -231,6 +365,9 @@ impl<W: Write + Seek> McapOut<W> {
             if self.buf != self.last_joint {
                 self.message(self.ch.joint, now, t.joint.stamp_ns)?;
                 core::mem::swap(&mut self.buf, &mut self.last_joint);
+                self.joint_state = Some(t.joint);
+                let json = serde_json::to_vec(&JointStateJson::new(&t.joint)).unwrap_or_default();
+                self.json(topics::topic::JOINT_STATE, now, &json)?;
             }
         }
         if stamp.inputs & TickStamp::SENSOR != 0 {
@@ -238,14 +375,17 @@ impl<W: Write + Seek> McapOut<W> {
             if self.buf != self.last_sensor {
                 self.message(self.ch.sensor, now, t.sensor.stamp_ns)?;
                 core::mem::swap(&mut self.buf, &mut self.last_sensor);
+                self.sensor_sample = Some(t.sensor);
+                let json = serde_json::to_vec(&SensorJson::new(&t.sensor)).unwrap_or_default();
+                self.json(topics::topic::SENSOR, now, &json)?;
             }
         }
         raw::encode(&stamp, &mut self.buf);
         self.message(self.ch.tick, now, now)?;
         raw::encode(&t.command, &mut self.buf);
         self.message(self.ch.command, now, t.command.stamp_ns)?;
-        telemetry::encode(&t.telemetry, &mut self.buf);
-        self.message(self.ch.telemetry, now, t.telemetry.stamp_ns)?;
+        self.write_views(t)?;
+        self.unflushed += 1;
         self.summary.ticks += 1;
         Ok(())
     }
@@ -262,14 +402,16 @@ impl<W: Write + Seek> McapOut<W> {
         Ok(())
     }
 
-    /// Writes `self.buf` on channel `id`.
+    /// Writes `self.buf` on channel `id`; the times are monotonic stamps,
+    /// written as wall clock.
     fn message(&mut self, id: u16, log_ns: u64, publish_ns: u64) -> Result<(), mcap::McapError> {
+        let (log_time, publish_time) = (self.wall(log_ns), self.wall(publish_ns));
         let seq = self.sequence.entry(id).or_insert(0);
         let header = MessageHeader {
             channel_id: id,
             sequence: *seq,
-            log_time: log_ns,
-            publish_time: publish_ns,
+            log_time,
+            publish_time,
         };
         *seq = seq.wrapping_add(1);
         self.mcap.write_to_known_channel(&header, &self.buf)

@@ -12,15 +12,14 @@
 //! Numbers go through [`Num`], which keeps NaN and ±∞ (as the strings
 //! `"nan"`, `"inf"`, `"-inf"`) so that a parameter range `[0, ∞]` reads back
 //! exactly. Telemetry is the one exception: its JSON is the record of
-//! `servoctl watch --json` ([`crate::output::TelemetryRecord`]), where
-//! non-finite values are `null`; [`telemetry_from_json`] reads them as NaN.
+//! `servoctl watch --json` ([`crate::telemetry::TelemetryRecord`]), where a
+//! non-finite value is an absent field; [`telemetry_from_json`] reads it as NaN.
 
-use crate::output::TelemetryRecord;
 use serde::de::{self, Deserializer, Visitor};
 use serde::{Deserialize, Serialize, Serializer};
 use shm_types::{
     ControlRequest, ControlResponse, FixedText, ParamInfo, RequestCode, ResponseCode,
-    StatusSnapshot, Telemetry, FORMAT_VERSION, MAX_JOINTS, MAX_POINTS, MAX_WEIGHTS,
+    StatusSnapshot, FORMAT_VERSION,
 };
 use std::fmt;
 
@@ -424,106 +423,10 @@ impl ResponseJson {
 
 // ---------------------------------------------------------------- telemetry
 
-/// Reading side of [`TelemetryRecord`]: the same field names.
-#[derive(Debug, Clone, Deserialize)]
-pub struct TelemetryJson {
-    pub seq: u64,
-    pub stamp_ns: u64,
-    pub tick: u64,
-    pub scheme: String,
-    pub blend_from: String,
-    pub blend: Num,
-    pub fault_bits: u32,
-    pub error_norm: Num,
-    pub error_px: Num,
-    pub lambda_per_s: Num,
-    pub secondary_cost: Num,
-    pub task_rank: u32,
-    pub projector_rank: u32,
-    pub active_constraints: u32,
-    pub weights: Vec<Num>,
-    pub alpha: Num,
-    pub compute_ns: u64,
-    pub tick_ns: u64,
-    pub wake_jitter_ns: i64,
-    pub missed_deadlines: u64,
-    pub worst_compute_ns: u64,
-    pub q_rad: [Num; MAX_JOINTS],
-    pub dq_rad_per_s: [Num; MAX_JOINTS],
-    pub joint_limit_distance: [Num; MAX_JOINTS],
-    pub points_px: Vec<[Num; 2]>,
-    pub desired_px: Vec<[Num; 2]>,
-}
-
-impl TelemetryJson {
-    /// The payload, refusing counts beyond the arrays.
-    pub fn to_telemetry(&self) -> Result<Telemetry, WireError> {
-        if self.weights.len() > MAX_WEIGHTS {
-            return Err(err(format!(
-                "{} weights, at most {MAX_WEIGHTS}",
-                self.weights.len()
-            )));
-        }
-        if self.points_px.len() > MAX_POINTS || self.desired_px.len() != self.points_px.len() {
-            return Err(err(format!(
-                "{} points and {} desired points: both must be equal and at most {MAX_POINTS}",
-                self.points_px.len(),
-                self.desired_px.len()
-            )));
-        }
-        let mut t = Telemetry {
-            fault: self.fault_bits,
-            seq: self.seq,
-            stamp_ns: self.stamp_ns,
-            tick: self.tick,
-            scheme: text(&self.scheme, "scheme")?,
-            blend_from: text(&self.blend_from, "blend_from")?,
-            blend: self.blend.0,
-            error_norm: self.error_norm.0,
-            error_px: self.error_px.0,
-            dq: floats(self.dq_rad_per_s),
-            q: floats(self.q_rad),
-            joint_limit_distance: floats(self.joint_limit_distance),
-            lambda: self.lambda_per_s.0,
-            secondary_cost: self.secondary_cost.0,
-            task_rank: self.task_rank,
-            projector_rank: self.projector_rank,
-            active_constraints: self.active_constraints,
-            n_weights: self.weights.len() as u32,
-            alpha: self.alpha.0,
-            compute_ns: self.compute_ns,
-            tick_ns: self.tick_ns,
-            wake_jitter_ns: self.wake_jitter_ns,
-            missed_deadlines: self.missed_deadlines,
-            worst_compute_ns: self.worst_compute_ns,
-            n_points: self.points_px.len() as u32,
-            ..Telemetry::default()
-        };
-        for (w, v) in t.weights.iter_mut().zip(&self.weights) {
-            *w = v.0;
-        }
-        for (p, v) in t.points_px.iter_mut().zip(&self.points_px) {
-            *p = floats(*v);
-        }
-        for (p, v) in t.desired_px.iter_mut().zip(&self.desired_px) {
-            *p = floats(*v);
-        }
-        Ok(t)
-    }
-}
-
-/// The JSON of one telemetry sample: exactly one line of `servoctl watch --json`.
-pub fn telemetry_to_json(t: &Telemetry) -> Vec<u8> {
-    // A struct of numbers, strings and vectors always serializes.
-    serde_json::to_vec(&TelemetryRecord::from(t)).unwrap_or_default()
-}
-
 /// A telemetry sample from its `servoctl watch --json` line.
-pub fn telemetry_from_json(bytes: &[u8]) -> Result<Telemetry, WireError> {
-    let json: TelemetryJson = serde_json::from_slice(bytes)
-        .map_err(|e| err(format!("telemetry is not a watch --json record: {e}")))?;
-    json.to_telemetry()
-}
+pub use crate::telemetry::from_json as telemetry_from_json;
+/// The JSON of one telemetry sample: exactly one line of `servoctl watch --json`.
+pub use crate::telemetry::to_json as telemetry_to_json;
 
 // ---------------------------------------------------------------- helper lines
 
@@ -557,7 +460,8 @@ pub enum HelperLine {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shm_types::fault;
+    use crate::telemetry::TelemetryRecord;
+    use shm_types::{fault, Telemetry};
 
     fn sample_request() -> ControlRequest {
         let mut r = ControlRequest::new(RequestCode::SetParam);
@@ -701,7 +605,7 @@ mod tests {
         let t = sample_telemetry();
         let json = telemetry_to_json(&t);
         let back = telemetry_from_json(&json).expect("parse");
-        assert!(back.error_px.is_nan(), "null reads as NaN");
+        assert!(back.error_px.is_nan(), "an absent value reads as NaN");
         assert!(back.secondary_cost.is_nan(), "NaN default kept");
         let mut a = t;
         let mut b = back;
@@ -721,7 +625,10 @@ mod tests {
     fn telemetry_with_more_points_than_the_payload_holds_is_refused() {
         let mut v: serde_json::Value =
             serde_json::from_slice(&telemetry_to_json(&sample_telemetry())).expect("json");
-        v["points_px"] = serde_json::json!(vec![[0.0, 0.0]; MAX_POINTS + 1]);
+        v["points_px"] = serde_json::json!(vec![
+            serde_json::json!({"u": 0.0, "v": 0.0});
+            shm_types::MAX_POINTS + 1
+        ]);
         v["desired_px"] = v["points_px"].clone();
         let e = telemetry_from_json(v.to_string().as_bytes()).expect_err("too many points");
         assert!(e.0.contains("at most 16"), "names the limit: {e}");

@@ -13,7 +13,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 };
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use shm_types::services::qos;
-use shm_types::{JointState, Telemetry};
+use shm_types::{JointState, SensorSample, Telemetry};
 use std::time::{Duration, Instant};
 
 /// How long to wait for the first sample before declaring the publisher absent.
@@ -55,6 +55,11 @@ pub trait Sequenced {
     fn seq(&self) -> u64;
 }
 
+/// A payload a [`Reader`] reads.
+pub trait Stream: std::fmt::Debug + ZeroCopySend + Copy + Sequenced + 'static {}
+
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + Sequenced + 'static> Stream for T {}
+
 impl Sequenced for Telemetry {
     fn seq(&self) -> u64 {
         self.seq
@@ -62,6 +67,12 @@ impl Sequenced for Telemetry {
 }
 
 impl Sequenced for JointState {
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+}
+
+impl Sequenced for SensorSample {
     fn seq(&self) -> u64 {
         self.seq
     }
@@ -159,12 +170,20 @@ pub fn open_telemetry(session: &Session) -> Result<Reader<Telemetry>> {
 
 /// Subscribes to `<ns>/joint_state` (opened only: the plant owns its settings).
 pub fn open_joint_state(session: &Session) -> Result<Reader<JointState>> {
-    let what = &session.names.joint_state;
+    open_plant_stream(session, &session.names.joint_state)
+}
+
+/// Subscribes to `<ns>/sensor` (opened only: the plant owns its settings).
+pub fn open_sensor(session: &Session) -> Result<Reader<SensorSample>> {
+    open_plant_stream(session, &session.names.sensor)
+}
+
+fn open_plant_stream<T: Stream>(session: &Session, what: &str) -> Result<Reader<T>> {
     let name = session.service_name(what)?;
     let service = match session
         .node
         .service_builder(&name)
-        .publish_subscribe::<JointState>()
+        .publish_subscribe::<T>()
         .open()
     {
         Ok(s) => s,

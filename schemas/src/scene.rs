@@ -1,0 +1,825 @@
+//! What Foxglove's 3D and Image panels draw, as Foxglove's well-known
+//! schemas in their JSON form (<https://docs.foxglove.dev/docs/visualization/message-schemas>):
+//!
+//! | topic | schema | content |
+//! |---|---|---|
+//! | `/servod/tf` | `foxglove.FrameTransforms` | `world` → `link1` … `link6` → `flange` → `camera` → `target` |
+//! | `/servod/scene` | `foxglove.SceneUpdate` | the arm's links, the target's points, the occluder, the camera frustum |
+//! | `/servod/camera/calibration` | `foxglove.CameraCalibration` | the camera's pinhole model (frame `camera`) |
+//! | `/servod/camera/annotations` | `foxglove.ImageAnnotations` | current (green) and desired (red) image points, and the error between them |
+//!
+//! Link frames come from `kinematics::Robot::link_frames`, the camera from
+//! eMc, the target from the sensor's cMo. Timestamps are wall clock.
+
+use crate::schema::{
+    self, array, boolean, enumeration, number, numbers, object, root, string, unsigned,
+};
+use kinematics::nalgebra::{Isometry3, Point3, Vector3};
+use kinematics::twist::pose;
+use kinematics::{Robot, MAX_DOF, MAX_LINK_FRAMES};
+use serde::Serialize;
+use serde_json::Value;
+use shm_types::{CameraIntrinsics, SensorSample, Telemetry};
+
+pub mod topic {
+    pub const TF: &str = "/servod/tf";
+    pub const SCENE: &str = "/servod/scene";
+    pub const CALIBRATION: &str = "/servod/camera/calibration";
+    pub const ANNOTATIONS: &str = "/servod/camera/annotations";
+}
+
+/// The fixed frame of the arm's base.
+pub const WORLD: &str = "world";
+pub const FLANGE: &str = "flange";
+pub const CAMERA: &str = "camera";
+pub const TARGET: &str = "target";
+
+// ---------------------------------------------------------------- primitives
+
+/// `foxglove` time: seconds and nanoseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Time {
+    pub sec: u32,
+    pub nsec: u32,
+}
+
+impl Time {
+    pub fn from_ns(ns: u64) -> Self {
+        Self {
+            sec: (ns / 1_000_000_000).min(u32::MAX as u64) as u32,
+            nsec: (ns % 1_000_000_000) as u32,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Vector3Json {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+impl From<Vector3<f64>> for Vector3Json {
+    fn from(v: Vector3<f64>) -> Self {
+        Self {
+            x: v.x,
+            y: v.y,
+            z: v.z,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct QuaternionJson {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PoseJson {
+    pub position: Vector3Json,
+    pub orientation: QuaternionJson,
+}
+
+impl From<&Isometry3<f64>> for PoseJson {
+    fn from(m: &Isometry3<f64>) -> Self {
+        let q = m.rotation.quaternion();
+        Self {
+            position: m.translation.vector.into(),
+            orientation: QuaternionJson {
+                x: q.i,
+                y: q.j,
+                z: q.k,
+                w: q.w,
+            },
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Color {
+    pub r: f64,
+    pub g: f64,
+    pub b: f64,
+    pub a: f64,
+}
+
+const fn rgba(r: f64, g: f64, b: f64, a: f64) -> Color {
+    Color { r, g, b, a }
+}
+
+const ARM: Color = rgba(0.85, 0.55, 0.1, 1.0);
+const JOINT: Color = rgba(0.3, 0.3, 0.3, 1.0);
+const VISIBLE: Color = rgba(0.1, 0.8, 0.2, 1.0);
+const HIDDEN: Color = rgba(0.6, 0.6, 0.6, 0.6);
+const OCCLUDER: Color = rgba(0.8, 0.1, 0.1, 0.5);
+const FRUSTUM: Color = rgba(0.2, 0.4, 1.0, 1.0);
+const CURRENT: Color = rgba(0.1, 0.9, 0.2, 1.0);
+const DESIRED: Color = rgba(1.0, 0.2, 0.2, 1.0);
+const ERROR: Color = rgba(1.0, 0.9, 0.2, 1.0);
+
+// ---------------------------------------------------------------- transforms
+
+/// `foxglove.FrameTransform`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameTransform {
+    pub timestamp: Time,
+    pub parent_frame_id: String,
+    pub child_frame_id: String,
+    pub translation: Vector3Json,
+    pub rotation: QuaternionJson,
+}
+
+/// `foxglove.FrameTransforms`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameTransforms {
+    pub transforms: Vec<FrameTransform>,
+}
+
+/// The arm's frames in the base frame (base first, flange last).
+pub fn link_frames(robot: &dyn Robot, q: &[f64; MAX_DOF]) -> Vec<Isometry3<f64>> {
+    let mut frames = [Isometry3::identity(); MAX_LINK_FRAMES];
+    let n = robot.link_frames(q, &mut frames);
+    frames[..n].to_vec()
+}
+
+/// Name of frame `i` of `n` link frames: `world`, `link1`…, `flange`.
+pub fn link_frame_name(i: usize, n: usize) -> String {
+    match i {
+        0 => WORLD.into(),
+        i if i + 1 == n => FLANGE.into(),
+        i => format!("link{i}"),
+    }
+}
+
+/// Pose of the target in the camera frame, cMo, from the sensor sample.
+pub fn c_m_o(s: &SensorSample) -> Isometry3<f64> {
+    pose(s.c_t_o_m, s.c_thetau_o_rad)
+}
+
+fn transform(time: Time, parent: String, child: String, m: &Isometry3<f64>) -> FrameTransform {
+    let p = PoseJson::from(m);
+    FrameTransform {
+        timestamp: time,
+        parent_frame_id: parent,
+        child_frame_id: child,
+        translation: p.position,
+        rotation: p.orientation,
+    }
+}
+
+impl FrameTransforms {
+    /// The chain `world` → links → `flange` → `camera` (eMc) → `target`
+    /// (cMo, when a sensor sample is known).
+    pub fn new(
+        robot: &dyn Robot,
+        q: &[f64; MAX_DOF],
+        e_m_c: &Isometry3<f64>,
+        sensor: Option<&SensorSample>,
+        wall_ns: u64,
+    ) -> Self {
+        let time = Time::from_ns(wall_ns);
+        let frames = link_frames(robot, q);
+        let n = frames.len();
+        let mut transforms: Vec<FrameTransform> = (1..n)
+            .map(|i| {
+                let rel = frames[i - 1].inverse() * frames[i];
+                transform(time, link_frame_name(i - 1, n), link_frame_name(i, n), &rel)
+            })
+            .collect();
+        transforms.push(transform(time, FLANGE.into(), CAMERA.into(), e_m_c));
+        if let Some(s) = sensor {
+            transforms.push(transform(time, CAMERA.into(), TARGET.into(), &c_m_o(s)));
+        }
+        Self { transforms }
+    }
+}
+
+// ---------------------------------------------------------------- scene
+
+/// `foxglove.Duration`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Duration {
+    pub sec: i32,
+    pub nsec: u32,
+}
+
+/// `foxglove.SpherePrimitive`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SpherePrimitive {
+    pub pose: PoseJson,
+    pub size: Vector3Json,
+    pub color: Color,
+}
+
+/// `foxglove.LinePrimitive` (`type`: 0 strip, 1 loop, 2 list).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LinePrimitive {
+    #[serde(rename = "type")]
+    pub kind: u32,
+    pub pose: PoseJson,
+    pub thickness: f64,
+    pub scale_invariant: bool,
+    pub points: Vec<Vector3Json>,
+    pub color: Color,
+    pub colors: Vec<Color>,
+    pub indices: Vec<u32>,
+}
+
+pub const LINE_STRIP: u32 = 0;
+pub const LINE_LIST: u32 = 2;
+
+/// `foxglove.SceneEntity` (only the primitives servod draws; the other
+/// arrays of the schema are empty).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SceneEntity {
+    pub timestamp: Time,
+    pub frame_id: String,
+    pub id: String,
+    pub lifetime: Duration,
+    pub frame_locked: bool,
+    pub metadata: Vec<KeyValue>,
+    pub arrows: Vec<Value>,
+    pub cubes: Vec<Value>,
+    pub spheres: Vec<SpherePrimitive>,
+    pub cylinders: Vec<Value>,
+    pub lines: Vec<LinePrimitive>,
+    pub triangles: Vec<Value>,
+    pub texts: Vec<Value>,
+    pub models: Vec<Value>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct KeyValue {
+    pub key: String,
+    pub value: String,
+}
+
+/// `foxglove.SceneEntityDeletion` (`type` 0: the entity `id`, 1: all).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SceneEntityDeletion {
+    pub timestamp: Time,
+    #[serde(rename = "type")]
+    pub kind: u32,
+    pub id: String,
+}
+
+/// `foxglove.SceneUpdate`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SceneUpdate {
+    pub deletions: Vec<SceneEntityDeletion>,
+    pub entities: Vec<SceneEntity>,
+}
+
+fn entity(time: Time, frame: &str, id: &str) -> SceneEntity {
+    SceneEntity {
+        timestamp: time,
+        frame_id: frame.into(),
+        id: id.into(),
+        lifetime: Duration { sec: 0, nsec: 0 },
+        frame_locked: true,
+        metadata: Vec::new(),
+        arrows: Vec::new(),
+        cubes: Vec::new(),
+        spheres: Vec::new(),
+        cylinders: Vec::new(),
+        lines: Vec::new(),
+        triangles: Vec::new(),
+        texts: Vec::new(),
+        models: Vec::new(),
+    }
+}
+
+fn sphere(at: Vector3<f64>, diameter: f64, color: Color) -> SpherePrimitive {
+    SpherePrimitive {
+        pose: PoseJson::from(&Isometry3::translation(at.x, at.y, at.z)),
+        size: Vector3Json {
+            x: diameter,
+            y: diameter,
+            z: diameter,
+        },
+        color,
+    }
+}
+
+fn line(kind: u32, thickness: f64, points: Vec<Vector3Json>, color: Color) -> LinePrimitive {
+    LinePrimitive {
+        kind,
+        pose: PoseJson::from(&Isometry3::identity()),
+        thickness,
+        scale_invariant: false,
+        points,
+        color,
+        colors: Vec::new(),
+        indices: Vec::new(),
+    }
+}
+
+/// Depth at which the frustum is drawn, m.
+const FRUSTUM_DEPTH_M: f64 = 0.2;
+
+/// Corners of the image at depth `z` in the camera frame.
+fn image_corners(c: &CameraIntrinsics, z: f64) -> [Vector3<f64>; 4] {
+    let at = |u: f64, v: f64| Vector3::new((u - c.u0) / c.px * z, (v - c.v0) / c.py * z, z);
+    [
+        at(0.0, 0.0),
+        at(c.width_px, 0.0),
+        at(c.width_px, c.height_px),
+        at(0.0, c.height_px),
+    ]
+}
+
+impl SceneUpdate {
+    /// The arm (links as a line through the frame origins, joints as
+    /// spheres), the target points (green visible, grey hidden), the
+    /// occluder and the camera frustum.
+    pub fn new(
+        robot: &dyn Robot,
+        q: &[f64; MAX_DOF],
+        sensor: Option<&SensorSample>,
+        wall_ns: u64,
+    ) -> Self {
+        let time = Time::from_ns(wall_ns);
+        let origins: Vec<Vector3<f64>> = link_frames(robot, q)
+            .iter()
+            .map(|f| f.translation.vector)
+            .collect();
+        let mut arm = entity(time, WORLD, "arm");
+        arm.lines.push(line(
+            LINE_STRIP,
+            0.04,
+            origins.iter().map(|p| (*p).into()).collect(),
+            ARM,
+        ));
+        arm.spheres = origins.iter().map(|p| sphere(*p, 0.07, JOINT)).collect();
+        let mut entities = vec![arm];
+        if let Some(s) = sensor {
+            let mut target = entity(time, TARGET, "target");
+            target.spheres = s
+                .o_p_points_m
+                .iter()
+                .zip(s.points())
+                .map(|(p, seen)| {
+                    let color = if seen.visible == 1 { VISIBLE } else { HIDDEN };
+                    sphere(Vector3::from(*p), 0.015, color)
+                })
+                .collect();
+            entities.push(target);
+            let o = &s.occluder;
+            if o.present == 1 {
+                let mut occluder = entity(time, CAMERA, "occluder");
+                let c = &o.centre;
+                let centre = Vector3::new(c.x * c.z_m, c.y * c.z_m, c.z_m);
+                occluder
+                    .spheres
+                    .push(sphere(centre, 2.0 * o.radius_m, OCCLUDER));
+                entities.push(occluder);
+            }
+            if s.camera.px > 0.0 && s.camera.py > 0.0 {
+                let mut frustum = entity(time, CAMERA, "frustum");
+                let k = image_corners(&s.camera, FRUSTUM_DEPTH_M);
+                let o = Vector3::zeros();
+                let segments = [
+                    (o, k[0]),
+                    (o, k[1]),
+                    (o, k[2]),
+                    (o, k[3]),
+                    (k[0], k[1]),
+                    (k[1], k[2]),
+                    (k[2], k[3]),
+                    (k[3], k[0]),
+                ];
+                let points = segments
+                    .iter()
+                    .flat_map(|(a, b)| [(*a).into(), (*b).into()])
+                    .collect();
+                frustum.lines.push(line(LINE_LIST, 0.004, points, FRUSTUM));
+                entities.push(frustum);
+            }
+        }
+        Self {
+            deletions: Vec::new(),
+            entities,
+        }
+    }
+}
+
+// ---------------------------------------------------------------- camera
+
+/// `foxglove.CameraCalibration` (pinhole, no distortion).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CameraCalibration {
+    pub timestamp: Time,
+    pub frame_id: String,
+    pub width: u32,
+    pub height: u32,
+    pub distortion_model: String,
+    #[serde(rename = "D")]
+    pub d: Vec<f64>,
+    #[serde(rename = "K")]
+    pub k: [f64; 9],
+    #[serde(rename = "R")]
+    pub r: [f64; 9],
+    #[serde(rename = "P")]
+    pub p: [f64; 12],
+}
+
+impl CameraCalibration {
+    pub fn new(c: &CameraIntrinsics, wall_ns: u64) -> Self {
+        Self {
+            timestamp: Time::from_ns(wall_ns),
+            frame_id: CAMERA.into(),
+            width: c.width_px.max(0.0) as u32,
+            height: c.height_px.max(0.0) as u32,
+            distortion_model: "plumb_bob".into(),
+            d: vec![0.0; 5],
+            k: [c.px, 0.0, c.u0, 0.0, c.py, c.v0, 0.0, 0.0, 1.0],
+            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: [
+                c.px, 0.0, c.u0, 0.0, 0.0, c.py, c.v0, 0.0, 0.0, 0.0, 1.0, 0.0,
+            ],
+        }
+    }
+}
+
+/// `foxglove.Point2`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Point2 {
+    pub x: f64,
+    pub y: f64,
+}
+
+/// `foxglove.PointsAnnotation` (`type`: 1 points, 4 line list).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PointsAnnotation {
+    pub timestamp: Time,
+    #[serde(rename = "type")]
+    pub kind: u32,
+    pub points: Vec<Point2>,
+    pub outline_color: Color,
+    pub outline_colors: Vec<Color>,
+    pub fill_color: Color,
+    pub thickness: f64,
+}
+
+pub const POINTS: u32 = 1;
+pub const ANNOTATION_LINE_LIST: u32 = 4;
+
+/// `foxglove.ImageAnnotations`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ImageAnnotations {
+    pub circles: Vec<Value>,
+    pub points: Vec<PointsAnnotation>,
+    pub texts: Vec<Value>,
+}
+
+fn annotation(
+    time: Time,
+    kind: u32,
+    points: Vec<Point2>,
+    color: Color,
+    thickness: f64,
+) -> PointsAnnotation {
+    PointsAnnotation {
+        timestamp: time,
+        kind,
+        points,
+        outline_color: color,
+        outline_colors: Vec::new(),
+        fill_color: color,
+        thickness,
+    }
+}
+
+impl ImageAnnotations {
+    /// Current points (green), desired points (red) and the error segment
+    /// from each current point to its desired one (yellow).
+    pub fn new(t: &Telemetry, wall_ns: u64) -> Self {
+        let time = Time::from_ns(wall_ns);
+        let n = (t.n_points as usize).min(t.points_px.len());
+        let px = |p: &[f64; 2]| Point2 { x: p[0], y: p[1] };
+        let current: Vec<Point2> = t.points_px[..n].iter().map(px).collect();
+        let desired: Vec<Point2> = t.desired_px[..n].iter().map(px).collect();
+        let error = current
+            .iter()
+            .zip(&desired)
+            .flat_map(|(a, b)| [*a, *b])
+            .collect();
+        Self {
+            circles: Vec::new(),
+            points: vec![
+                annotation(time, POINTS, current, CURRENT, 6.0),
+                annotation(time, POINTS, desired, DESIRED, 6.0),
+                annotation(time, ANNOTATION_LINE_LIST, error, ERROR, 1.0),
+            ],
+            texts: Vec::new(),
+        }
+    }
+}
+
+// ---------------------------------------------------------------- schemas
+
+fn time_schema(d: &str) -> Value {
+    object(
+        d,
+        &[
+            ("sec", unsigned("seconds")),
+            ("nsec", unsigned("nanoseconds")),
+        ],
+        &[],
+    )
+}
+
+fn xyz(d: &str) -> Value {
+    object(
+        d,
+        &[("x", number("x")), ("y", number("y")), ("z", number("z"))],
+        &[],
+    )
+}
+
+fn quaternion(d: &str) -> Value {
+    object(
+        d,
+        &[
+            ("x", number("x")),
+            ("y", number("y")),
+            ("z", number("z")),
+            ("w", number("w")),
+        ],
+        &[],
+    )
+}
+
+fn pose_schema(d: &str) -> Value {
+    object(
+        d,
+        &[
+            ("position", xyz("position, m")),
+            ("orientation", quaternion("orientation")),
+        ],
+        &[],
+    )
+}
+
+fn color(d: &str) -> Value {
+    object(
+        d,
+        &[
+            ("r", number("red 0..1")),
+            ("g", number("green 0..1")),
+            ("b", number("blue 0..1")),
+            ("a", number("alpha 0..1")),
+        ],
+        &[],
+    )
+}
+
+/// An array of objects the servod messages leave empty (schema: no fields).
+fn unused(d: &str) -> Value {
+    array(object(d, &[], &[]), d)
+}
+
+/// Every `foxglove.*` topic with its schema.
+pub fn specs() -> Vec<crate::topics::TopicSpec> {
+    use crate::topics::TopicSpec;
+    let transform = object(
+        "transform from parent to child",
+        &[
+            ("timestamp", time_schema("time of the transform")),
+            ("parent_frame_id", string("parent frame")),
+            ("child_frame_id", string("child frame")),
+            ("translation", xyz("translation, m")),
+            ("rotation", quaternion("rotation")),
+        ],
+        &[],
+    );
+    let sphere = object(
+        "sphere",
+        &[
+            ("pose", pose_schema("centre")),
+            ("size", xyz("diameters, m")),
+            ("color", color("colour")),
+        ],
+        &[],
+    );
+    let line = object(
+        "line",
+        &[
+            (
+                "type",
+                enumeration(
+                    "line kind",
+                    &[("LINE_STRIP", 0), ("LINE_LOOP", 1), ("LINE_LIST", 2)],
+                ),
+            ),
+            ("pose", pose_schema("origin of the points")),
+            ("thickness", number("thickness, m")),
+            ("scale_invariant", boolean("thickness in px instead of m")),
+            ("points", array(xyz("point"), "points, m")),
+            ("color", color("colour")),
+            ("colors", array(color("colour"), "per-point colours")),
+            (
+                "indices",
+                array(
+                    serde_json::json!({"type": "integer", "minimum": 0}),
+                    "indices into points",
+                ),
+            ),
+        ],
+        &[],
+    );
+    let entity = object(
+        "scene entity",
+        &[
+            ("timestamp", time_schema("time")),
+            ("frame_id", string("frame of the entity")),
+            ("id", string("entity id")),
+            (
+                "lifetime",
+                object(
+                    "lifetime (0 = until replaced)",
+                    &[("sec", schema::integer("s")), ("nsec", unsigned("ns"))],
+                    &[],
+                ),
+            ),
+            ("frame_locked", boolean("moves with its frame")),
+            (
+                "metadata",
+                array(
+                    object(
+                        "key/value",
+                        &[("key", string("key")), ("value", string("value"))],
+                        &[],
+                    ),
+                    "metadata",
+                ),
+            ),
+            ("arrows", unused("arrows (unused)")),
+            ("cubes", unused("cubes (unused)")),
+            ("spheres", array(sphere, "spheres")),
+            ("cylinders", unused("cylinders (unused)")),
+            ("lines", array(line, "lines")),
+            ("triangles", unused("triangles (unused)")),
+            ("texts", unused("texts (unused)")),
+            ("models", unused("models (unused)")),
+        ],
+        &[],
+    );
+    let deletion = object(
+        "deletion",
+        &[
+            ("timestamp", time_schema("time")),
+            (
+                "type",
+                enumeration("what to delete", &[("MATCHING_ID", 0), ("ALL", 1)]),
+            ),
+            ("id", string("entity id")),
+        ],
+        &[],
+    );
+    let point2 = object(
+        "point, px",
+        &[("x", number("x, px")), ("y", number("y, px"))],
+        &[],
+    );
+    let points_annotation = object(
+        "points annotation",
+        &[
+            ("timestamp", time_schema("time")),
+            (
+                "type",
+                enumeration(
+                    "kind",
+                    &[
+                        ("UNKNOWN", 0),
+                        ("POINTS", 1),
+                        ("LINE_LOOP", 2),
+                        ("LINE_STRIP", 3),
+                        ("LINE_LIST", 4),
+                    ],
+                ),
+            ),
+            ("points", array(point2, "points, px")),
+            ("outline_color", color("outline colour")),
+            (
+                "outline_colors",
+                array(color("colour"), "per-point outline colours"),
+            ),
+            ("fill_color", color("fill colour")),
+            ("thickness", number("stroke thickness, px")),
+        ],
+        &[],
+    );
+    vec![
+        TopicSpec {
+            topic: topic::TF,
+            schema_name: "foxglove.FrameTransforms",
+            schema: root(
+                "foxglove.FrameTransforms",
+                "The arm's link frames, the camera and the target",
+                &[("transforms", array(transform, "transforms"))],
+                &[],
+            ),
+        },
+        TopicSpec {
+            topic: topic::SCENE,
+            schema_name: "foxglove.SceneUpdate",
+            schema: root(
+                "foxglove.SceneUpdate",
+                "The arm's links, the target points, the occluder, the camera frustum",
+                &[
+                    ("deletions", array(deletion, "deletions")),
+                    ("entities", array(entity, "entities")),
+                ],
+                &[],
+            ),
+        },
+        TopicSpec {
+            topic: topic::CALIBRATION,
+            schema_name: "foxglove.CameraCalibration",
+            schema: root(
+                "foxglove.CameraCalibration",
+                "Pinhole model of the eye-in-hand camera",
+                &[
+                    ("timestamp", time_schema("time")),
+                    ("frame_id", string("camera frame")),
+                    ("width", unsigned("image width, px")),
+                    ("height", unsigned("image height, px")),
+                    ("distortion_model", string("distortion model")),
+                    ("D", numbers("distortion coefficients")),
+                    ("K", numbers("intrinsic matrix, row-major 3x3")),
+                    ("R", numbers("rectification matrix, row-major 3x3")),
+                    ("P", numbers("projection matrix, row-major 3x4")),
+                ],
+                &[],
+            ),
+        },
+        TopicSpec {
+            topic: topic::ANNOTATIONS,
+            schema_name: "foxglove.ImageAnnotations",
+            schema: root(
+                "foxglove.ImageAnnotations",
+                "Current and desired image points",
+                &[
+                    ("circles", unused("circles (unused)")),
+                    ("points", array(points_annotation, "points annotations")),
+                    ("texts", unused("texts (unused)")),
+                ],
+                &[],
+            ),
+        },
+    ]
+}
+
+/// The 3D and Image panel messages of one moment, as (topic, JSON):
+/// transforms, scene, calibration (with a sensor sample) and annotations.
+pub fn scene_messages(
+    robot: &dyn Robot,
+    e_m_c: &Isometry3<f64>,
+    t: &Telemetry,
+    sensor: Option<&SensorSample>,
+    wall_ns: u64,
+) -> Vec<(&'static str, Vec<u8>)> {
+    let j = |v: Result<Vec<u8>, serde_json::Error>| v.unwrap_or_default();
+    let mut out = vec![
+        (
+            topic::TF,
+            j(serde_json::to_vec(&FrameTransforms::new(
+                robot, &t.q, e_m_c, sensor, wall_ns,
+            ))),
+        ),
+        (
+            topic::SCENE,
+            j(serde_json::to_vec(&SceneUpdate::new(
+                robot, &t.q, sensor, wall_ns,
+            ))),
+        ),
+    ];
+    if let Some(s) = sensor {
+        out.push((
+            topic::CALIBRATION,
+            j(serde_json::to_vec(&CameraCalibration::new(
+                &s.camera, wall_ns,
+            ))),
+        ));
+    }
+    out.push((
+        topic::ANNOTATIONS,
+        j(serde_json::to_vec(&ImageAnnotations::new(t, wall_ns))),
+    ));
+    out
+}
+
+/// A point of the target in the base frame: fMe · eMc · cMo · oP.
+pub fn target_point_in_world(
+    robot: &dyn Robot,
+    q: &[f64; MAX_DOF],
+    e_m_c: &Isometry3<f64>,
+    s: &SensorSample,
+    i: usize,
+) -> Point3<f64> {
+    robot.f_m_e(q) * e_m_c * c_m_o(s) * Point3::from(s.o_p_points_m[i])
+}
