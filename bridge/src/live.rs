@@ -18,13 +18,11 @@
 use crate::feed::{CountersSnapshot, Sample};
 use anyhow::{anyhow, Context, Result};
 use foxglove::{ChannelBuilder, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
-use kinematics::nalgebra::Isometry3;
-use kinematics::{Cartesian2d, Gantry6, Robot, Viper850};
+use kinematics::Viper850;
 use serde::Serialize;
 use servod_schemas::schema::{self, stamped};
 use servod_schemas::topics::{self, topic, JointStateJson, SensorJson};
 use servod_schemas::{all_specs, scene, TopicSpec};
-use shm_types::RobotCode;
 use std::sync::Arc;
 
 /// `/servod/bridge`: how far behind the loop the bridge is.
@@ -89,33 +87,6 @@ pub fn channel_specs() -> Vec<TopicSpec> {
     specs
 }
 
-/// The robot models a plant may report.
-struct Robots {
-    viper: Viper850,
-    gantry: Gantry6,
-    planar: Cartesian2d,
-    e_m_c: Isometry3<f64>,
-}
-
-impl Robots {
-    fn new() -> Self {
-        Self {
-            viper: Viper850::default(),
-            gantry: Gantry6::default(),
-            planar: Cartesian2d::default(),
-            e_m_c: Viper850::e_m_c_default(),
-        }
-    }
-
-    fn of(&self, s: &Sample) -> &dyn Robot {
-        match s.joint.and_then(|j| RobotCode::try_from(j.robot).ok()) {
-            Some(RobotCode::Gantry6) => &self.gantry,
-            Some(RobotCode::Cartesian2d) => &self.planar,
-            _ => &self.viper,
-        }
-    }
-}
-
 /// Wall clock now, ns since the Unix epoch.
 pub fn wall_ns() -> u64 {
     std::time::SystemTime::now()
@@ -162,10 +133,13 @@ pub fn messages(
     .iter()
     .any(|t| wanted(t));
     if scene_wanted {
-        let robots = Robots::new();
-        let robot = robots.of(s);
+        let robots = scene::RobotModels::default();
+        let code = s
+            .joint
+            .map_or(shm_types::RobotCode::ViperS850.code(), |j| j.robot);
+        let e_m_c = Viper850::e_m_c_default();
         for (topic, bytes) in
-            scene::scene_messages(robot, &robots.e_m_c, t, s.sensor.as_ref(), wall_ns)
+            scene::scene_messages(robots.get(code), &e_m_c, t, s.sensor.as_ref(), wall_ns)
         {
             if wanted(topic) {
                 out.push((topic, bytes));

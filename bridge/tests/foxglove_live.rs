@@ -19,7 +19,10 @@ use tungstenite::{Message, WebSocket};
 
 /// Every advertised topic.
 fn topics() -> Vec<&'static str> {
-    bridge::live::channel_specs().iter().map(|s| s.topic).collect()
+    bridge::live::channel_specs()
+        .iter()
+        .map(|s| s.topic)
+        .collect()
 }
 
 type Ws = WebSocket<TcpStream>;
@@ -175,10 +178,15 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
             "{topic}: {} messages in 1.5 s at 100 Hz (150 expected)",
             msgs.len()
         );
-        let props = schemas[topic]["properties"].as_object().expect("properties");
+        let props = schemas[topic]["properties"]
+            .as_object()
+            .expect("properties");
         for m in msgs {
             for k in m.as_object().expect("an object").keys() {
-                assert!(props.contains_key(k), "{topic}: field {k} is not in the schema: {m}");
+                assert!(
+                    props.contains_key(k),
+                    "{topic}: field {k} is not in the schema: {m}"
+                );
             }
         }
         if msgs[0].get("tick").is_none() {
@@ -209,7 +217,9 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
                         f("joint_limit_distance"),
                         "{topic} @ {tick}"
                     );
-                    let fr = m["fraction"].as_array().expect("fractions once the limits are known");
+                    let fr = m["fraction"]
+                        .as_array()
+                        .expect("fractions once the limits are known");
                     assert!(
                         fr.iter()
                             .all(|x| x.as_f64().is_some_and(|x| (0.0..=1.0).contains(&x))),

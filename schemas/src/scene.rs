@@ -16,10 +16,10 @@ use crate::schema::{
 };
 use kinematics::nalgebra::{Isometry3, Point3, Vector3};
 use kinematics::twist::pose;
-use kinematics::{Robot, MAX_DOF, MAX_LINK_FRAMES};
+use kinematics::{Cartesian2d, Gantry6, Robot, Viper850, MAX_DOF, MAX_LINK_FRAMES};
 use serde::Serialize;
 use serde_json::Value;
-use shm_types::{CameraIntrinsics, SensorSample, Telemetry};
+use shm_types::{CameraIntrinsics, RobotCode, SensorSample, Telemetry};
 
 pub mod topic {
     pub const TF: &str = "/servod/tf";
@@ -33,6 +33,26 @@ pub const WORLD: &str = "world";
 pub const FLANGE: &str = "flange";
 pub const CAMERA: &str = "camera";
 pub const TARGET: &str = "target";
+
+/// The built-in robot models a plant may report (`JointState::robot`),
+/// with their default limits, to draw the arm.
+#[derive(Debug, Default)]
+pub struct RobotModels {
+    viper: Viper850,
+    gantry: Gantry6,
+    planar: Cartesian2d,
+}
+
+impl RobotModels {
+    /// The model of a robot code (the Viper s850 for an unknown code).
+    pub fn get(&self, robot_code: u32) -> &dyn Robot {
+        match RobotCode::try_from(robot_code) {
+            Ok(RobotCode::Gantry6) => &self.gantry,
+            Ok(RobotCode::Cartesian2d) => &self.planar,
+            _ => &self.viper,
+        }
+    }
+}
 
 // ---------------------------------------------------------------- primitives
 

@@ -18,12 +18,11 @@ use super::ring::{ring, Record, Recorder, RingCounters, TickRecord, RING_CAPACIT
 use super::{topic, CLOCK_NAME, SUMMARY_NAME};
 use core::sync::atomic::Ordering;
 use kinematics::nalgebra::Isometry3;
-use kinematics::{Cartesian2d, Gantry6, Robot, Viper850};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::write::NoSeek;
 use servod_schemas::topics::{CommandJson, JointLimits, JointStateJson, SensorJson};
 use servod_schemas::{scene, topics};
-use shm_types::{ControlRequest, JointState, RobotCode, SensorSample};
+use shm_types::{ControlRequest, JointState, SensorSample};
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
@@ -156,20 +155,8 @@ struct Channels {
 
 /// What the 3D view needs besides the tick: the robot models and eMc.
 struct SceneModel {
-    viper: Viper850,
-    gantry: Gantry6,
-    planar: Cartesian2d,
+    robots: scene::RobotModels,
     e_m_c: Isometry3<f64>,
-}
-
-impl SceneModel {
-    fn robot(&self, joint: &JointState) -> &dyn Robot {
-        match RobotCode::try_from(joint.robot) {
-            Ok(RobotCode::Gantry6) => &self.gantry,
-            Ok(RobotCode::Cartesian2d) => &self.planar,
-            _ => &self.viper,
-        }
-    }
 }
 
 /// CLOCK_REALTIME − CLOCK_MONOTONIC now, ns: added to the loop's monotonic
@@ -259,9 +246,7 @@ impl<W: Write + Seek> McapOut<W> {
             mcap,
             ch,
             scene: SceneModel {
-                viper: Viper850::default(),
-                gantry: Gantry6::default(),
-                planar: Cartesian2d::default(),
+                robots: scene::RobotModels::default(),
                 e_m_c: header.task.e_m_c,
             },
             clock_offset_ns,
@@ -319,8 +304,10 @@ impl<W: Write + Seek> McapOut<W> {
         }
         if now >= self.next_scene_ns {
             self.next_scene_ns = now.saturating_add(SCENE_PERIOD_NS);
-            let joint = self.joint_state.unwrap_or_default();
-            let robot = self.scene.robot(&joint);
+            let code = self
+                .joint_state
+                .map_or(shm_types::RobotCode::ViperS850.code(), |j| j.robot);
+            let robot = self.scene.robots.get(code);
             let messages = scene::scene_messages(
                 robot,
                 &self.scene.e_m_c,
