@@ -92,9 +92,10 @@ fn record_run(path: &Path, lockstep: bool) -> u64 {
         ctl.record_timing(20_000, 30_000, 1000, false);
         rec.tick(now, joint.as_ref(), sensor.as_ref(), &ctl);
         plant.step(Some(&cmd), 1e-3);
-        // Give the writer time now and then: this loop runs far above 1 kHz.
-        if k % 256 == 0 {
-            std::thread::sleep(std::time::Duration::from_millis(2));
+        // Give the writer time now and then: this loop runs far above 1 kHz
+        // and the writer encodes every viewer topic of every tick.
+        if k % 64 == 0 {
+            std::thread::sleep(std::time::Duration::from_millis(10));
         }
     }
     drop(rec);
