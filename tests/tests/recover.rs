@@ -73,7 +73,7 @@ fn a_sigkilled_recording_is_recovered_replays_bit_for_bit_and_reads_in_python_mc
     ]);
     rig.wait_ready(Duration::from_secs(20));
     std::thread::sleep(Duration::from_millis(2500));
-    let before = rig.servoctl_json(&["status", "--json"]);
+    let before = rig.servoctl_json(&["status"]);
     let ticks_before = before["ticks"].as_u64().expect("ticks");
     let asked = Instant::now();
     let daemon = rig.daemon.as_mut().expect("daemon");
