@@ -252,9 +252,11 @@ mod tests {
         };
         t.points_px[0] = [1.0, 2.0];
         t.points_px[1] = [3.0, 4.0];
-        let mut joint = JointState::default();
-        joint.q_min = [-2.0; shm_types::MAX_JOINTS];
-        joint.q_max = [2.0; shm_types::MAX_JOINTS];
+        let joint = JointState {
+            q_min: [-2.0; shm_types::MAX_JOINTS],
+            q_max: [2.0; shm_types::MAX_JOINTS],
+            ..JointState::default()
+        };
         let mut sensor = SensorSample {
             n_points: 2,
             c_t_o_m: [0.0, 0.0, 0.5],
