@@ -34,7 +34,8 @@ pub use cartesian2d::Cartesian2d;
 pub use gantry::Gantry6;
 pub use panda_dh::PandaDh;
 pub use robot::{
-    by_name, camera_jacobian, f_m_c, Jacobian, JointKind, Robot, MAX_DOF, ROBOT_NAMES,
+    by_name, camera_jacobian, f_m_c, Jacobian, JointKind, Robot, MAX_DOF, MAX_LINK_FRAMES,
+    ROBOT_NAMES,
 };
 pub use spec::{RobotSpec, RobotSpecError};
 pub use urdf::{UrdfError, UrdfRobot};

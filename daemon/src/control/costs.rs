@@ -310,7 +310,7 @@ pub fn check_occluder(view: &OccluderView, n: usize) -> Result<(), LawError> {
     let k2 = view.points.len();
     let shapes = view.j_o.nrows() == 2
         && view.j_o.ncols() == n
-        && k2 % 2 == 0
+        && k2.is_multiple_of(2)
         && view.j_points.nrows() == k2
         && (k2 == 0 || view.j_points.ncols() == n);
     if !shapes {

@@ -72,7 +72,7 @@ impl SimLog {
     }
 
     pub fn log(&mut self, sim: &Sim, row: &StepRow) {
-        if row.tick % self.every == 0 {
+        if row.tick.is_multiple_of(self.every) {
             self.push(sim, row);
         }
     }
