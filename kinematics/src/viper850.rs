@@ -273,9 +273,9 @@ mod link_frame_tests {
                 "last frame = fMe at {q:?}"
             );
             let c = chain(&q);
-            for i in 0..6 {
-                let origin = frames[i].translation.vector;
-                let axis = frames[i].rotation * Vector3::z();
+            for (i, frame) in frames.iter().take(6).enumerate() {
+                let origin = frame.translation.vector;
+                let axis = frame.rotation * Vector3::z();
                 assert!((origin - c.p[i]).norm() < 1e-9, "origin of frame {i}");
                 assert!((axis - c.z[i]).norm() < 1e-9, "axis of joint {}", i + 1);
             }

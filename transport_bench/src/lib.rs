@@ -234,7 +234,7 @@ mod tests {
         }
         fn send(&mut self, j: &JointState, s: &SensorSample) -> Result<()> {
             self.sent += 1;
-            if self.drop_every == 0 || self.sent % self.drop_every != 0 {
+            if self.drop_every == 0 || !self.sent.is_multiple_of(self.drop_every) {
                 self.pending.push_back(answer(j, s, self.sent));
             }
             Ok(())

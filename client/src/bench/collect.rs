@@ -233,7 +233,7 @@ impl Collector {
             return;
         }
         if let Some(j) = self.last_joint {
-            if j.seq == s.joint_seq && s.joint_seq % PAIR_EVERY == 0 {
+            if j.seq == s.joint_seq && s.joint_seq.is_multiple_of(PAIR_EVERY) {
                 self.pairs.push((j, *s));
             }
         }

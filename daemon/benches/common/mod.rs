@@ -85,7 +85,7 @@ impl Scene {
         q: [f64; MAX_DOF],
         e_m_c: &kinematics::nalgebra::Isometry3<f64>,
     ) -> Self {
-        assert!(m % 2 == 0 && m >= 2, "m = 2 × points");
+        assert!(m.is_multiple_of(2) && m >= 2, "m = 2 × points");
         let k = m / 2;
         let cam = Camera::viper_default();
         let e_j_e = robot.e_j_e(&q);
