@@ -649,7 +649,7 @@ fn demo_with_an_unknown_scheme_is_refused_and_cleans_up() {
         stderr(&o)
     );
     assert!(
-        stderr(&o).contains("unknown scheme \"nope\""),
+        stderr(&o).contains("\"nope\": unknown scheme"),
         "message: {}",
         stderr(&o)
     );

@@ -128,7 +128,11 @@ fn demo_with_a_missing_daemon_binary_fails_and_says_which_flag_fixes_it() {
     let (output, elapsed, _) = servoctl("demo", &["demo", "--servod", "/nonexistent/servod"]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(elapsed < Duration::from_secs(2), "demo took {elapsed:?}");
-    assert_eq!(output.status.code(), Some(1), "exit 1; stderr: {stderr}");
+    assert_eq!(
+        output.status.code(),
+        Some(2),
+        "a usage error: exit 2; stderr: {stderr}"
+    );
     assert!(
         stderr.contains("/nonexistent/servod") && stderr.contains("--servod"),
         "stderr must name the path and the flag: {stderr}"

@@ -15,11 +15,11 @@
 #include <stdint.h>
 
 /* Format version and capacities (shm_types). */
-#define SERVOD_FORMAT_VERSION 1u
-#define SERVOD_MAX_JOINTS 6u
+#define SERVOD_FORMAT_VERSION 2u
+#define SERVOD_MAX_JOINTS 7u
 #define SERVOD_MAX_POINTS 16u
 #define SERVOD_MAX_MARKERS 32u
-#define SERVOD_MAX_WEIGHTS 102u
+#define SERVOD_MAX_WEIGHTS 103u
 
 
 /*
@@ -80,63 +80,6 @@ typedef struct servod_Occluder {
    */
   double radius_m;
 } servod_Occluder;
-
-/*
- Joint state published by the plant on `<ns>/joint_state`.
- */
-typedef struct servod_JointState {
-  uint32_t format_version;
-  /*
-   `RobotCode` of the robot model.
-   */
-  uint32_t robot;
-  uint64_t seq;
-  /*
-   Monotonic clock (CLOCK_MONOTONIC) when the sample was taken, ns.
-   */
-  uint64_t stamp_ns;
-  /*
-   Simulated time since the plant started, ns (lockstep: steps × period).
-   */
-  uint64_t sim_time_ns;
-  /*
-   Number of joints in use (≤ `MAX_JOINTS`).
-   */
-  uint32_t n_joints;
-  /*
-   `PlantState` code.
-   */
-  uint32_t plant_state;
-  /*
-   `plant_flag` bits.
-   */
-  uint32_t plant_flags;
-  /*
-   `limit` bits per joint.
-   */
-  uint8_t limit_flags[SERVOD_MAX_JOINTS];
-  uint8_t _pad[2];
-  /*
-   Joint positions (rad for revolute joints, m for prismatic ones).
-   */
-  double q[SERVOD_MAX_JOINTS];
-  /*
-   Joint velocities actually applied (rad/s or m/s).
-   */
-  double dq[SERVOD_MAX_JOINTS];
-  /*
-   Lower hard limits (rad or m).
-   */
-  double q_min[SERVOD_MAX_JOINTS];
-  /*
-   Upper hard limits (rad or m).
-   */
-  double q_max[SERVOD_MAX_JOINTS];
-  /*
-   Seq of the last command the plant applied.
-   */
-  uint64_t applied_command_seq;
-} servod_JointState;
 
 /*
  Sensor sample published by the plant on `<ns>/sensor`.
@@ -350,6 +293,34 @@ typedef struct servod_Telemetry {
    Desired image points, pixels (u, v).
    */
   double desired_px[SERVOD_MAX_POINTS][2];
+  /*
+   How the loop is timed (`timing_mode`: clock, locked, locked-spin, lockstep).
+   */
+  uint32_t timing_mode;
+  /*
+   What started this tick (`tick_cause`: its deadline or a new sample).
+   */
+  uint32_t tick_cause;
+  /*
+   Seq of the joint sample this tick used (0 when none).
+   */
+  uint64_t joint_seq;
+  /*
+   Stamp of that joint sample (plant clock = CLOCK_MONOTONIC), ns.
+   */
+  uint64_t sample_stamp_ns;
+  /*
+   When servod read it (drained it from its subscriber), ns.
+   */
+  uint64_t sample_read_ns;
+  /*
+   When servod published this tick's command, ns.
+   */
+  uint64_t command_published_ns;
+  /*
+   Phase of the tick: its wake-up time minus `sample_stamp_ns`, ns.
+   */
+  int64_t phase_ns;
 } servod_Telemetry;
 
 /*
@@ -464,6 +435,23 @@ typedef struct servod_StatusSnapshot {
    Desired pose currently set (t m, θu rad).
    */
   double target[6];
+  /*
+   `telemetry::timing_mode` of the loop.
+   */
+  uint32_t timing_mode;
+  uint32_t _pad2;
+  /*
+   Phase of the last tick: wake-up minus the stamp of its joint sample, ns.
+   */
+  int64_t phase_ns;
+  /*
+   Ticks started by a new sample (locked mode) since start.
+   */
+  uint64_t sample_ticks;
+  /*
+   Ticks started by their deadline since start (locked mode: fallbacks).
+   */
+  uint64_t deadline_ticks;
 } servod_StatusSnapshot;
 
 /*
@@ -582,6 +570,7 @@ typedef struct servod_PlantResponse {
 #define SERVOD_ROBOT_CODE_VIPER_S850 0u
 #define SERVOD_ROBOT_CODE_GANTRY6 1u
 #define SERVOD_ROBOT_CODE_CARTESIAN2D 2u
+#define SERVOD_ROBOT_CODE_PANDA_DH 3u
 
 /* RequestCode (code), in ControlRequest.code */
 #define SERVOD_REQUEST_CODE_STATUS 0u
@@ -625,6 +614,15 @@ typedef struct servod_PlantResponse {
 #define SERVOD_FAULT_SOLVER_FAILURE 32u
 #define SERVOD_FAULT_PLANT_NOT_READY 64u
 #define SERVOD_FAULT_NON_FINITE_COMMAND 128u
+#define SERVOD_FAULT_PLANT_WATCHDOG 256u
+#define SERVOD_FAULT_FOREIGN_COMMAND 512u
+#define SERVOD_FAULT_JOINTS_IMPLAUSIBLE 1024u
+#define SERVOD_FAULT_MODEL_MISMATCH 2048u
+#define SERVOD_FAULT_TARGET_IMPLAUSIBLE 4096u
+#define SERVOD_FAULT_OUT_OF_ORDER 8192u
+#define SERVOD_FAULT_LAW_NON_FINITE 16384u
+#define SERVOD_FAULT_DESIRED_POSE_INVALID 32768u
+#define SERVOD_FAULT_RECORDING_FAILED 65536u
 
 /* plant_flag (bits), in JointState.plant_flags */
 #define SERVOD_PLANT_FLAG_WATCHDOG 1u

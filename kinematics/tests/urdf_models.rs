@@ -246,3 +246,36 @@ fn viper_urdf_has_the_builtin_limits_and_camera_mount() {
         "eMc of the camera link differs from the built-in by {d:e}"
     );
 }
+
+#[test]
+fn link_frames_of_a_urdf_arm_end_at_fme_and_carry_the_jacobian_axes() {
+    use kinematics::MAX_LINK_FRAMES;
+    let panda = load("robots/panda/panda.urdf", "panda_link0", "panda_link8");
+    let mut rng = rng(3);
+    for k in 0..25 {
+        let q = random_q(&panda, &mut rng);
+        let mut frames = [Isometry3::identity(); MAX_LINK_FRAMES];
+        let n = panda.link_frames(&q, &mut frames);
+        assert_eq!(n, panda.dof() + 2, "base, one frame per joint, tip");
+        assert!(
+            pose_deviation(&frames[n - 1], &panda.f_m_e(&q)) < 1e-9,
+            "the last frame is fMe at #{k}"
+        );
+        // A revolute joint turns its child link about an axis through its
+        // origin: the angular column i of fJe is that link's axis, and the
+        // linear one is ω × (p_e − p_link).
+        let f_j_e = panda.f_j_e(&q);
+        let p_e = frames[n - 1].translation.vector;
+        for i in 0..panda.dof() {
+            let w = f_j_e.fixed_view::<3, 1>(3, i).into_owned();
+            let v = f_j_e.fixed_view::<3, 1>(0, i).into_owned();
+            let p_i = frames[i + 1].translation.vector;
+            assert!(
+                (v - w.cross(&(p_e - p_i))).norm() < 1e-9,
+                "link frame {} lies on joint {}'s axis at #{k}",
+                i + 1,
+                i + 1
+            );
+        }
+    }
+}

@@ -537,7 +537,7 @@ mod tests {
     #[test]
     fn a_minimal_hand_written_request_is_accepted() {
         let j: RequestJson =
-            serde_json::from_str(r#"{"format_version": 1, "request": "switch", "name": "gpm"}"#)
+            serde_json::from_str(r#"{"format_version": 2, "request": "switch", "name": "gpm"}"#)
                 .expect("optional fields default");
         let r = j.to_request().expect("valid");
         assert_eq!(r.code, RequestCode::Switch.code(), "switch code");

@@ -68,8 +68,8 @@ fn a_joint_driven_into_its_limit_stops_on_it_and_latches_limit_hit() {
     let mut cfg = PlantConfig::default();
     let (mut q_min, mut q_max) = (Viper850::default().q_min, Viper850::default().q_max);
     (q_min[0], q_max[0]) = (-0.05, 0.05);
-    cfg.limits.q_min = Some(q_min.to_vec());
-    cfg.limits.q_max = Some(q_max.to_vec());
+    cfg.limits.q_min = Some(q_min[..6].to_vec());
+    cfg.limits.q_max = Some(q_max[..6].to_vec());
     let mut p = Plant::new(cfg).expect("narrow limits are valid");
     for k in 0..2000 {
         p.step(Some(&command(k, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0])), DT);

@@ -28,7 +28,6 @@ fn the_run_report_is_written_on_exit_with_the_plant_statistics() {
             "--log-level",
             "warn",
         ])
-        .args(["--rt-priority", "120"])
         .arg("--latency-out")
         .arg(&path)
         .output()
@@ -54,16 +53,20 @@ fn the_run_report_is_written_on_exit_with_the_plant_statistics() {
         r.end_to_end_ns.count, 0,
         "no daemon, no command, no latency"
     );
-    assert_eq!(r.rt.requested, 1, "SCHED_FIFO was requested");
-    assert_eq!(r.rt.granted & 1, 0, "priority 120 is refused");
-    assert!(
-        r.rt.warnings
-            .iter()
-            .any(|w| w.contains("--rt-priority 120")),
-        "the refusal is a warning, not a failure: {:?}",
-        r.rt.warnings
-    );
+    assert_eq!(r.rt.requested, 0, "no real-time option was requested");
     let _ = std::fs::remove_file(&path);
+}
+
+#[test]
+fn a_priority_outside_1_to_99_is_refused_before_the_plant_starts() {
+    let out = Command::new(env!("CARGO_BIN_EXE_viper-sim"))
+        .args(["--namespace", &namespace("prio"), "--duration-s", "0.2"])
+        .args(["--rt-priority", "120"])
+        .output()
+        .expect("viper-sim runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "a usage error: {stderr}");
+    assert!(stderr.contains("--rt-priority"), "names the flag: {stderr}");
 }
 
 #[test]

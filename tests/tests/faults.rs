@@ -120,7 +120,7 @@ fn telemetry_names(rig: &Rig, name: &str) {
             .map(|a| a.iter().filter_map(Value::as_f64).collect())
             .unwrap_or_default();
         assert!(
-            dq.len() == 6 && max_abs(&dq) == 0.0,
+            dq.len() == shm_types::MAX_JOINTS && max_abs(&dq) == 0.0,
             "telemetry during {name} must show zero velocity, got {dq:?}"
         );
     }

@@ -163,9 +163,9 @@ pub fn gantry_rotation_config(
     plant.fixed_camera.enabled = false;
     plant.target.c_t_o_m = [0.0, 0.0, GANTRY_DEPTH_M];
     plant.target.c_thetau_o_rad = [0.0, 0.0, ROTATION_RAD];
-    plant.limits.q_min = Some(q_min.to_vec());
-    plant.limits.q_max = Some(q_max.to_vec());
-    plant.limits.dq_max = Some(SIM_DQ_MAX.to_vec());
+    plant.limits.q_min = Some(q_min[..6].to_vec()); // 6-joint robots
+    plant.limits.q_max = Some(q_max[..6].to_vec()); // 6-joint robots
+    plant.limits.dq_max = Some(SIM_DQ_MAX[..6].to_vec());
     let task = ibvs_task(Gantry6::e_m_c_default(), GANTRY_DEPTH_M);
     let mut cfg = SimConfig::new(scheme).param("lambda", LAMBDA);
     if scheme == "fusion" {
@@ -529,9 +529,9 @@ pub fn sweep_config(q0: &[f64; MAX_DOF]) -> SimConfig {
     plant.fixed_camera.enabled = false;
     plant.target.c_t_o_m = [t.x, t.y, t.z];
     plant.target.c_thetau_o_rad = [tu.x, tu.y, tu.z];
-    plant.limits.q_min = Some(lo.to_vec());
-    plant.limits.q_max = Some(hi.to_vec());
-    plant.limits.dq_max = Some(SIM_DQ_MAX.to_vec());
+    plant.limits.q_min = Some(lo[..6].to_vec()); // 6-joint robots
+    plant.limits.q_max = Some(hi[..6].to_vec()); // 6-joint robots
+    plant.limits.dq_max = Some(SIM_DQ_MAX[..6].to_vec());
     let task = ibvs_task(Gantry6::e_m_c_default(), SWEEP_DEPTH_M);
     let mut cfg = SimConfig::new("fusion")
         .param("lambda", LAMBDA)

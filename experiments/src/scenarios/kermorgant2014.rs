@@ -593,8 +593,8 @@ pub fn sweep_config(
     q_max[4] = deg(60.0);
     q_min[5] = deg(-180.0);
     q_max[5] = deg(180.0);
-    plant.limits.q_min = Some(q_min.to_vec());
-    plant.limits.q_max = Some(q_max.to_vec());
+    plant.limits.q_min = Some(q_min[..6].to_vec()); // 6-joint robots
+    plant.limits.q_max = Some(q_max[..6].to_vec()); // 6-joint robots
     plant.target = sweep_target();
     plant.target.c_t_o_m = start.0;
     plant.target.c_thetau_o_rad = start.1;

@@ -52,8 +52,8 @@ fn full_rank_config(scheme: &str, q_min: [f64; MAX_DOF], q_max: [f64; MAX_DOF]) 
     plant.fixed_camera.enabled = false;
     plant.target.c_t_o_m = [0.08, -0.05, 0.7];
     plant.target.c_thetau_o_rad = [0.2, -0.2, 1.0];
-    plant.limits.q_min = Some(q_min.to_vec());
-    plant.limits.q_max = Some(q_max.to_vec());
+    plant.limits.q_min = Some(q_min[..6].to_vec()); // 6-joint robots
+    plant.limits.q_max = Some(q_max[..6].to_vec()); // 6-joint robots
     let task = ibvs_task(Viper850::e_m_c_default(), 0.5);
     let mut cfg = SimConfig::new(scheme).param("lambda", LAMBDA);
     cfg = match scheme {

@@ -97,6 +97,23 @@ impl Chain {
         }
     }
 
+    /// The base, the child link frame of every actuated joint and the tip,
+    /// in the base frame (for drawing the arm); returns how many.
+    pub fn link_frames(
+        &self,
+        q: &[f64; MAX_DOF],
+        out: &mut [Isometry3<f64>; crate::MAX_LINK_FRAMES],
+    ) -> usize {
+        let mut f_m_i = Isometry3::identity();
+        out[0] = f_m_i;
+        for (i, (joint, qi)) in self.joints[..self.dof].iter().zip(q).enumerate() {
+            f_m_i = f_m_i * joint.origin * joint.motion(*qi);
+            out[i + 1] = f_m_i;
+        }
+        out[self.dof + 1] = f_m_i * self.tip;
+        self.dof + 2
+    }
+
     /// fJe: column i is [zᵢ × (p_e − pᵢ); zᵢ] for a revolute joint and
     /// [zᵢ; 0] for a prismatic one, all in the base frame.
     pub fn f_j_e(&self, frames: &Frames) -> Jacobian {

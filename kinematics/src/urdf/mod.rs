@@ -170,4 +170,12 @@ impl Robot for UrdfRobot {
     fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Jacobian {
         self.chain.e_j_e(&self.chain.frames(q))
     }
+    /// The base, each actuated joint's child link, the tip. Allocation-free.
+    fn link_frames(
+        &self,
+        q: &[f64; MAX_DOF],
+        out: &mut [Isometry3<f64>; crate::MAX_LINK_FRAMES],
+    ) -> usize {
+        self.chain.link_frames(q, out)
+    }
 }
