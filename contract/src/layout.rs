@@ -623,6 +623,7 @@ pub fn layout() -> Layout {
             named("MAX_POINTS", MAX_POINTS as u64),
             named("MAX_MARKERS", MAX_MARKERS as u64),
             named("MAX_WEIGHTS", MAX_WEIGHTS as u64),
+            named("LIMIT_FLAGS_PAD", LIMIT_FLAGS_PAD as u64),
         ],
         qos: vec![
             named("HISTORY", qos::HISTORY as u64),

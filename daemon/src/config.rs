@@ -6,7 +6,9 @@ use crate::control::registry::Registry;
 use crate::controller::{ControllerConfig, DIMS};
 use crate::task::{TaskConfig, TaskKind};
 use kinematics::twist;
+use kinematics::{Robot, RobotSpec, RobotSpecError};
 use serde::Deserialize;
+use shm_types::RobotCode;
 use std::collections::BTreeMap;
 
 /// The whole file. Every key is optional; absent keys keep their default.
@@ -31,6 +33,12 @@ pub struct DaemonConfig {
     pub max_sample_age_ms: Option<f64>,
     pub blend_s: Option<f64>,
     pub log_level: Option<String>,
+    /// Robot servoed: a built-in model (`viper850`, …) or `urdf:FILE`;
+    /// absent: the model each joint sample names.
+    pub robot: Option<String>,
+    /// Base and tip links of a `urdf:FILE` robot.
+    pub base_link: Option<String>,
+    pub tip_link: Option<String>,
     #[serde(default)]
     pub rt: RtConfig,
     #[serde(default)]
@@ -142,6 +150,34 @@ pub struct Resolved {
     pub log_level: String,
     /// (scheme, parameter, value) to apply after the registry is built.
     pub params: Vec<(String, String, ParamValue)>,
+    /// The configured robot (`None`: the model each sample names).
+    pub robot: Option<RobotChoice>,
+}
+
+/// A robot named by the configuration, parsed but not yet read.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RobotChoice {
+    pub spec: RobotSpec,
+    pub base_link: Option<String>,
+    pub tip_link: Option<String>,
+}
+
+impl RobotChoice {
+    /// Reads the model (a URDF file is parsed here: call at start-up) and
+    /// the wire code its plant publishes.
+    pub fn load(&self) -> Result<(RobotCode, Box<dyn Robot>), RobotSpecError> {
+        let robot = self
+            .spec
+            .load(self.base_link.as_deref(), self.tip_link.as_deref())?;
+        let code = match &self.spec {
+            RobotSpec::Urdf(_) => RobotCode::Urdf,
+            RobotSpec::Builtin("gantry6") => RobotCode::Gantry6,
+            RobotSpec::Builtin("cartesian2d") => RobotCode::Cartesian2d,
+            RobotSpec::Builtin("panda_dh") => RobotCode::PandaDh,
+            RobotSpec::Builtin(_) => RobotCode::ViperS850,
+        };
+        Ok((code, robot))
+    }
 }
 
 impl DaemonConfig {
@@ -254,6 +290,7 @@ impl DaemonConfig {
             );
         }
         let (timing, lock_slack_ns) = self.timing(period_us, &mut bad);
+        let robot = self.robot(&mut bad);
         let scheme = self.scheme.clone().unwrap_or_else(|| "hold".into());
         let params = check_schemes(&self.schemes, &scheme, &mut problems);
         if !problems.is_empty() {
@@ -279,6 +316,43 @@ impl DaemonConfig {
             lock_slack_ns,
             log_level,
             params,
+            robot,
+        })
+    }
+
+    /// Resolves `robot`, `base_link` and `tip_link` (the links only with a
+    /// `urdf:FILE` robot; whether they exist is checked when it is loaded).
+    fn robot(&self, bad: &mut impl FnMut(&str, String)) -> Option<RobotChoice> {
+        let Some(text) = &self.robot else {
+            for (key, value) in [("base_link", &self.base_link), ("tip_link", &self.tip_link)] {
+                if value.is_some() {
+                    bad(key, "applies to a `robot = \"urdf:FILE\"` only".into());
+                }
+            }
+            return None;
+        };
+        let spec = match text.parse::<RobotSpec>() {
+            Ok(spec) => spec,
+            Err(e) => {
+                bad("robot", e.to_string());
+                return None;
+            }
+        };
+        let is_urdf = matches!(spec, RobotSpec::Urdf(_));
+        for (key, value) in [("base_link", &self.base_link), ("tip_link", &self.tip_link)] {
+            match (is_urdf, value) {
+                (true, None) => bad(key, format!("robot {text:?} needs its {key}")),
+                (false, Some(_)) => bad(
+                    key,
+                    format!("robot {text:?} is built in: {key} applies to urdf:FILE robots only"),
+                ),
+                _ => {}
+            }
+        }
+        Some(RobotChoice {
+            spec,
+            base_link: self.base_link.clone(),
+            tip_link: self.tip_link.clone(),
         })
     }
 }
@@ -478,6 +552,60 @@ mod tests {
                 keys.contains(&k),
                 "problem for {k} expected in {problems:?}"
             );
+        }
+    }
+
+    #[test]
+    fn robot_keys_are_checked_naming_each_key() {
+        let problems = parse("robot = \"urdf:arm.urdf\"\n")
+            .expect("parses")
+            .resolve()
+            .expect_err("a URDF robot without links");
+        let keys: Vec<&str> = problems.iter().map(|p| p.key.as_str()).collect();
+        assert_eq!(keys, ["base_link", "tip_link"], "{problems:?}");
+        let problems = parse("robot = \"viper850\"\ntip_link = \"tool0\"\n")
+            .expect("parses")
+            .resolve()
+            .expect_err("a link for a built-in robot");
+        assert_eq!(problems[0].key, "tip_link", "{problems:?}");
+        let problems = parse("robot = \"kuka\"\n")
+            .expect("parses")
+            .resolve()
+            .expect_err("an unknown robot");
+        assert_eq!(problems[0].key, "robot", "{problems:?}");
+        assert!(problems[0].message.contains("urdf:FILE"), "{problems:?}");
+    }
+
+    #[test]
+    fn a_urdf_robot_loads_from_its_file_with_the_urdf_wire_code() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/panda/panda.urdf");
+        let text = format!(
+            "robot = \"urdf:{path}\"\nbase_link = \"panda_link0\"\ntip_link = \"panda_link8\"\n"
+        );
+        let r = parse(&text).expect("parses").resolve().expect("valid");
+        let (code, robot) = r.robot.expect("configured").load().expect("loads");
+        assert_eq!(
+            code,
+            RobotCode::Urdf,
+            "a URDF plant publishes RobotCode::Urdf"
+        );
+        assert_eq!(robot.dof(), 7, "the Panda has seven joints");
+        let bad = RobotChoice {
+            tip_link: Some("panda_hand_typo".into()),
+            ..r_choice(path)
+        };
+        let Err(err) = bad.load() else {
+            panic!("an unknown tip link must be refused");
+        };
+        let err = err.to_string();
+        assert!(err.contains("panda_hand_typo"), "names the link: {err}");
+    }
+
+    fn r_choice(path: &str) -> RobotChoice {
+        RobotChoice {
+            spec: format!("urdf:{path}").parse().expect("spec"),
+            base_link: Some("panda_link0".into()),
+            tip_link: Some("panda_link8".into()),
         }
     }
 

@@ -158,6 +158,11 @@ impl Controller {
         self.tick
     }
 
+    /// Servo the configured robot only (see `TaskBuilder::set_robot`).
+    pub fn set_robot(&mut self, code: RobotCode, robot: Box<dyn kinematics::Robot>) {
+        self.builder.set_robot(code, robot);
+    }
+
     pub fn builder(&self) -> &TaskBuilder {
         &self.builder
     }
@@ -270,7 +275,10 @@ impl Controller {
             return fault::MALFORMED;
         };
         let last_sent = (self.tick > 0).then_some(self.command.seq);
-        let robot = self.builder.model(code);
+        let robot = match self.builder.model(code) {
+            Ok(robot) => robot,
+            Err(bits) => return bits,
+        };
         self.plausible.check(j, s, robot, last_sent, self.tick)
     }
 
@@ -838,5 +846,25 @@ mod tests {
             0.5,
             "the numeric value must not be applied instead"
         );
+    }
+
+    #[test]
+    fn a_configured_robot_refuses_samples_of_another_robot_as_a_model_mismatch() {
+        let mut ctl = controller("classic", false);
+        let panda = kinematics::by_name("panda_dh").expect("built in");
+        ctl.set_robot(RobotCode::PandaDh, panda);
+        let (j, s) = samples();
+        let dq = ctl.step(NOW_NS, Some(&j), Some(&s)).dq;
+        assert_ne!(
+            ctl.fault() & fault::MODEL_MISMATCH,
+            0,
+            "a Viper sample for a Panda"
+        );
+        assert!(dq.iter().all(|v| *v == 0.0), "zero velocity: {dq:?}");
+        let mut ctl = controller("classic", false);
+        let viper = kinematics::by_name("viper850").expect("built in");
+        ctl.set_robot(RobotCode::ViperS850, viper);
+        ctl.step(NOW_NS, Some(&j), Some(&s));
+        assert_eq!(ctl.fault(), 0, "the configured robot's samples servo");
     }
 }

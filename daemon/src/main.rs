@@ -2,7 +2,8 @@
 //!
 //! Exit codes: 0 clean stop (Ctrl-C / SIGTERM, zero velocity published) or
 //! valid configuration; 1 start-up failure (bad arguments or configuration,
-//! another daemon on the namespace, IPC, the `--record` file).
+//! another daemon on the namespace, IPC, the `--record` file); 2 the
+//! `--robot` cannot be loaded (unreadable or invalid URDF, unknown link).
 //! `servod replay`: 0 every command matches bit for bit, 3 a command
 //! differs (the first tick is reported), 1 the file cannot be replayed
 //! (unreadable, truncated, corrupt, incomplete).
@@ -19,6 +20,9 @@ use daemon::shutdown::Shutdown;
 use shm_types::ServiceNames;
 use std::path::PathBuf;
 
+/// The configured robot, loaded: its wire code and model.
+type ConfiguredRobot = (shm_types::RobotCode, Box<dyn kinematics::Robot>);
+
 /// Real-time visual-servoing daemon for the Viper s850 (and the papers' robots).
 #[derive(Debug, Parser)]
 #[command(
@@ -26,7 +30,8 @@ use std::path::PathBuf;
     after_help = "Examples:\n  servod --namespace rig1\n  servod --config /etc/servod/servod.toml\n  \
                   servod --lockstep --scheme classic\n  servod --timing clock\n  servod --rt-priority 80 --cpu 1 --lock-memory\n  \
                   servod --scheme classic --record run.mcap\n  servod replay run.mcap\n  \
-                  servod check-config /etc/servod/servod.toml"
+                  servod check-config /etc/servod/servod.toml\n  \
+                  servod --robot urdf:robots/panda/panda.urdf --base panda_link0 --tip panda_link8"
 )]
 struct Args {
     #[command(subcommand)]
@@ -83,6 +88,17 @@ struct Args {
     /// Log level (error, warn, info, debug, trace) [default: info]; RUST_LOG overrides.
     #[arg(long)]
     log_level: Option<String>,
+    /// Robot servoed: viper850, gantry6, cartesian2d, panda_dh or
+    /// urdf:FILE (then --base and --tip) [default: the model each joint
+    /// sample names]. A sample of another robot is a model-mismatch fault.
+    #[arg(long, value_name = "SPEC")]
+    robot: Option<String>,
+    /// Base link of a urdf:FILE robot (the fixed frame of fMe).
+    #[arg(long, value_name = "LINK")]
+    base: Option<String>,
+    /// Tip link of a urdf:FILE robot (the end-effector e; eMc is the camera mount).
+    #[arg(long, value_name = "LINK")]
+    tip: Option<String>,
     /// Record every tick's inputs, requests, command and telemetry to this MCAP file.
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
@@ -150,8 +166,16 @@ fn main() {
             std::process::exit(1);
         }
     };
+    // Read once, before anything is opened: a bad file or link ends servod here.
+    let robot = match resolved.robot.as_ref().map(|c| c.load()).transpose() {
+        Ok(robot) => robot,
+        Err(e) => {
+            eprintln!("servod: error: {e}");
+            std::process::exit(2);
+        }
+    };
     init_logging(&resolved.log_level);
-    if let Err(e) = run_daemon(resolved, args.record.as_deref(), &shutdown) {
+    if let Err(e) = run_daemon(resolved, robot, args.record.as_deref(), &shutdown) {
         eprintln!("servod: error: {e:#}");
         std::process::exit(1);
     }
@@ -159,7 +183,11 @@ fn main() {
 
 fn check_config(file: &std::path::Path) -> i32 {
     match config::load(file).and_then(|c| c.resolve()) {
-        Ok(_) => {
+        Ok(r) => {
+            if let Some(Err(e)) = r.robot.as_ref().map(|c| c.load()) {
+                eprintln!("{}: robot: {e}", file.display());
+                return 1;
+            }
             println!("{}: valid", file.display());
             0
         }
@@ -288,6 +316,9 @@ fn overlay(cfg: &mut DaemonConfig, a: &Args) {
     set(&mut cfg.max_sample_age_ms, &a.max_sample_age_ms);
     set(&mut cfg.blend_s, &a.blend_s);
     set(&mut cfg.log_level, &a.log_level);
+    set(&mut cfg.robot, &a.robot);
+    set(&mut cfg.base_link, &a.base);
+    set(&mut cfg.tip_link, &a.tip);
     set(&mut cfg.rt.priority, &a.rt_priority);
     set(&mut cfg.rt.cpu, &a.cpu);
     set(&mut cfg.rt.spin_us, &a.spin_us);
@@ -311,6 +342,7 @@ fn init_logging(level: &str) {
 
 fn run_daemon(
     r: Resolved,
+    robot: Option<ConfiguredRobot>,
     record_path: Option<&std::path::Path>,
     shutdown: &Shutdown,
 ) -> Result<()> {
@@ -353,7 +385,7 @@ fn run_daemon(
     // The loop thread creates its own ports (iceoryx2 ports are not Send).
     let worker = std::thread::Builder::new()
         .name("servod-loop".into())
-        .spawn(move || loop_thread(r, names, loop_cfg, stop, recorder))
+        .spawn(move || loop_thread(r, robot, names, loop_cfg, stop, recorder))
         .context("cannot start the loop thread")?;
     let joined = worker.join();
     // The loop thread dropped its recorder on the way out: finish the file
@@ -399,6 +431,7 @@ fn stopped_during_start_up(shutdown: &Shutdown) -> bool {
 
 fn loop_thread(
     r: Resolved,
+    robot: Option<ConfiguredRobot>,
     names: ServiceNames,
     loop_cfg: LoopConfig,
     stop: Shutdown,
@@ -406,6 +439,9 @@ fn loop_thread(
 ) -> Result<daemon::rt::LoopSummary> {
     daemon::io::quiet_iceoryx_logs();
     let mut ctl = Controller::new(r.controller.clone(), r.task.clone())?;
+    if let Some((code, robot)) = robot {
+        ctl.set_robot(code, robot);
+    }
     for (scheme, name, value) in &r.params {
         ctl.apply_param(scheme, name, value)
             .map_err(|_| anyhow::anyhow!("schemes.{scheme}.{name}: rejected"))?;

@@ -70,21 +70,34 @@ impl Default for TaskConfig {
     }
 }
 
-/// The three robot models a plant may report, built once.
+/// The built-in robot models a plant may report, built once, and the
+/// robot the configuration names (`--robot`), loaded once at start-up.
 struct Robots {
     viper: Viper850,
     gantry: Gantry6,
     planar: Cartesian2d,
     panda: PandaDh,
+    configured: Option<(RobotCode, Box<dyn Robot>)>,
 }
 
 impl Robots {
-    fn get(&self, code: RobotCode) -> &dyn Robot {
+    /// The model for a sample naming `code`: the configured robot when there
+    /// is one (another code is a `model-mismatch`), else the built-in model
+    /// of that code (a URDF code without a configured URDF is a mismatch).
+    fn get(&self, code: RobotCode) -> Result<&dyn Robot, u32> {
+        if let Some((want, robot)) = &self.configured {
+            return if *want == code {
+                Ok(robot.as_ref())
+            } else {
+                Err(fault::MODEL_MISMATCH)
+            };
+        }
         match code {
-            RobotCode::ViperS850 => &self.viper,
-            RobotCode::Gantry6 => &self.gantry,
-            RobotCode::Cartesian2d => &self.planar,
-            RobotCode::PandaDh => &self.panda,
+            RobotCode::ViperS850 => Ok(&self.viper),
+            RobotCode::Gantry6 => Ok(&self.gantry),
+            RobotCode::Cartesian2d => Ok(&self.planar),
+            RobotCode::PandaDh => Ok(&self.panda),
+            RobotCode::Urdf => Err(fault::MODEL_MISMATCH),
         }
     }
 }
@@ -132,6 +145,7 @@ impl TaskBuilder {
                 gantry: Gantry6::default(),
                 planar: Cartesian2d::default(),
                 panda: PandaDh::default(),
+                configured: None,
             },
             n: 0,
             m: 0,
@@ -161,8 +175,14 @@ impl TaskBuilder {
         }
     }
 
-    /// The robot model a plant reports with `code`.
-    pub fn model(&self, code: RobotCode) -> &dyn Robot {
+    /// Servo this robot only: a sample naming another code is a
+    /// `model-mismatch`. Without it, the model follows the sample's code.
+    pub fn set_robot(&mut self, code: RobotCode, robot: Box<dyn Robot>) {
+        self.robots.configured = Some((code, robot));
+    }
+
+    /// The robot model for a sample naming `code` (`Err`: fault bits).
+    pub fn model(&self, code: RobotCode) -> Result<&dyn Robot, u32> {
         self.robots.get(code)
     }
 
@@ -207,7 +227,10 @@ impl TaskBuilder {
         self.q[..self.n].copy_from_slice(&joint.q[..self.n]);
         self.q_min[..self.n].copy_from_slice(&joint.q_min[..self.n]);
         self.q_max[..self.n].copy_from_slice(&joint.q_max[..self.n]);
-        let robot = self.robots.get(code);
+        let robot = self.robots.get(code)?;
+        if robot.dof() != self.n {
+            return Err(fault::MODEL_MISMATCH);
+        }
         self.dq_max = [0.0; MAX_DOF];
         self.dq_max[..self.n].copy_from_slice(&robot.dq_max()[..self.n]);
         let e_j_e = robot.e_j_e(&self.q);

@@ -15,11 +15,12 @@
 #include <stdint.h>
 
 /* Format version and capacities (shm_types). */
-#define SERVOD_FORMAT_VERSION 1u
-#define SERVOD_MAX_JOINTS 6u
+#define SERVOD_FORMAT_VERSION 2u
+#define SERVOD_MAX_JOINTS 7u
 #define SERVOD_MAX_POINTS 16u
 #define SERVOD_MAX_MARKERS 32u
-#define SERVOD_MAX_WEIGHTS 102u
+#define SERVOD_MAX_WEIGHTS 103u
+#define SERVOD_LIMIT_FLAGS_PAD 1u
 
 
 /*
@@ -115,7 +116,7 @@ typedef struct servod_JointState {
    `limit` bits per joint.
    */
   uint8_t limit_flags[SERVOD_MAX_JOINTS];
-  uint8_t _pad[2];
+  uint8_t _pad[SERVOD_LIMIT_FLAGS_PAD];
   /*
    Joint positions (rad for revolute joints, m for prismatic ones).
    */
@@ -350,6 +351,34 @@ typedef struct servod_Telemetry {
    Desired image points, pixels (u, v).
    */
   double desired_px[SERVOD_MAX_POINTS][2];
+  /*
+   How the loop is timed (`timing_mode`: clock, locked, locked-spin, lockstep).
+   */
+  uint32_t timing_mode;
+  /*
+   What started this tick (`tick_cause`: its deadline or a new sample).
+   */
+  uint32_t tick_cause;
+  /*
+   Seq of the joint sample this tick used (0 when none).
+   */
+  uint64_t joint_seq;
+  /*
+   Stamp of that joint sample (plant clock = CLOCK_MONOTONIC), ns.
+   */
+  uint64_t sample_stamp_ns;
+  /*
+   When servod read it (drained it from its subscriber), ns.
+   */
+  uint64_t sample_read_ns;
+  /*
+   When servod published this tick's command, ns.
+   */
+  uint64_t command_published_ns;
+  /*
+   Phase of the tick: its wake-up time minus `sample_stamp_ns`, ns.
+   */
+  int64_t phase_ns;
 } servod_Telemetry;
 
 /*
@@ -464,6 +493,23 @@ typedef struct servod_StatusSnapshot {
    Desired pose currently set (t m, θu rad).
    */
   double target[6];
+  /*
+   `telemetry::timing_mode` of the loop.
+   */
+  uint32_t timing_mode;
+  uint32_t _pad2;
+  /*
+   Phase of the last tick: wake-up minus the stamp of its joint sample, ns.
+   */
+  int64_t phase_ns;
+  /*
+   Ticks started by a new sample (locked mode) since start.
+   */
+  uint64_t sample_ticks;
+  /*
+   Ticks started by their deadline since start (locked mode: fallbacks).
+   */
+  uint64_t deadline_ticks;
 } servod_StatusSnapshot;
 
 /*
@@ -582,6 +628,8 @@ typedef struct servod_PlantResponse {
 #define SERVOD_ROBOT_CODE_VIPER_S850 0u
 #define SERVOD_ROBOT_CODE_GANTRY6 1u
 #define SERVOD_ROBOT_CODE_CARTESIAN2D 2u
+#define SERVOD_ROBOT_CODE_PANDA_DH 3u
+#define SERVOD_ROBOT_CODE_URDF 4u
 
 /* RequestCode (code), in ControlRequest.code */
 #define SERVOD_REQUEST_CODE_STATUS 0u
@@ -625,6 +673,15 @@ typedef struct servod_PlantResponse {
 #define SERVOD_FAULT_SOLVER_FAILURE 32u
 #define SERVOD_FAULT_PLANT_NOT_READY 64u
 #define SERVOD_FAULT_NON_FINITE_COMMAND 128u
+#define SERVOD_FAULT_PLANT_WATCHDOG 256u
+#define SERVOD_FAULT_FOREIGN_COMMAND 512u
+#define SERVOD_FAULT_JOINTS_IMPLAUSIBLE 1024u
+#define SERVOD_FAULT_MODEL_MISMATCH 2048u
+#define SERVOD_FAULT_TARGET_IMPLAUSIBLE 4096u
+#define SERVOD_FAULT_OUT_OF_ORDER 8192u
+#define SERVOD_FAULT_LAW_NON_FINITE 16384u
+#define SERVOD_FAULT_DESIRED_POSE_INVALID 32768u
+#define SERVOD_FAULT_RECORDING_FAILED 65536u
 
 /* plant_flag (bits), in JointState.plant_flags */
 #define SERVOD_PLANT_FLAG_WATCHDOG 1u

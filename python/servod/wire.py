@@ -10,11 +10,12 @@ import ctypes
 import enum
 
 ENDIANNESS = "little"
-FORMAT_VERSION = 1
-MAX_JOINTS = 6
+FORMAT_VERSION = 2
+MAX_JOINTS = 7
 MAX_POINTS = 16
 MAX_MARKERS = 32
-MAX_WEIGHTS = 102
+MAX_WEIGHTS = 103
+LIMIT_FLAGS_PAD = 1
 
 # Service settings every process requests (shm_types::services::qos).
 QOS = {
@@ -55,6 +56,8 @@ class RobotCode(enum.IntEnum):
     VIPER_S850 = 0
     GANTRY6 = 1
     CARTESIAN2D = 2
+    PANDA_DH = 3
+    URDF = 4
 
 
 class RequestCode(enum.IntEnum):
@@ -113,6 +116,15 @@ class Fault(enum.IntFlag):
     SOLVER_FAILURE = 32
     PLANT_NOT_READY = 64
     NON_FINITE_COMMAND = 128
+    PLANT_WATCHDOG = 256
+    FOREIGN_COMMAND = 512
+    JOINTS_IMPLAUSIBLE = 1024
+    MODEL_MISMATCH = 2048
+    TARGET_IMPLAUSIBLE = 4096
+    OUT_OF_ORDER = 8192
+    LAW_NON_FINITE = 16384
+    DESIRED_POSE_INVALID = 32768
+    RECORDING_FAILED = 65536
 
 
 class PlantFlag(enum.IntFlag):
@@ -269,7 +281,7 @@ class Occluder(ctypes.Structure):
 
 
 class JointState(ctypes.Structure):
-    """`JointState`: 256 bytes, aligned to 8."""
+    """`JointState`: 288 bytes, aligned to 8."""
 
     _fields_ = [
         ("format_version", ctypes.c_uint32),
@@ -280,12 +292,12 @@ class JointState(ctypes.Structure):
         ("n_joints", ctypes.c_uint32),
         ("plant_state", ctypes.c_uint32),
         ("plant_flags", ctypes.c_uint32),
-        ("limit_flags", (ctypes.c_uint8) * 6),
-        ("_pad", (ctypes.c_uint8) * 2),
-        ("q", (ctypes.c_double) * 6),
-        ("dq", (ctypes.c_double) * 6),
-        ("q_min", (ctypes.c_double) * 6),
-        ("q_max", (ctypes.c_double) * 6),
+        ("limit_flags", (ctypes.c_uint8) * 7),
+        ("_pad", (ctypes.c_uint8) * 1),
+        ("q", (ctypes.c_double) * 7),
+        ("dq", (ctypes.c_double) * 7),
+        ("q_min", (ctypes.c_double) * 7),
+        ("q_max", (ctypes.c_double) * 7),
         ("applied_command_seq", ctypes.c_uint64),
     ]
 
@@ -325,7 +337,7 @@ class SensorSample(ctypes.Structure):
 
 
 class JointVelocityCommand(ctypes.Structure):
-    """`JointVelocityCommand`: 112 bytes, aligned to 8."""
+    """`JointVelocityCommand`: 120 bytes, aligned to 8."""
 
     _fields_ = [
         ("format_version", ctypes.c_uint32),
@@ -333,7 +345,7 @@ class JointVelocityCommand(ctypes.Structure):
         ("seq", ctypes.c_uint64),
         ("stamp_ns", ctypes.c_uint64),
         ("tick", ctypes.c_uint64),
-        ("dq", (ctypes.c_double) * 6),
+        ("dq", (ctypes.c_double) * 7),
         ("joint_seq", ctypes.c_uint64),
         ("joint_stamp_ns", ctypes.c_uint64),
         ("sensor_seq", ctypes.c_uint64),
@@ -347,7 +359,7 @@ class JointVelocityCommand(ctypes.Structure):
 
 
 class Telemetry(ctypes.Structure):
-    """`Telemetry`: 1656 bytes, aligned to 8."""
+    """`Telemetry`: 1736 bytes, aligned to 8."""
 
     _fields_ = [
         ("format_version", ctypes.c_uint32),
@@ -360,16 +372,16 @@ class Telemetry(ctypes.Structure):
         ("blend", ctypes.c_double),
         ("error_norm", ctypes.c_double),
         ("error_px", ctypes.c_double),
-        ("dq", (ctypes.c_double) * 6),
-        ("q", (ctypes.c_double) * 6),
-        ("joint_limit_distance", (ctypes.c_double) * 6),
+        ("dq", (ctypes.c_double) * 7),
+        ("q", (ctypes.c_double) * 7),
+        ("joint_limit_distance", (ctypes.c_double) * 7),
         ("lambda", ctypes.c_double),
         ("secondary_cost", ctypes.c_double),
         ("task_rank", ctypes.c_uint32),
         ("projector_rank", ctypes.c_uint32),
         ("active_constraints", ctypes.c_uint32),
         ("n_weights", ctypes.c_uint32),
-        ("weights", (ctypes.c_double) * 102),
+        ("weights", (ctypes.c_double) * 103),
         ("alpha", ctypes.c_double),
         ("compute_ns", ctypes.c_uint64),
         ("tick_ns", ctypes.c_uint64),
@@ -380,6 +392,13 @@ class Telemetry(ctypes.Structure):
         ("_pad", ctypes.c_uint32),
         ("points_px", ((ctypes.c_double) * 2) * 16),
         ("desired_px", ((ctypes.c_double) * 2) * 16),
+        ("timing_mode", ctypes.c_uint32),
+        ("tick_cause", ctypes.c_uint32),
+        ("joint_seq", ctypes.c_uint64),
+        ("sample_stamp_ns", ctypes.c_uint64),
+        ("sample_read_ns", ctypes.c_uint64),
+        ("command_published_ns", ctypes.c_uint64),
+        ("phase_ns", ctypes.c_int64),
     ]
 
     @staticmethod
@@ -411,7 +430,7 @@ class ControlRequest(ctypes.Structure):
 
 
 class StatusSnapshot(ctypes.Structure):
-    """`StatusSnapshot`: 176 bytes, aligned to 8."""
+    """`StatusSnapshot`: 208 bytes, aligned to 8."""
 
     _fields_ = [
         ("scheme", FixedText_16),
@@ -432,6 +451,11 @@ class StatusSnapshot(ctypes.Structure):
         ("rt_requested", ctypes.c_uint32),
         ("_pad", ctypes.c_uint32),
         ("target", (ctypes.c_double) * 6),
+        ("timing_mode", ctypes.c_uint32),
+        ("_pad2", ctypes.c_uint32),
+        ("phase_ns", ctypes.c_int64),
+        ("sample_ticks", ctypes.c_uint64),
+        ("deadline_ticks", ctypes.c_uint64),
     ]
 
     @staticmethod
@@ -462,7 +486,7 @@ class ParamInfo(ctypes.Structure):
 
 
 class ControlResponse(ctypes.Structure):
-    """`ControlResponse`: 728 bytes, aligned to 8."""
+    """`ControlResponse`: 760 bytes, aligned to 8."""
 
     _fields_ = [
         ("format_version", ctypes.c_uint32),
@@ -481,13 +505,13 @@ class ControlResponse(ctypes.Structure):
 
 
 class PlantRequest(ctypes.Structure):
-    """`PlantRequest`: 80 bytes, aligned to 8."""
+    """`PlantRequest`: 88 bytes, aligned to 8."""
 
     _fields_ = [
         ("format_version", ctypes.c_uint32),
         ("code", ctypes.c_uint32),
         ("id", ctypes.c_uint64),
-        ("q", (ctypes.c_double) * 6),
+        ("q", (ctypes.c_double) * 7),
         ("fault", ctypes.c_uint32),
         ("_pad", ctypes.c_uint32),
         ("duration_s", ctypes.c_double),
@@ -500,7 +524,7 @@ class PlantRequest(ctypes.Structure):
 
 
 class PlantResponse(ctypes.Structure):
-    """`PlantResponse`: 440 bytes, aligned to 8."""
+    """`PlantResponse`: 472 bytes, aligned to 8."""
 
     _fields_ = [
         ("format_version", ctypes.c_uint32),

@@ -41,6 +41,7 @@ pub fn robot_name(code: u32) -> &'static str {
         Ok(RobotCode::Gantry6) => "gantry6",
         Ok(RobotCode::Cartesian2d) => "cartesian2d",
         Ok(RobotCode::PandaDh) => "panda_dh",
+        Ok(RobotCode::Urdf) => "urdf",
         Err(_) => "unknown",
     }
 }

@@ -62,6 +62,9 @@ wire_code!(
         Cartesian2d = 2,
         /// The 7-joint Franka Panda (kinematics::PandaDh).
         PandaDh = 3,
+        /// A serial chain read from a URDF file (`kinematics::urdf::UrdfRobot`);
+        /// which one is the daemon's and the plant's configuration.
+        Urdf = 4,
     }
 );
 

@@ -1,6 +1,8 @@
 //! `JointState`: the plant's joint positions and velocities, every period.
 
-use crate::{all_finite, MalformedSample, PlantState, RobotCode, FORMAT_VERSION, MAX_JOINTS};
+use crate::{
+    all_finite, MalformedSample, PlantState, RobotCode, FORMAT_VERSION, LIMIT_FLAGS_PAD, MAX_JOINTS,
+};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Joint state published by the plant on `<ns>/joint_state`.
@@ -24,7 +26,7 @@ pub struct JointState {
     pub plant_flags: u32,
     /// `limit` bits per joint.
     pub limit_flags: [u8; MAX_JOINTS],
-    pub _pad: [u8; 8 - MAX_JOINTS],
+    pub _pad: [u8; LIMIT_FLAGS_PAD],
     /// Joint positions (rad for revolute joints, m for prismatic ones).
     pub q: [f64; MAX_JOINTS],
     /// Joint velocities actually applied (rad/s or m/s).
@@ -49,7 +51,7 @@ impl Default for JointState {
             plant_state: PlantState::Stopped.code(),
             plant_flags: 0,
             limit_flags: [0; MAX_JOINTS],
-            _pad: [0; 8 - MAX_JOINTS],
+            _pad: [0; LIMIT_FLAGS_PAD],
             q: [0.0; MAX_JOINTS],
             dq: [0.0; MAX_JOINTS],
             q_min: [0.0; MAX_JOINTS],

@@ -34,6 +34,9 @@ pub const FORMAT_VERSION: u32 = 2;
 /// seven, for the redundant arms (Panda, iiwa, Gen3, xArm7).
 pub const MAX_JOINTS: usize = 7;
 
+/// Padding after `JointState::limit_flags` to the next 8-byte boundary.
+pub const LIMIT_FLAGS_PAD: usize = 8 - MAX_JOINTS;
+
 /// Largest number of target points the eye-in-hand camera reports.
 pub const MAX_POINTS: usize = 16;
 
