@@ -8,7 +8,9 @@
 //! c*Mo = (0, 0, 0.5 m), θu = 0 is a meaningful task), no occluder, and an
 //! eye-to-hand camera watching 30 markers around the flange.
 
-use kinematics::{twist, Camera, Cartesian2d, Gantry6, PandaDh, Robot, Viper850, MAX_DOF};
+use kinematics::{
+    twist, Camera, Cartesian2d, Gantry6, PandaDh, Robot, RobotSpec, UrdfRobot, Viper850, MAX_DOF,
+};
 use serde::{Deserialize, Serialize};
 use shm_types::{MAX_MARKERS, MAX_POINTS};
 
@@ -46,8 +48,12 @@ pub enum ConfigError {
     Read { path: String, error: std::io::Error },
     #[error("invalid TOML config: {0}")]
     Parse(toml::de::Error),
-    #[error("unknown robot {0:?}: use \"viper850\", \"gantry6\", \"cartesian2d\" or \"panda_dh\"")]
+    #[error("unknown robot {0:?}: use \"viper850\", \"gantry6\", \"cartesian2d\", \"panda_dh\" or \"urdf:FILE\"")]
     UnknownRobot(String),
+    /// A `urdf:FILE` robot that does not load (file, links, limits). Not a
+    /// `source`: the message already carries the cause, once.
+    #[error("`robot`: {0}")]
+    Robot(kinematics::RobotSpecError),
     #[error("`{key}` has {got} values, the robot has {want} joints")]
     Length {
         key: &'static str,
@@ -92,12 +98,26 @@ pub enum ConfigError {
     },
 }
 
+impl From<kinematics::RobotSpecError> for ConfigError {
+    fn from(e: kinematics::RobotSpecError) -> Self {
+        Self::Robot(e)
+    }
+}
+
 /// The whole plant configuration (one TOML file).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantConfig {
-    /// Robot model: "viper850", "gantry6", "cartesian2d" or "panda_dh".
+    /// Robot model: "viper850", "gantry6", "cartesian2d", "panda_dh", or a
+    /// serial arm from its URDF as "urdf:FILE" with `base_link` and
+    /// `tip_link` (the camera is mounted on the tip link).
     pub robot: String,
+    /// Base link of a "urdf:FILE" robot.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub base_link: Option<String>,
+    /// Tip link of a "urdf:FILE" robot.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_link: Option<String>,
     /// Integration period, s (1 kHz by default).
     pub period_s: f64,
     /// Watchdog: no fresh command for longer than this → zero velocity, s.
@@ -425,6 +445,8 @@ impl Default for PlantConfig {
     fn default() -> Self {
         Self {
             robot: "viper850".to_string(),
+            base_link: None,
+            tip_link: None,
             period_s: DEFAULT_PERIOD_S,
             watchdog_s: DEFAULT_WATCHDOG_S,
             start_stopped: false,
@@ -445,9 +467,44 @@ pub enum RobotModel {
     Gantry6(Gantry6),
     Cartesian2d(Cartesian2d),
     PandaDh(PandaDh),
+    /// A serial chain read from a URDF file.
+    Urdf(Box<UrdfRobot>),
 }
 
 impl RobotModel {
+    /// The model a configuration names: a built-in name, or `urdf:FILE`
+    /// with its base and tip links (read here: call at start-up).
+    pub fn load(name: &str, base: Option<&str>, tip: Option<&str>) -> Result<Self, ConfigError> {
+        let Some(path) = name.strip_prefix(kinematics::spec::URDF_PREFIX) else {
+            if let Some(key) = [("base_link", base), ("tip_link", tip)]
+                .iter()
+                .find_map(|(key, v)| v.is_some().then_some(*key))
+            {
+                return Err(ConfigError::Invalid {
+                    key,
+                    why: "applies to a `robot = \"urdf:FILE\"` only",
+                });
+            }
+            return Self::by_name(name);
+        };
+        let spec = RobotSpec::Urdf(path.into());
+        let need = |link: Option<&str>, role| {
+            link.map(str::to_owned)
+                .ok_or_else(|| kinematics::RobotSpecError::MissingLink {
+                    spec: spec.to_string(),
+                    role,
+                })
+        };
+        let (base, tip) = (need(base, "base")?, need(tip, "tip")?);
+        let robot = UrdfRobot::from_file(path, &base, &tip).map_err(|source| {
+            kinematics::RobotSpecError::Urdf {
+                spec: spec.to_string(),
+                source,
+            }
+        })?;
+        Ok(Self::Urdf(Box::new(robot)))
+    }
+
     /// The model named in a configuration, with the model's own limits.
     pub fn by_name(name: &str) -> Result<Self, ConfigError> {
         match name {
@@ -465,6 +522,7 @@ impl RobotModel {
             Self::Gantry6(r) => r,
             Self::Cartesian2d(r) => r,
             Self::PandaDh(r) => r,
+            Self::Urdf(r) => r.as_ref(),
         }
     }
 
@@ -475,6 +533,7 @@ impl RobotModel {
             Self::Gantry6(_) => shm_types::RobotCode::Gantry6,
             Self::Cartesian2d(_) => shm_types::RobotCode::Cartesian2d,
             Self::PandaDh(_) => shm_types::RobotCode::PandaDh,
+            Self::Urdf(_) => shm_types::RobotCode::Urdf,
         }
     }
 
@@ -485,6 +544,15 @@ impl RobotModel {
             Self::Gantry6(_) => GANTRY6_Q0,
             Self::Cartesian2d(_) => CARTESIAN2D_Q0_M,
             Self::PandaDh(_) => kinematics::panda_dh::Q_READY,
+            // Zero where the limits allow it, else mid-range.
+            Self::Urdf(r) => std::array::from_fn(|i| {
+                let (lo, hi) = (r.q_min[i], r.q_max[i]);
+                if (lo..=hi).contains(&0.0) {
+                    0.0
+                } else {
+                    0.5 * (lo + hi)
+                }
+            }),
         }
     }
 
@@ -500,6 +568,7 @@ impl RobotModel {
             Self::Gantry6(r) => (&mut r.q_min, &mut r.q_max, &mut r.dq_max),
             Self::Cartesian2d(r) => (&mut r.q_min, &mut r.q_max, &mut r.dq_max),
             Self::PandaDh(r) => (&mut r.q_min, &mut r.q_max, &mut r.dq_max),
+            Self::Urdf(r) => (&mut r.q_min, &mut r.q_max, &mut r.dq_max),
         };
         *a = q_min;
         *b = q_max;
@@ -563,7 +632,11 @@ impl PlantConfig {
 
     /// Resolves the robot model, its limit overrides and q0.
     pub fn joints(&self) -> Result<JointSetup, ConfigError> {
-        let mut model = RobotModel::by_name(&self.robot)?;
+        let mut model = RobotModel::load(
+            &self.robot,
+            self.base_link.as_deref(),
+            self.tip_link.as_deref(),
+        )?;
         let r = model.robot();
         let dof = r.dof();
         let q_min = per_joint("limits.q_min", &self.limits.q_min, r.q_min(), dof)?;

@@ -34,6 +34,17 @@ struct Args {
     /// Plant configuration (TOML of `PlantConfig`; unknown keys are errors).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
+    /// Robot simulated: viper850 (default), gantry6, cartesian2d, panda_dh,
+    /// or urdf:FILE with --base and --tip (limits from the file, camera on
+    /// the tip link). Overrides the configuration's `robot`.
+    #[arg(long, value_name = "SPEC")]
+    robot: Option<String>,
+    /// Base link of a urdf:FILE robot.
+    #[arg(long, value_name = "LINK")]
+    base: Option<String>,
+    /// Tip link of a urdf:FILE robot (the camera is mounted on it).
+    #[arg(long, value_name = "LINK")]
+    tip: Option<String>,
     /// Lockstep: publish sample k, wait for the command answering it, step one period.
     #[arg(long)]
     lockstep: bool,
@@ -158,6 +169,15 @@ fn config(args: &Args) -> anyhow::Result<PlantConfig> {
         }
         None => PlantConfig::default(),
     };
+    if let Some(robot) = &args.robot {
+        cfg.robot.clone_from(robot);
+    }
+    if args.base.is_some() {
+        cfg.base_link.clone_from(&args.base);
+    }
+    if args.tip.is_some() {
+        cfg.tip_link.clone_from(&args.tip);
+    }
     if let Some(q0) = &args.q0 {
         cfg.q0 = Some(q0.clone());
     }
@@ -166,7 +186,7 @@ fn config(args: &Args) -> anyhow::Result<PlantConfig> {
     }
     cfg.start_stopped |= args.start_stopped;
     cfg.validate()
-        .context("invalid configuration (check --q0 / --watchdog-ms)")?;
+        .context("invalid configuration (check --robot / --base / --tip / --q0 / --watchdog-ms)")?;
     check_flags(args, cfg.period_s)?;
     Ok(cfg)
 }
