@@ -126,7 +126,7 @@ fn random_plant(rng: &mut Rng) -> PlantConfig {
     let viper = kinematics::Viper850::default();
     let (q_min, q_max) = (viper.q_min(), viper.q_max());
     let mut q0 = sim_plant::config::VIPER850_Q0_RAD;
-    for (i, q) in q0.iter_mut().enumerate() {
+    for (i, q) in q0.iter_mut().enumerate().take(viper.dof()) {
         *q = if rng.chance(0.05) {
             // Start close to a hard limit, so that some runs run into one.
             if rng.chance(0.5) {
@@ -138,7 +138,7 @@ fn random_plant(rng: &mut Rng) -> PlantConfig {
             (*q + rng.uniform(-0.3, 0.3)).clamp(q_min[i] + 1e-3, q_max[i] - 1e-3)
         };
     }
-    cfg.q0 = Some(q0.to_vec());
+    cfg.q0 = Some(q0[..viper.dof()].to_vec());
     cfg
 }
 

@@ -20,6 +20,7 @@
 #define SERVOD_MAX_POINTS 16u
 #define SERVOD_MAX_MARKERS 32u
 #define SERVOD_MAX_WEIGHTS 103u
+#define SERVOD_LIMIT_FLAGS_PAD 1u
 
 
 /*
@@ -80,6 +81,63 @@ typedef struct servod_Occluder {
    */
   double radius_m;
 } servod_Occluder;
+
+/*
+ Joint state published by the plant on `<ns>/joint_state`.
+ */
+typedef struct servod_JointState {
+  uint32_t format_version;
+  /*
+   `RobotCode` of the robot model.
+   */
+  uint32_t robot;
+  uint64_t seq;
+  /*
+   Monotonic clock (CLOCK_MONOTONIC) when the sample was taken, ns.
+   */
+  uint64_t stamp_ns;
+  /*
+   Simulated time since the plant started, ns (lockstep: steps × period).
+   */
+  uint64_t sim_time_ns;
+  /*
+   Number of joints in use (≤ `MAX_JOINTS`).
+   */
+  uint32_t n_joints;
+  /*
+   `PlantState` code.
+   */
+  uint32_t plant_state;
+  /*
+   `plant_flag` bits.
+   */
+  uint32_t plant_flags;
+  /*
+   `limit` bits per joint.
+   */
+  uint8_t limit_flags[SERVOD_MAX_JOINTS];
+  uint8_t _pad[SERVOD_LIMIT_FLAGS_PAD];
+  /*
+   Joint positions (rad for revolute joints, m for prismatic ones).
+   */
+  double q[SERVOD_MAX_JOINTS];
+  /*
+   Joint velocities actually applied (rad/s or m/s).
+   */
+  double dq[SERVOD_MAX_JOINTS];
+  /*
+   Lower hard limits (rad or m).
+   */
+  double q_min[SERVOD_MAX_JOINTS];
+  /*
+   Upper hard limits (rad or m).
+   */
+  double q_max[SERVOD_MAX_JOINTS];
+  /*
+   Seq of the last command the plant applied.
+   */
+  uint64_t applied_command_seq;
+} servod_JointState;
 
 /*
  Sensor sample published by the plant on `<ns>/sensor`.
@@ -571,6 +629,7 @@ typedef struct servod_PlantResponse {
 #define SERVOD_ROBOT_CODE_GANTRY6 1u
 #define SERVOD_ROBOT_CODE_CARTESIAN2D 2u
 #define SERVOD_ROBOT_CODE_PANDA_DH 3u
+#define SERVOD_ROBOT_CODE_URDF 4u
 
 /* RequestCode (code), in ControlRequest.code */
 #define SERVOD_REQUEST_CODE_STATUS 0u

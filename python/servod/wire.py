@@ -15,6 +15,7 @@ MAX_JOINTS = 7
 MAX_POINTS = 16
 MAX_MARKERS = 32
 MAX_WEIGHTS = 103
+LIMIT_FLAGS_PAD = 1
 
 # Service settings every process requests (shm_types::services::qos).
 QOS = {
@@ -56,6 +57,7 @@ class RobotCode(enum.IntEnum):
     GANTRY6 = 1
     CARTESIAN2D = 2
     PANDA_DH = 3
+    URDF = 4
 
 
 class RequestCode(enum.IntEnum):

@@ -729,7 +729,7 @@ pub fn viper_config(
     depth_m: f64,
 ) -> SimConfig {
     let mut plant = PlantConfig {
-        q0: Some(q0.to_vec()),
+        q0: Some(q0[..6].to_vec()), // the Viper has 6 joints
         ..PlantConfig::default()
     };
     plant.fixed_camera.enabled = false;

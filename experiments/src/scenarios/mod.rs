@@ -191,7 +191,7 @@ pub(crate) fn deg(d: f64) -> f64 {
 pub(crate) fn gantry_plant(q0: &[f64]) -> PlantConfig {
     let mut plant = PlantConfig {
         robot: "gantry6".into(),
-        q0: Some(q0.to_vec()),
+        q0: Some(q0[..6].to_vec()), // the gantry has 6 joints
         ..PlantConfig::default()
     };
     plant.camera.e_t_c_m = [0.0; 3];
