@@ -315,11 +315,13 @@ fn both_timing_modes_are_measured_in_one_run_with_the_latency_decomposed() {
         0,
         "clock: every tick starts on its deadline"
     );
-    // Same run, same machine: the locked loop does not wait for its next
-    // tick, so a sample waits less before servod reads it.
+    // Locked, the tick wakes on the sample instead of at a free-running
+    // phase: the typical wait is a wake-up, far below half a period. (Clock
+    // mode's wait is its phase to the plant, anywhere in [0, 1 ms) from one
+    // run to the next, so the two are not compared.)
     assert!(
-        p50(locked, "sample_to_read_ns") < p50(clock, "sample_to_read_ns"),
-        "locked reads a sample sooner than clock (p50 {} vs {} ns)",
+        p50(locked, "sample_to_read_ns") < 500_000,
+        "locked reads a sample within half a period (p50 {} ns; clock {} ns)",
         p50(locked, "sample_to_read_ns"),
         p50(clock, "sample_to_read_ns")
     );

@@ -101,6 +101,8 @@ pub struct Sim {
 
 impl Sim {
     pub fn new(cfg: SimConfig) -> anyhow::Result<Self> {
+        let model = sim_plant::RobotModel::by_name(&cfg.plant.robot)
+            .map_err(|e| anyhow::anyhow!("plant: {e}"))?;
         let mut plant = Plant::new(cfg.plant).map_err(|e| anyhow::anyhow!("plant: {e}"))?;
         plant.set_lockstep(true);
         let ccfg = ControllerConfig {
@@ -112,6 +114,19 @@ impl Sim {
             ..ControllerConfig::default()
         };
         let mut ctl = Controller::new(ccfg, cfg.task)?;
+        // servod servoes the model it is configured with; here that is the
+        // plant's model with the limits the experiment gave the plant (the
+        // papers narrow and widen them), so that the plausibility check
+        // (limits no wider than the model's) holds the experiment's limits.
+        let code = model.code();
+        let limits = *plant.limits();
+        ctl.set_robot(
+            code,
+            Box::new(PlantModel {
+                inner: model,
+                limits,
+            }),
+        );
         for (scheme, name, value) in &cfg.params {
             ctl.apply_param(scheme, name, value)
                 .map_err(|e| anyhow::anyhow!("{scheme}.{name}: {e:?}"))?;
@@ -249,5 +264,41 @@ impl Sim {
             }
         }
         o
+    }
+}
+
+/// A built-in model with a plant's configured limits.
+struct PlantModel {
+    inner: sim_plant::RobotModel,
+    limits: sim_plant::JointLimits,
+}
+
+impl kinematics::Robot for PlantModel {
+    fn name(&self) -> &'static str {
+        self.inner.robot().name()
+    }
+    fn dof(&self) -> usize {
+        self.inner.robot().dof()
+    }
+    fn joint_kind(&self, i: usize) -> kinematics::JointKind {
+        self.inner.robot().joint_kind(i)
+    }
+    fn q_min(&self) -> [f64; kinematics::MAX_DOF] {
+        self.limits.q_min
+    }
+    fn q_max(&self) -> [f64; kinematics::MAX_DOF] {
+        self.limits.q_max
+    }
+    fn dq_max(&self) -> [f64; kinematics::MAX_DOF] {
+        self.limits.dq_max
+    }
+    fn f_m_e(&self, q: &[f64; kinematics::MAX_DOF]) -> kinematics::nalgebra::Isometry3<f64> {
+        self.inner.robot().f_m_e(q)
+    }
+    fn f_j_e(&self, q: &[f64; kinematics::MAX_DOF]) -> kinematics::Jacobian {
+        self.inner.robot().f_j_e(q)
+    }
+    fn e_j_e(&self, q: &[f64; kinematics::MAX_DOF]) -> kinematics::Jacobian {
+        self.inner.robot().e_j_e(q)
     }
 }

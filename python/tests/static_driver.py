@@ -17,6 +17,10 @@ from servod import Driver, transport, wire
 
 N = 6
 Q0 = np.array([0.0, -1.2, 2.7, 0.0, 1.0, 0.0])  # viper-sim's default pose
+# The Viper s850's hard limits (servod refuses a plant that widens its
+# model's limits: `model-mismatch`).
+Q_MIN = np.radians([-170.0, -190.0, -29.0, -190.0, -120.0, -360.0])
+Q_MAX = np.radians([170.0, 45.0, 256.0, 190.0, 120.0, 360.0])
 PX, PY, U0, V0, W, H = 868.0, 869.0, 314.8, 254.1, 640.0, 480.0
 SQUARE = [(-0.1, -0.1), (0.1, -0.1), (0.1, 0.1), (-0.1, 0.1)]
 C_T_O = (0.03, 0.02, 0.65)
@@ -42,7 +46,7 @@ def main():
     ap.add_argument("--nan-at", type=float)
     ap.add_argument("--nan-for", type=float, default=1.0)
     args = ap.parse_args()
-    drv = Driver(args.namespace, N, np.full(N, -3.0), np.full(N, 3.0), robot=int(wire.RobotCode.VIPER_S850))
+    drv = Driver(args.namespace, N, Q_MIN, Q_MAX, robot=int(wire.RobotCode.VIPER_S850))
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     q = Q0.copy()
@@ -51,7 +55,7 @@ def main():
     next_t = time.monotonic()
     while not stop:
         dq = drv.command_dq()
-        q = np.clip(q + dq * period, -3.0, 3.0)
+        q = np.clip(q + dq * period, Q_MIN, Q_MAX)
         now = transport.now_ns()
         js = drv.joint_state(q, dq, now)
         t = (now - start) * 1e-9

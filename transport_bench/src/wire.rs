@@ -151,7 +151,7 @@ mod tests {
             sensor,
             "SensorSample fields fill it"
         );
-        let command = 4 + 4 + 3 * 8 + 6 * 8 + 4 * 8;
+        let command = 4 + 4 + 3 * 8 + shm_types::MAX_JOINTS * 8 + 4 * 8;
         assert_eq!(
             size_of::<JointVelocityCommand>(),
             command,
