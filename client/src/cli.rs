@@ -160,6 +160,19 @@ pub struct DemoArgs {
     /// Desired pose c*Mo: t_x t_y t_z (m) θu_x θu_y θu_z (deg).
     #[arg(long, num_args = 6, value_names = ["X", "Y", "Z", "RX", "RY", "RZ"], allow_negative_numbers = true)]
     pub target: Option<Vec<f64>>,
+    /// Arm to servo: viper850 (built in), panda (the shipped
+    /// robots/panda/panda.urdf, base panda_link0, tip panda_link8, from its
+    /// ready pose; the file is looked up in the source tree servoctl was
+    /// built from, then in robots/ next to the servoctl binary), or
+    /// urdf:FILE with --base and --tip. Both servod and viper-sim get it.
+    #[arg(long, default_value = "viper850", value_name = "ROBOT")]
+    pub robot: String,
+    /// Base link of a urdf:FILE robot.
+    #[arg(long, value_name = "LINK")]
+    pub base: Option<String>,
+    /// Tip link of a urdf:FILE robot (the camera is mounted on it).
+    #[arg(long, value_name = "LINK")]
+    pub tip: Option<String>,
     /// Give up after this many seconds without convergence.
     #[arg(
         long,

@@ -46,6 +46,10 @@ pub struct DemoPlan {
     pub timeout: Duration,
     pub threshold_px: f64,
     pub settle: Duration,
+    /// `--robot …` arguments for both servod and viper-sim (empty: the Viper).
+    pub robot_args: Vec<String>,
+    /// Arguments for viper-sim only (the start pose of the arm).
+    pub plant_extra: Vec<String>,
     /// Where the children's logs go, and whether we made (and may remove) it.
     pub log_dir: PathBuf,
     pub log_dir_is_temporary: bool,
@@ -382,10 +386,13 @@ fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSu
     if let Some(c) = &plan.plant_config {
         plant_args.extend(["--config".to_string(), c.display().to_string()]);
     }
+    plant_args.extend(plan.robot_args.iter().cloned());
+    plant_args.extend(plan.plant_extra.iter().cloned());
     let mut daemon_args = vec!["--namespace".to_string(), ns.to_string()];
     if let Some(c) = &plan.config {
         daemon_args.extend(["--config".to_string(), c.display().to_string()]);
     }
+    daemon_args.extend(plan.robot_args.iter().cloned());
     // The daemon first, and the plant only once it answers: servod then owns
     // the settings of every shared service, whatever the plant would pick.
     let session = Session::open(ns)?;
@@ -443,6 +450,78 @@ pub const MAX_THRESHOLD_PX: f64 = 10_000.0;
 /// Longest `--settle-ms`, ms.
 pub const MAX_SETTLE_MS: f64 = 60_000.0;
 
+/// The shipped Panda: file (under the workspace), base and tip links.
+pub const PANDA_URDF: &str = "robots/panda/panda.urdf";
+pub const PANDA_BASE: &str = "panda_link0";
+pub const PANDA_TIP: &str = "panda_link8";
+/// The Panda's "ready" pose, rad: the camera on the flange looks down at
+/// the target in front of the arm, every joint well inside its limits.
+pub const PANDA_READY_Q0: &str = "0,-0.785,0,-2.356,0,1.571,0.785";
+
+/// The shipped Panda URDF: in the source tree servoctl was built from, else
+/// in `robots/` next to the servoctl binary.
+pub fn panda_urdf() -> Result<PathBuf> {
+    let built = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(PANDA_URDF);
+    let beside = std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.parent().map(|d| d.join(PANDA_URDF)));
+    [Some(built.clone()), beside.clone()]
+        .into_iter()
+        .flatten()
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            Refused::local(format!(
+                "--robot panda: {PANDA_URDF} is neither at {} nor at {}: give --robot urdf:FILE --base {PANDA_BASE} --tip {PANDA_TIP}",
+                built.display(),
+                beside.map_or_else(|| "(no executable path)".into(), |p| p.display().to_string()),
+            ))
+            .into()
+        })
+}
+
+/// `--robot`, `--base`, `--tip` → (arguments for both, plant-only arguments).
+pub fn robot_args(
+    robot: &str,
+    base: Option<&str>,
+    tip: Option<&str>,
+) -> Result<(Vec<String>, Vec<String>)> {
+    let no_links = |name: &str| -> Result<()> {
+        if base.is_some() || tip.is_some() {
+            return Err(Refused::local(format!(
+                "--robot {name} has its links built in: --base and --tip go with --robot urdf:FILE"
+            ))
+            .into());
+        }
+        Ok(())
+    };
+    let urdf = |spec: String, base: &str, tip: &str| {
+        ["--robot", &spec, "--base", base, "--tip", tip]
+            .map(str::to_string)
+            .to_vec()
+    };
+    match robot {
+        "viper850" => no_links(robot).map(|()| (Vec::new(), Vec::new())),
+        "panda" => {
+            no_links(robot)?;
+            let spec = format!("urdf:{}", panda_urdf()?.display());
+            let q0 = vec!["--q0".to_string(), PANDA_READY_Q0.to_string()];
+            Ok((urdf(spec, PANDA_BASE, PANDA_TIP), q0))
+        }
+        spec if spec.starts_with("urdf:") && spec.len() > "urdf:".len() => match (base, tip) {
+            (Some(b), Some(t)) => Ok((urdf(spec.to_string(), b, t), Vec::new())),
+            _ => Err(
+                Refused::local(format!("--robot {spec} needs --base LINK and --tip LINK")).into(),
+            ),
+        },
+        other => Err(Refused::local(format!(
+            "--robot {other:?}: use viper850, panda or urdf:FILE (with --base and --tip)"
+        ))
+        .into()),
+    }
+}
+
 /// Validates the demo arguments into a plan.
 pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
     let within = |v: f64, flag: &str, (min, max): (f64, f64), unit: &str| {
@@ -484,6 +563,8 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
         Some(v) => crate::pose_from_user(&v[..3], &v[3..], "--target")?,
     };
     crate::check_scheme(&args.scheme, "--scheme")?;
+    let (robot_args, plant_extra) =
+        robot_args(&args.robot, args.base.as_deref(), args.tip.as_deref())?;
     for (file, flag) in [
         (&args.config, "--config"),
         (&args.plant_config, "--plant-config"),
@@ -510,6 +591,8 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
         timeout: Duration::from_secs_f64(timeout_s),
         threshold_px,
         settle: Duration::from_secs_f64(args.settle_ms * 1e-3),
+        robot_args,
+        plant_extra,
         log_dir,
         log_dir_is_temporary,
     })
@@ -555,6 +638,29 @@ mod tests {
             Some(MS),
             "with no settle time one sample suffices"
         );
+    }
+
+    #[test]
+    fn demo_robots_become_the_same_robot_flags_for_both_processes() {
+        let (both, plant) = robot_args("panda", None, None).expect("the Panda is shipped");
+        assert_eq!(both[0], "--robot");
+        assert!(
+            both[1].starts_with("urdf:") && both[1].ends_with(PANDA_URDF),
+            "{both:?}"
+        );
+        assert_eq!(both[2..], ["--base", PANDA_BASE, "--tip", PANDA_TIP]);
+        assert_eq!(plant, ["--q0", PANDA_READY_Q0], "the Panda starts ready");
+        let (both, _) = robot_args("viper850", None, None).expect("built in");
+        assert!(both.is_empty(), "the Viper is the processes' default");
+        assert!(
+            robot_args("urdf:arm.urdf", Some("base"), None).is_err(),
+            "needs --tip"
+        );
+        assert!(
+            robot_args("panda", Some("x"), None).is_err(),
+            "links are built in"
+        );
+        assert!(robot_args("kuka", None, None).is_err(), "unknown robot");
     }
 
     #[test]
