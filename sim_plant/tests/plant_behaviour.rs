@@ -68,8 +68,8 @@ fn a_joint_driven_into_its_limit_stops_on_it_and_latches_limit_hit() {
     let mut cfg = PlantConfig::default();
     let (mut q_min, mut q_max) = (Viper850::default().q_min, Viper850::default().q_max);
     (q_min[0], q_max[0]) = (-0.05, 0.05);
-    cfg.limits.q_min = Some(q_min.to_vec());
-    cfg.limits.q_max = Some(q_max.to_vec());
+    cfg.limits.q_min = Some(q_min[..6].to_vec());
+    cfg.limits.q_max = Some(q_max[..6].to_vec());
     let mut p = Plant::new(cfg).expect("narrow limits are valid");
     for k in 0..2000 {
         p.step(Some(&command(k, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0])), DT);
@@ -552,5 +552,41 @@ fn the_shipped_example_configuration_is_the_default_scene() {
         cfg,
         PlantConfig::default(),
         "the example documents the defaults"
+    );
+}
+
+#[test]
+fn a_urdf_robot_is_simulated_with_its_file_limits_and_publishes_the_urdf_code() {
+    let cfg = PlantConfig {
+        robot: concat!(
+            "urdf:",
+            env!("CARGO_MANIFEST_DIR"),
+            "/../robots/panda/panda.urdf"
+        )
+        .into(),
+        base_link: Some("panda_link0".into()),
+        tip_link: Some("panda_link8".into()),
+        q0: Some(vec![0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]),
+        ..PlantConfig::default()
+    };
+    let setup = cfg.joints().expect("the shipped Panda loads");
+    assert_eq!(setup.dof, 7, "seven joints from panda_link0 to panda_link8");
+    assert_eq!(setup.model.code(), shm_types::RobotCode::Urdf);
+    let q_max = setup.model.robot().q_max();
+    assert!(
+        (q_max[0] - 2.8973).abs() < 1e-9,
+        "joint 1 limit from the file: {}",
+        q_max[0]
+    );
+    let no_tip = PlantConfig {
+        tip_link: None,
+        ..cfg
+    };
+    let err = no_tip
+        .validate()
+        .expect_err("a URDF robot needs its tip link");
+    assert!(
+        err.to_string().contains("tip"),
+        "names the missing link: {err}"
     );
 }
