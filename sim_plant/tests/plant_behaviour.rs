@@ -554,3 +554,39 @@ fn the_shipped_example_configuration_is_the_default_scene() {
         "the example documents the defaults"
     );
 }
+
+#[test]
+fn a_urdf_robot_is_simulated_with_its_file_limits_and_publishes_the_urdf_code() {
+    let cfg = PlantConfig {
+        robot: concat!(
+            "urdf:",
+            env!("CARGO_MANIFEST_DIR"),
+            "/../robots/panda/panda.urdf"
+        )
+        .into(),
+        base_link: Some("panda_link0".into()),
+        tip_link: Some("panda_link8".into()),
+        q0: Some(vec![0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]),
+        ..PlantConfig::default()
+    };
+    let setup = cfg.joints().expect("the shipped Panda loads");
+    assert_eq!(setup.dof, 7, "seven joints from panda_link0 to panda_link8");
+    assert_eq!(setup.model.code(), shm_types::RobotCode::Urdf);
+    let q_max = setup.model.robot().q_max();
+    assert!(
+        (q_max[0] - 2.8973).abs() < 1e-9,
+        "joint 1 limit from the file: {}",
+        q_max[0]
+    );
+    let no_tip = PlantConfig {
+        tip_link: None,
+        ..cfg
+    };
+    let err = no_tip
+        .validate()
+        .expect_err("a URDF robot needs its tip link");
+    assert!(
+        err.to_string().contains("tip"),
+        "names the missing link: {err}"
+    );
+}
