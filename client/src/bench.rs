@@ -126,8 +126,14 @@ pub struct BenchArgs {
     #[arg(long)]
     pub compare_svd: bool,
     /// Timing modes of servod to measure, one after the other, each with a
-    /// pair and a window of its own: clock, locked, locked-spin.
-    #[arg(long, value_delimiter = ',', default_value = "clock,locked")]
+    /// pair and a window of its own: clock, locked, locked-hybrid (both
+    /// sides spin briefly around the instant the other's message is due),
+    /// locked-spin.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "clock,locked,locked-hybrid"
+    )]
     pub timing: Vec<String>,
     /// Also measure the locked loop busy-polling its subscriber instead of
     /// waiting for the plant's event (locked-spin; burns a core).
@@ -255,26 +261,46 @@ fn timing_modes(args: &BenchArgs) -> Result<Vec<&'static str>, String> {
     let mut modes = Vec::new();
     let asked = args.timing.iter().map(String::as_str);
     for m in asked.chain(args.spin.then_some("locked-spin")) {
-        let known = ["clock", "locked", "locked-spin"]
+        let known = MODES
             .into_iter()
             .find(|k| *k == m)
-            .ok_or_else(|| format!("--timing {m:?}: use clock, locked or locked-spin"))?;
+            .ok_or_else(|| format!("--timing {m:?}: use one of {}", MODES.join(", ")))?;
         if !modes.contains(&known) {
             modes.push(known);
         }
     }
     if modes.is_empty() {
-        return Err("--timing names no mode: use clock, locked or locked-spin".into());
+        return Err(format!(
+            "--timing names no mode: use one of {}",
+            MODES.join(", ")
+        ));
     }
     Ok(modes)
 }
+
+/// The timing modes `--timing` accepts.
+const MODES: [&str; 4] = ["clock", "locked", "locked-hybrid", "locked-spin"];
+
+/// How long viper-sim busy-polls for servod's answer after each publication
+/// in `locked-hybrid`, µs: above the answer's p99 on the 2-core VM
+/// (BENCHMARKS.md), so that the event wake-up is the exception.
+const HYBRID_COMMAND_SPIN_US: &str = "100";
 
 /// servod's flags for a timing mode.
 fn timing_flags(mode: &str) -> [&'static str; 4] {
     match mode {
         "clock" => ["--timing", "clock", "--sample-wait", "event"],
         "locked-spin" => ["--timing", "locked", "--sample-wait", "spin"],
+        "locked-hybrid" => ["--timing", "locked", "--sample-wait", "hybrid"],
         _ => ["--timing", "locked", "--sample-wait", "event"],
+    }
+}
+
+/// viper-sim's flags for a timing mode (how it waits for the command).
+fn plant_wait_flags(mode: &str) -> Vec<String> {
+    match mode {
+        "locked-hybrid" => vec!["--command-spin-us".into(), HYBRID_COMMAND_SPIN_US.into()],
+        _ => Vec::new(),
     }
 }
 
@@ -585,6 +611,7 @@ fn measure(
             "--apply".into(),
             a.apply.clone(),
         ];
+        plant_args.extend(plant_wait_flags(mode.unwrap_or("locked")));
         plant_args.extend(plan.rt.flags());
         rig.spawn(
             "viper-sim",

@@ -266,7 +266,7 @@ fn bench_json(args: &[&str]) -> Value {
 }
 
 #[test]
-fn both_timing_modes_are_measured_in_one_run_with_the_latency_decomposed() {
+fn the_timing_modes_are_measured_in_one_run_with_the_latency_decomposed() {
     require_sibling("servod");
     require_sibling("viper-sim");
     let doc = bench_json(&["--duration", "2", "--warmup", "0.5"]);
@@ -277,8 +277,8 @@ fn both_timing_modes_are_measured_in_one_run_with_the_latency_decomposed() {
         .collect();
     assert_eq!(
         names,
-        ["clock", "locked"],
-        "the default measures both, clock first"
+        ["clock", "locked", "locked-hybrid"],
+        "the default measures the three, clock first"
     );
     let p50 = |m: &Value, stage: &str| {
         let (count, q) = check_distribution(m, &format!("/latency/{stage}"));

@@ -25,7 +25,9 @@ pub struct DaemonConfig {
     /// Real-time timing: "locked" (tick on the plant's samples, deadline as
     /// fallback) or "clock" (own deadlines).
     pub timing: Option<String>,
-    /// Locked: how to wait for the samples, "event" or "spin" (busy-poll).
+    /// Locked: how to wait for the samples, "hybrid[:US]" (the event, and a
+    /// busy-poll across the instant the next sample is due), "event" or
+    /// "spin" (busy-poll).
     pub sample_wait: Option<String>,
     /// Locked: fallback deadline this long after the next sample is due, µs.
     pub lock_slack_us: Option<u64>,
@@ -359,6 +361,10 @@ impl DaemonConfig {
 
 /// Default of `timing` (see BENCHMARKS.md, "Locked to the plant").
 pub const DEFAULT_TIMING: &str = "locked";
+/// Default of `sample_wait`: the event, and a spin of at most two 50 µs
+/// windows per period (≤ 10 % of a core) that saves the event's wake-up
+/// (BENCHMARKS.md, "Locked to the plant").
+pub const DEFAULT_SAMPLE_WAIT: &str = "hybrid";
 
 impl DaemonConfig {
     /// Resolves `timing`, `sample_wait` and `lock_slack_us` (default: half a period).
@@ -369,7 +375,7 @@ impl DaemonConfig {
     ) -> (crate::rt::locked::Timing, u64) {
         use crate::rt::locked::Timing;
         let name = self.timing.as_deref().unwrap_or(DEFAULT_TIMING);
-        let wait = self.sample_wait.as_deref().unwrap_or("event");
+        let wait = self.sample_wait.as_deref().unwrap_or(DEFAULT_SAMPLE_WAIT);
         let timing = Timing::parse(name, "event").unwrap_or_else(|| {
             bad(
                 "timing",
@@ -388,6 +394,18 @@ impl DaemonConfig {
                 t
             }
         };
+        if let Timing::Locked(crate::rt::locked::SampleWait::Hybrid { window_ns }) = timing {
+            if window_ns > period_us * 500 {
+                bad(
+                    "sample_wait",
+                    format!(
+                        "the hybrid window {} µs is longer than half a period ({} µs)",
+                        window_ns / 1000,
+                        period_us / 2
+                    ),
+                );
+            }
+        }
         let slack_us = self.lock_slack_us.unwrap_or(period_us / 2);
         if slack_us == 0 || slack_us > period_us.saturating_mul(10) {
             bad(
@@ -626,7 +644,9 @@ mod tests {
         let r = parse("").expect("parses").resolve().expect("valid");
         assert_eq!(
             r.timing,
-            Timing::Locked(SampleWait::Event),
+            Timing::Locked(SampleWait::Hybrid {
+                window_ns: crate::rt::locked::DEFAULT_HYBRID_WINDOW_NS
+            }),
             "default timing"
         );
         assert_eq!(r.lock_slack_ns, 500_000, "half a 1 ms period");
@@ -638,6 +658,19 @@ mod tests {
             Timing::Locked(SampleWait::Spin),
             "locked, spinning"
         );
+        let r = parse("sample_wait = \"hybrid:40\"\n")
+            .expect("parses")
+            .resolve();
+        assert_eq!(
+            r.expect("valid").timing,
+            Timing::Locked(SampleWait::Hybrid { window_ns: 40_000 }),
+            "locked, spinning 40 µs around the due instant"
+        );
+        let problems = parse("sample_wait = \"hybrid:600\"\n")
+            .expect("parses")
+            .resolve()
+            .expect_err("a window over half the period");
+        assert_eq!(problems[0].key, "sample_wait", "{problems:?}");
         let cfg = parse("timing = \"pll\"\nsample_wait = \"futex\"\nlock_slack_us = 0\n")
             .expect("parses");
         let problems = cfg.resolve().expect_err("invalid timing");

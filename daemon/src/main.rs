@@ -55,8 +55,10 @@ struct Args {
     /// deadline as fallback) or clock (own deadlines only) [default: locked].
     #[arg(long, value_name = "MODE")]
     timing: Option<String>,
-    /// Locked timing: wait for the samples on the plant's event, or spin
-    /// (busy-poll the subscriber; burns a core) [default: event].
+    /// Locked timing: wait for the samples on the plant's event, spin
+    /// (busy-poll the subscriber; burns a core), or hybrid[:US] (the event,
+    /// and a spin from US before the next sample is due to US after it;
+    /// default 50) [default: hybrid].
     #[arg(long, value_name = "HOW")]
     sample_wait: Option<String>,
     /// Locked timing: fallback deadline this long after the next sample is

@@ -10,39 +10,9 @@ use daemon::task::{TaskConfig, TaskKind};
 use kinematics::Robot;
 use shm_types::{ControlRequest, ControlResponse, RequestCode};
 use sim_plant::{Plant, PlantConfig, Stamp, TargetLayout};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-
-thread_local! {
-    // Per thread: the libtest harness's own threads allocate while the
-    // ticks run, and those are not the tick's. Const-initialised, so reading
-    // it allocates nothing.
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn count_one() {
-    // `try_with`: the slot is gone while a thread is being torn down.
-    let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count_one();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count_one();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: alloc_counter::Counting = alloc_counter::Counting;
 
 /// A task shape to exercise.
 struct Case {
@@ -125,7 +95,7 @@ fn count_ticks(plant: &mut Plant, ctl: &mut Controller, first_seq: u64, ticks: u
             seq,
             stamp_ns: seq * 1_000_000,
         });
-        let before = ALLOCATIONS.with(Cell::get);
+        let before = alloc_counter::allocations();
         let cmd = *ctl.step(seq * 1_000_000, out.joint.as_ref(), out.sensor.as_ref());
         assert_eq!(
             ctl.fault(),
@@ -136,7 +106,7 @@ fn count_ticks(plant: &mut Plant, ctl: &mut Controller, first_seq: u64, ticks: u
         if k % 100 == 0 {
             ctl.handle(&status, &mut resp);
         }
-        inside += ALLOCATIONS.with(Cell::get) - before;
+        inside += alloc_counter::allocations() - before;
         plant.step(Some(&cmd), 1e-3);
     }
     inside
@@ -144,6 +114,10 @@ fn count_ticks(plant: &mut Plant, ctl: &mut Controller, first_seq: u64, ticks: u
 
 #[test]
 fn every_scheme_ticks_without_allocating_for_8_14_and_96_features_at_6_and_7_joints() {
+    assert!(
+        alloc_counter::counted(|| drop(std::hint::black_box(vec![0_u8; 16]))) > 0,
+        "the counting allocator is installed (a Vec is counted)"
+    );
     let mut report = Vec::new();
     for case in cases() {
         let probe =

@@ -6,58 +6,22 @@
 //! own allocations do not count. One `#[test]`: the harness runs the tests
 //! of a binary on parallel threads.
 
+use alloc_counter::counted;
 use daemon::controller::{Controller, ControllerConfig};
 use daemon::record::{self, Header};
 use daemon::task::TaskConfig;
 use shm_types::{ControlRequest, ControlResponse, RequestCode};
 use sim_plant::{Plant, PlantConfig, Stamp};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-thread_local! {
-    /// Allocations on this thread while `COUNTING` is set.
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn count() {
-    let _ = COUNTING.try_with(|on| {
-        if on.get() {
-            let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-        }
-    });
-}
-
-struct Counting;
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Runs `f` with this thread's allocations counted; returns how many.
-fn counted(f: impl FnOnce()) -> u64 {
-    let before = ALLOCATIONS.with(Cell::get);
-    COUNTING.with(|c| c.set(true));
-    f();
-    COUNTING.with(|c| c.set(false));
-    ALLOCATIONS.with(Cell::get) - before
-}
+static GLOBAL: alloc_counter::Counting = alloc_counter::Counting;
 
 #[test]
 fn recording_ticks_and_requests_allocates_nothing_in_the_tick() {
+    assert!(
+        alloc_counter::counted(|| drop(std::hint::black_box(vec![0_u8; 16]))) > 0,
+        "the counting allocator is installed (a Vec is counted)"
+    );
     const TICKS: u64 = 3000;
     let config = ControllerConfig {
         lockstep: true,

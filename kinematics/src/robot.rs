@@ -69,6 +69,24 @@ pub trait Robot: Send + Sync {
 /// Names `by_name` accepts, in the order of the documentation.
 pub const ROBOT_NAMES: [&str; 4] = ["viper850", "gantry6", "cartesian2d", "panda_dh"];
 
+/// The `Robot` limit accessors of a model that keeps its limits in the
+/// fields `q_min`, `q_max` and `dq_max` (every built-in model: they are
+/// configurable, the defaults being the datasheet's).
+macro_rules! limits_from_fields {
+    () => {
+        fn q_min(&self) -> [f64; MAX_DOF] {
+            self.q_min
+        }
+        fn q_max(&self) -> [f64; MAX_DOF] {
+            self.q_max
+        }
+        fn dq_max(&self) -> [f64; MAX_DOF] {
+            self.dq_max
+        }
+    };
+}
+pub(crate) use limits_from_fields;
+
 /// The model a configuration names ("viper850", "gantry6", "cartesian2d"),
 /// with its default limits; `None` for any other name (list them from
 /// `ROBOT_NAMES` in the error). Allocates: call at start-up, not in the tick.

@@ -64,7 +64,7 @@ pub struct Telemetry {
     pub points_px: [[f64; 2]; MAX_POINTS],
     /// Desired image points, pixels (u, v).
     pub desired_px: [[f64; 2]; MAX_POINTS],
-    /// How the loop is timed (`timing_mode`: clock, locked, locked-spin, lockstep).
+    /// How the loop is timed (`timing_mode`: clock, locked, locked-spin, lockstep, locked-hybrid).
     pub timing_mode: u32,
     /// What started this tick (`tick_cause`: its deadline or a new sample).
     pub tick_cause: u32,
@@ -90,6 +90,9 @@ pub mod timing_mode {
     pub const LOCKED_SPIN: u32 = 2;
     /// Answers each sample once, in simulated time.
     pub const LOCKSTEP: u32 = 3;
+    /// As `LOCKED`, busy-polling only in a short window around the instant
+    /// the next sample is due, waiting for the event outside it.
+    pub const LOCKED_HYBRID: u32 = 4;
 
     /// The name the CLI and the reports use.
     pub fn name(code: u32) -> &'static str {
@@ -98,6 +101,7 @@ pub mod timing_mode {
             LOCKED => "locked",
             LOCKED_SPIN => "locked-spin",
             LOCKSTEP => "lockstep",
+            LOCKED_HYBRID => "locked-hybrid",
             _ => "unknown",
         }
     }

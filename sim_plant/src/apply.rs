@@ -1,7 +1,9 @@
 //! When the real-time plant applies a command, as a joint servo drive does.
 //!
 //! - [`Apply::Arrival`] (default): between two publications the plant waits
-//!   on the `command_event` listener (`ppoll` on its socket, spinning the
+//!   on the `command_event` listener (`ppoll` on its socket, or busy-polling
+//!   the command subscriber for `--command-spin-us` after each publication;
+//!   spinning the
 //!   last `spin_ns` before the deadline); a command that arrives at t_rx
 //!   ends the segment of the old set-point at t_rx (the joints are
 //!   integrated with it up to t_rx) and starts the new one there.
@@ -178,21 +180,39 @@ impl Segments {
     }
 }
 
-/// Waits until `deadline_ns` (the next publication), taking every command
-/// that arrives meanwhile as `seg`'s mode says. In tick mode it only waits.
+/// How the plant waits between two publications.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CycleWait {
+    /// The next publication, ns.
+    pub deadline_ns: u64,
+    /// Spin on the clock this long before the deadline (0: sleep to it), ns.
+    pub spin_ns: u64,
+    /// Busy-poll for the cycle's command until this instant (the answer is
+    /// due a few tens of µs after the publication; an event wake-up costs
+    /// as much on a VM), then wait on the event. 0: never.
+    pub poll_command_until_ns: u64,
+}
+
+/// Waits until the next publication, taking every command that arrives
+/// meanwhile as `seg`'s mode says. In tick mode it only waits.
 pub fn wait_applying(
     plant: &mut Plant,
     io: &mut PlantIo,
     seg: &mut Segments,
-    deadline_ns: u64,
-    spin_ns: u64,
+    w: CycleWait,
     stats: &mut RunStats,
 ) {
+    let CycleWait {
+        deadline_ns,
+        spin_ns,
+        poll_command_until_ns,
+    } = w;
     if seg.apply == Apply::Tick {
         crate::run::wait_until(deadline_ns, spin_ns);
         return;
     }
     let spin_from = deadline_ns.saturating_sub(spin_ns);
+    let mut answered = false;
     loop {
         let now = now_ns();
         seg.latch_due(plant, now, stats);
@@ -200,13 +220,15 @@ pub fn wait_applying(
             return;
         }
         let wake = seg.next_wake(deadline_ns);
-        if spin_ns > 0 && now >= spin_from {
+        let polling = !answered && now < poll_command_until_ns;
+        if polling || (spin_ns > 0 && now >= spin_from) {
             core::hint::spin_loop();
         } else if wake > now {
             let until = wake.min(spin_from.max(now + 1));
             io.wait_for_command_event(Duration::from_nanos(until - now));
         }
         io.drain_commands(|cmd| {
+            answered = true;
             let rx = now_ns();
             seg.receive(plant, cmd, rx, stats);
         });

@@ -87,6 +87,11 @@ struct Args {
     /// US µs after the cycle's publication) or tick (at the next publication).
     #[arg(long, value_name = "WHEN", default_value = "arrival", value_parser = sim_plant::apply::Apply::parse)]
     apply: sim_plant::apply::Apply,
+    /// Real time: after each publication, busy-poll for servod's answer this
+    /// many µs before waiting on its event (0 = the event only; a few % of a
+    /// core for tens of µs less latency).
+    #[arg(long, value_name = "US", default_value_t = 0)]
+    command_spin_us: u64,
     /// On exit, write the run's statistics as JSON to FILE (end-to-end
     /// latency histogram, wake-up lateness, deadlines, RT grant). SIGUSR1
     /// restarts the measurement.
@@ -145,6 +150,13 @@ fn check_flags(args: &Args, period_s: f64) -> anyhow::Result<()> {
                 anyhow::bail!("{flag} must be in (0, {MAX_DURATION_S}] s, got {v}");
             }
         }
+    }
+    if args.command_spin_us as f64 * 1e-6 >= period_s {
+        anyhow::bail!(
+            "--command-spin-us {} must be shorter than the period ({} µs)",
+            args.command_spin_us,
+            period_s * 1e6
+        );
     }
     if args.spin_us as f64 * 1e-6 >= period_s {
         anyhow::bail!(
@@ -248,6 +260,7 @@ fn run(args: &Args, mut plant: Plant) -> anyhow::Result<()> {
         sim_duration_s: args.sim_duration_s,
         spin_ns: args.spin_us.saturating_mul(1_000),
         apply: args.apply,
+        command_spin_ns: args.command_spin_us.saturating_mul(1_000),
     };
     let grant: RtGrant = args.rt_options().apply();
     for w in &grant.warnings {

@@ -50,6 +50,9 @@ pub struct RunLimits {
     pub spin_ns: u64,
     /// Real time: when a received command takes effect.
     pub apply: Apply,
+    /// Real time: busy-poll for the command this long after each
+    /// publication before waiting on the event (0 = the event only), ns.
+    pub command_spin_ns: u64,
 }
 
 /// What a run measured.
@@ -240,8 +243,14 @@ pub fn run_realtime(
     let mut next = clock.start_ns;
     let mut seg = Segments::new(limits.apply, clock.start_ns, max_dt_s);
     let mut seq = 0;
+    let mut poll_command_until_ns = 0;
     while !stop.load(Ordering::Relaxed) {
-        apply::wait_applying(plant, io, &mut seg, next, limits.spin_ns, &mut stats);
+        let wait = apply::CycleWait {
+            deadline_ns: next,
+            spin_ns: limits.spin_ns,
+            poll_command_until_ns,
+        };
+        apply::wait_applying(plant, io, &mut seg, wait, &mut stats);
         let now = now_ns();
         if clock.expired(now) {
             break;
@@ -259,6 +268,9 @@ pub fn run_realtime(
         seq += 1;
         let out = plant.sample(Stamp { seq, stamp_ns: now });
         io.publish(&out);
+        if limits.command_spin_ns > 0 {
+            poll_command_until_ns = now_ns() + limits.command_spin_ns;
+        }
         seg.start_cycle(now);
         io.serve_requests(plant);
         stats.ticks += 1;

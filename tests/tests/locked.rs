@@ -45,8 +45,22 @@ fn sleep_ms(ms: u64) {
 }
 
 #[test]
-fn in_locked_mode_a_command_answers_every_sample_exactly_once() {
-    let (rig, telemetry) = locked_rig("locked-once", &["--scheme", "hold"]);
+fn in_locked_mode_waiting_on_the_event_a_command_answers_every_sample_exactly_once() {
+    every_sample_answered_once("event", timing_mode::LOCKED, "locked");
+}
+
+#[test]
+fn in_locked_mode_spinning_around_the_due_instant_a_command_answers_every_sample_exactly_once() {
+    every_sample_answered_once("hybrid", timing_mode::LOCKED_HYBRID, "locked-hybrid");
+}
+
+/// Two seconds of a locked servod answering a real-time plant, with
+/// `--sample-wait wait`: each sample answered once, in order.
+fn every_sample_answered_once(wait: &str, mode: u32, name: &str) {
+    let (rig, telemetry) = locked_rig(
+        &format!("locked-once-{wait}"),
+        &["--scheme", "hold", "--sample-wait", wait],
+    );
     let t0 = now_ns();
     wait_locked(&telemetry, t0, "a locked tick");
     let window = now_ns();
@@ -58,8 +72,8 @@ fn in_locked_mode_a_command_answers_every_sample_exactly_once() {
         records.len()
     );
     assert!(
-        records.iter().all(|t| t.timing_mode == timing_mode::LOCKED),
-        "every tick reports the locked mode"
+        records.iter().all(|t| t.timing_mode == mode),
+        "every tick reports the {name} mode"
     );
     let (mut answers, mut skipped, mut samples) = (0u64, 0u64, 0u64);
     for run in contiguous(&records) {
@@ -91,10 +105,7 @@ fn in_locked_mode_a_command_answers_every_sample_exactly_once() {
         "every sample answered but those superseded while servod was descheduled: {skipped} of {samples} unanswered"
     );
     let status = rig.servoctl_json(&["status"]);
-    assert_eq!(
-        status["timing"], "locked",
-        "status names the mode: {status}"
-    );
+    assert_eq!(status["timing"], name, "status names the mode: {status}");
 }
 
 #[test]

@@ -12,9 +12,11 @@
 //! (iceoryx2: event + `ppoll`; socket: blocking read), or spin (`--spin`).
 //!
 //! - `wire`: the payloads as socket bytes.
-//! - `iox`, `uds`: the two transports behind `Initiator` / `Responder`.
+//! - `iox`, `uds`, `futex`: the transports behind `Initiator` / `Responder`
+//!   (`futex`: a bare shared-memory mailbox, the wake-up floor to compare with).
 //! - `run_initiator`, `run_responder`: the exchange loops.
 
+pub mod futex;
 pub mod iox;
 pub mod uds;
 pub mod wire;

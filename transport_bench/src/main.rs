@@ -14,6 +14,7 @@ use std::io::Write;
 use std::os::unix::process::CommandExt;
 use std::process::{Child, Command, ExitCode, Stdio};
 use std::time::{Duration, Instant};
+use transport_bench::futex::{self, FutexInitiator, FutexResponder};
 use transport_bench::iox::{IoxInitiator, IoxResponder};
 use transport_bench::uds::{UdsInitiator, UdsResponder};
 use transport_bench::wire::{COMMAND_BYTES, SAMPLE_BYTES};
@@ -43,7 +44,7 @@ struct Args {
     #[arg(long, default_value_t = 5.0, value_name = "S")]
     duration_s: f64,
     /// Which transports to run.
-    #[arg(long, value_enum, default_value_t = Which::Both)]
+    #[arg(long, value_enum, default_value_t = Which::All)]
     transport: Which,
     /// Periodic at 1 kHz (absolute deadlines), back to back (flood), or both.
     #[arg(long, value_enum, default_value_t = PaceArg::Both)]
@@ -81,13 +82,19 @@ enum Role {
 enum Transport {
     Iceoryx2,
     Uds,
+    /// A shared-memory mailbox woken by a futex: the wake-up floor.
+    Futex,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Which {
     Iceoryx2,
     Uds,
+    Futex,
+    /// iceoryx2 and UDS.
     Both,
+    /// iceoryx2, UDS and futex.
+    All,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -144,6 +151,12 @@ fn respond(
                 RESPONDER_IDLE,
             )?;
         }
+        Transport::Futex => {
+            run_responder(
+                &mut FutexResponder::attach(endpoint, CONNECT_TIMEOUT, wait)?,
+                RESPONDER_IDLE,
+            )?;
+        }
     }
     Ok(())
 }
@@ -160,6 +173,7 @@ impl Peer {
             .arg(match transport {
                 Transport::Iceoryx2 => "iceoryx2",
                 Transport::Uds => "uds",
+                Transport::Futex => "futex",
             })
             .arg("--endpoint")
             .arg(endpoint)
@@ -228,13 +242,16 @@ struct RunReport {
     round_trip_ns: Distribution,
 }
 
-/// UDS / iceoryx2 for one pace (> 1: iceoryx2 is faster).
+/// UDS / iceoryx2 and futex / iceoryx2 for one pace (> 1: iceoryx2 is faster).
 #[derive(Debug, Clone, Serialize)]
 struct RatioReport {
     pace: &'static str,
     uds_over_iceoryx2_p50: Option<f64>,
     uds_over_iceoryx2_p99: Option<f64>,
     uds_over_iceoryx2_max: Option<f64>,
+    futex_over_iceoryx2_p50: Option<f64>,
+    futex_over_iceoryx2_p99: Option<f64>,
+    futex_over_iceoryx2_max: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -267,6 +284,7 @@ fn measure(transport: Transport, pace: Pace, k: usize, args: &Args) -> Result<Ru
             .join(format!("transport-bench-{}-{k}.sock", std::process::id()))
             .display()
             .to_string(),
+        Transport::Futex => futex::region_path(&format!("{}-{k}", std::process::id()))?,
     };
     let wait = wait_of(args.spin);
     let duration = Duration::from_secs_f64(args.duration_s);
@@ -294,6 +312,21 @@ fn measure(transport: Transport, pace: Pace, k: usize, args: &Args) -> Result<Ru
             let m = run_initiator(&mut i, pace, duration);
             let _ = std::fs::remove_file(&path);
             let m = m?;
+            peer.finish()?;
+            m
+        }
+        Transport::Futex => {
+            let mut i = FutexInitiator::new(&endpoint, wait)?;
+            let mut peer = Peer::start(transport, &endpoint, args)?;
+            let start = Instant::now();
+            while !i.peer_connected() {
+                peer.check_alive()?;
+                if start.elapsed() >= CONNECT_TIMEOUT {
+                    return Err(anyhow!("the futex responder did not attach"));
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            let m = run_initiator(&mut i, pace, duration)?;
             peer.finish()?;
             m
         }
@@ -340,7 +373,9 @@ fn run(args: &Args) -> Result<Report> {
     let transports: &[Transport] = match args.transport {
         Which::Iceoryx2 => &[Transport::Iceoryx2],
         Which::Uds => &[Transport::Uds],
+        Which::Futex => &[Transport::Futex],
         Which::Both => &[Transport::Iceoryx2, Transport::Uds],
+        Which::All => &[Transport::Iceoryx2, Transport::Uds, Transport::Futex],
     };
     let paces: &[Pace] = match args.pace {
         PaceArg::Periodic => &[Pace::Periodic {
@@ -375,13 +410,19 @@ fn run(args: &Args) -> Result<Report> {
         .filter_map(|&p| {
             let name = pace_name(p);
             let of = |t| runs.iter().find(|r| r.transport == t && r.pace == name);
-            let (i, u) = (of(Transport::Iceoryx2)?, of(Transport::Uds)?);
-            let (i, u) = (&i.round_trip_ns, &u.round_trip_ns);
+            let i = &of(Transport::Iceoryx2)?.round_trip_ns;
+            let over = |t, f: fn(&Distribution) -> u64| {
+                of(t).and_then(|r| ratio(f(&r.round_trip_ns), f(i)))
+            };
+            let (u, x) = (Transport::Uds, Transport::Futex);
             Some(RatioReport {
                 pace: name,
-                uds_over_iceoryx2_p50: ratio(u.p50_ns, i.p50_ns),
-                uds_over_iceoryx2_p99: ratio(u.p99_ns, i.p99_ns),
-                uds_over_iceoryx2_max: ratio(u.max_ns, i.max_ns),
+                uds_over_iceoryx2_p50: over(u, |d| d.p50_ns),
+                uds_over_iceoryx2_p99: over(u, |d| d.p99_ns),
+                uds_over_iceoryx2_max: over(u, |d| d.max_ns),
+                futex_over_iceoryx2_p50: over(x, |d| d.p50_ns),
+                futex_over_iceoryx2_p99: over(x, |d| d.p99_ns),
+                futex_over_iceoryx2_max: over(x, |d| d.max_ns),
             })
         })
         .collect();
@@ -436,6 +477,15 @@ fn text(r: &Report) -> String {
             f(q.uds_over_iceoryx2_p99),
             f(q.uds_over_iceoryx2_max)
         ));
+        if q.futex_over_iceoryx2_p50.is_some() {
+            out.push_str(&format!(
+                "\nfutex / iceoryx2 ({}): p50 {}, p99 {}, max {}",
+                q.pace,
+                f(q.futex_over_iceoryx2_p50),
+                f(q.futex_over_iceoryx2_p99),
+                f(q.futex_over_iceoryx2_max)
+            ));
+        }
     }
     out.push('\n');
     for w in &r.warnings {

@@ -1,12 +1,12 @@
-//! `transport-bench` end to end: short runs over both transports and both
-//! paces must answer every exchange and report ordered distributions and
-//! the UDS / iceoryx2 ratios.
+//! `transport-bench` end to end: short runs over the three transports and
+//! both paces must answer every exchange and report ordered distributions
+//! and the UDS / iceoryx2 and futex / iceoryx2 ratios.
 
 use serde_json::Value;
 use std::process::Command;
 
 #[test]
-fn both_transports_answer_every_exchange_and_report_their_ratio() {
+fn every_transport_answers_every_exchange_and_reports_its_ratio() {
     let out = Command::new(env!("CARGO_BIN_EXE_transport-bench"))
         .args(["--duration-s", "0.5", "--json"])
         .output()
@@ -16,7 +16,7 @@ fn both_transports_answer_every_exchange_and_report_their_ratio() {
     let r: Value = serde_json::from_slice(&out.stdout).expect("one JSON document");
     assert_eq!(r["schema"], "transport-bench/1", "schema tag");
     let runs = r["runs"].as_array().expect("runs");
-    assert_eq!(runs.len(), 4, "2 transports × 2 paces: {runs:?}");
+    assert_eq!(runs.len(), 6, "3 transports × 2 paces: {runs:?}");
     for run in runs {
         let name = format!("{} {}", run["transport"], run["pace"]);
         let d = &run["round_trip_ns"];
@@ -47,6 +47,9 @@ fn both_transports_answer_every_exchange_and_report_their_ratio() {
             "uds_over_iceoryx2_p50",
             "uds_over_iceoryx2_p99",
             "uds_over_iceoryx2_max",
+            "futex_over_iceoryx2_p50",
+            "futex_over_iceoryx2_p99",
+            "futex_over_iceoryx2_max",
         ] {
             assert!(q[k].as_f64().is_some_and(|x| x > 0.0), "{k} in {q}");
         }

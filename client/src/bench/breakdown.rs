@@ -71,7 +71,7 @@ impl DaemonStages {
 /// The decomposition of one mode, as the JSON report carries it.
 #[derive(Debug, Clone, Serialize)]
 pub struct LatencyBreakdown {
-    /// `clock`, `locked` or `locked-spin` (from telemetry `timing_mode`).
+    /// `clock`, `locked`, `locked-hybrid` or `locked-spin` (from telemetry `timing_mode`).
     pub timing: String,
     /// When viper-sim applied commands (`arrival`, `tick`, `latch:US`).
     pub apply: Option<String>,

@@ -5,7 +5,11 @@
 //! The plant publishes its joint and camera samples, then notifies
 //! `sample_event`. The loop waits on that event's socket with `ppoll` until
 //! its deadline (nothing allocates: no WaitSet, one `pollfd` on the stack),
-//! or, with [`SampleWait::Spin`], busy-polls the joint subscriber. Then:
+//! or, with [`SampleWait::Spin`], busy-polls the joint subscriber, or, with
+//! [`SampleWait::Hybrid`], waits on the event until shortly before the next
+//! sample is due and busy-polls only across that instant (a wake-up from the
+//! event costs tens of µs on a VM; a short spin costs a few % of a core).
+//! Then:
 //!
 //! - a joint sample newer than the last one answered (by stamp, so a
 //!   restarted plant whose seqs begin again at 1 is followed at once) starts
@@ -57,21 +61,43 @@ pub enum SampleWait {
     Event,
     /// Busy-poll the joint subscriber (burns a core; for an isolated CPU).
     Spin,
+    /// Wait on the event, but busy-poll from `window_ns` before the instant
+    /// the next sample is due (a period after the last one) until
+    /// `window_ns` after it; back to the event when the sample is later.
+    Hybrid { window_ns: u64 },
+}
+
+/// Spin window of `hybrid` without `:US`, ns: about twice the event
+/// wake-up of the 2-core VM measured in BENCHMARKS.md.
+pub const DEFAULT_HYBRID_WINDOW_NS: u64 = 50_000;
+
+impl SampleWait {
+    /// Parses `event`, `spin`, `hybrid` or `hybrid:US` (US ≥ 1).
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "event" => Some(Self::Event),
+            "spin" => Some(Self::Spin),
+            "hybrid" => Some(Self::Hybrid {
+                window_ns: DEFAULT_HYBRID_WINDOW_NS,
+            }),
+            _ => {
+                let us: u64 = s.strip_prefix("hybrid:")?.parse().ok()?;
+                let window_ns = us.checked_mul(1000).filter(|&ns| ns > 0)?;
+                Some(Self::Hybrid { window_ns })
+            }
+        }
+    }
 }
 
 impl Timing {
     /// The names `--timing` accepts.
     pub const NAMES: [&'static str; 2] = ["clock", "locked"];
     /// The names `--sample-wait` accepts.
-    pub const WAITS: [&'static str; 2] = ["event", "spin"];
+    pub const WAITS: [&'static str; 3] = ["event", "spin", "hybrid[:US]"];
 
     /// Parses `--timing` and `--sample-wait` (the wait matters only when locked).
     pub fn parse(timing: &str, wait: &str) -> Option<Self> {
-        let wait = match wait {
-            "event" => SampleWait::Event,
-            "spin" => SampleWait::Spin,
-            _ => return None,
-        };
+        let wait = SampleWait::parse(wait)?;
         match timing {
             "clock" => Some(Self::Clock),
             "locked" => Some(Self::Locked(wait)),
@@ -85,6 +111,7 @@ impl Timing {
             Self::Clock => timing_mode::CLOCK,
             Self::Locked(SampleWait::Event) => timing_mode::LOCKED,
             Self::Locked(SampleWait::Spin) => timing_mode::LOCKED_SPIN,
+            Self::Locked(SampleWait::Hybrid { .. }) => timing_mode::LOCKED_HYBRID,
         }
     }
 }
@@ -199,6 +226,35 @@ fn pair_complete(st: &TickState) -> bool {
     }
 }
 
+/// What the wait does now: block on the event until an instant, or poll.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Step {
+    /// `ppoll` the event until this instant (the deadline or a spin window's start).
+    Block(u64),
+    /// Poll the subscribers once, without sleeping.
+    Poll,
+}
+
+/// The wait step of `wait` at `now_ns`. `expected_ns` is the instant the
+/// next sample is due (none before the first sample or after a fallback).
+fn step(wait: SampleWait, now_ns: u64, expected_ns: Option<u64>, deadline_ns: u64) -> Step {
+    match (wait, expected_ns) {
+        (SampleWait::Event, _) | (SampleWait::Hybrid { .. }, None) => Step::Block(deadline_ns),
+        (SampleWait::Spin, _) => Step::Poll,
+        (SampleWait::Hybrid { window_ns }, Some(due)) => {
+            let from = due.saturating_sub(window_ns);
+            let until = due.saturating_add(window_ns).min(deadline_ns);
+            if now_ns < from {
+                Step::Block(from)
+            } else if now_ns < until {
+                Step::Poll
+            } else {
+                Step::Block(deadline_ns)
+            }
+        }
+    }
+}
+
 /// Waits for the next tick: a new sample, or `deadline_ns`. Returns the
 /// cause and the time the samples were read.
 fn wait_for_tick(
@@ -207,24 +263,27 @@ fn wait_for_tick(
     ports: &Ports,
     st: &mut TickState,
     answered_stamp_ns: u64,
+    expected_ns: Option<u64>,
     deadline_ns: u64,
 ) -> (Cause, u64) {
     loop {
-        if wait == SampleWait::Event {
-            events.wait_sample_event(deadline_ns);
+        let s = step(wait, now_ns(), expected_ns, deadline_ns);
+        if let Step::Block(until) = s {
+            events.wait_sample_event(until);
         }
         let read = drain_samples(ports, st);
         if let Some(stamp) = is_new(st.latest.joint.as_ref(), answered_stamp_ns) {
             // The event follows both samples of an instant; polling may see
             // the joint sample alone: wait for its camera sample, up to the
             // deadline.
-            if wait == SampleWait::Event || pair_complete(st) || read >= deadline_ns {
+            let woken = s == Step::Block(deadline_ns);
+            if woken || pair_complete(st) || read >= deadline_ns {
                 return (Cause::Sample(stamp), read);
             }
         } else if read >= deadline_ns {
             return (Cause::Deadline, read);
         }
-        if wait == SampleWait::Spin {
+        if s == Step::Poll {
             core::hint::spin_loop();
         }
     }
@@ -245,8 +304,18 @@ pub(super) fn run_locked(
     ctl.timing.mode = mode;
     let mut deadline = now_ns() + period;
     let mut answered_stamp = 0;
+    // When the next sample is due: a period after the last one answered.
+    let mut expected = None;
     while !stop.load(Ordering::Relaxed) {
-        let (cause, read) = wait_for_tick(lock.wait, events, ports, st, answered_stamp, deadline);
+        let (cause, read) = wait_for_tick(
+            lock.wait,
+            events,
+            ports,
+            st,
+            answered_stamp,
+            expected,
+            deadline,
+        );
         let wake = read;
         let t0 = now_ns();
         ctl.step(wake, st.latest.joint.as_ref(), st.latest.sensor.as_ref());
@@ -258,10 +327,12 @@ pub(super) fn run_locked(
         let (trigger, next) = match cause {
             Cause::Sample(stamp) => {
                 answered_stamp = stamp;
+                expected = Some(stamp + period);
                 ctl.timing.sample_ticks += 1;
                 (stamp, stamp + period + lock.slack_ns)
             }
             Cause::Deadline => {
+                expected = None;
                 ctl.timing.deadline_ticks += 1;
                 (deadline, deadline + period)
             }
@@ -340,12 +411,79 @@ mod tests {
             Timing::parse("locked", "spin"),
             Some(Timing::Locked(SampleWait::Spin))
         );
+        assert_eq!(
+            Timing::parse("locked", "hybrid"),
+            Some(Timing::Locked(SampleWait::Hybrid {
+                window_ns: DEFAULT_HYBRID_WINDOW_NS
+            }))
+        );
+        assert_eq!(
+            Timing::parse("locked", "hybrid:30"),
+            Some(Timing::Locked(SampleWait::Hybrid { window_ns: 30_000 })),
+            "a window in µs"
+        );
         assert_eq!(Timing::parse("pll", "event"), None, "unknown timing");
         assert_eq!(Timing::parse("locked", "futex"), None, "unknown wait");
+        for bad in [
+            "hybrid:0",
+            "hybrid:-5",
+            "hybrid:",
+            "hybrid:1e3",
+            "hybrid:99999999999999999",
+        ] {
+            assert_eq!(Timing::parse("locked", bad), None, "{bad} refused");
+        }
         assert_eq!(
             Timing::Locked(SampleWait::Spin).code(),
             timing_mode::LOCKED_SPIN,
             "spin has its own code"
+        );
+    }
+
+    #[test]
+    fn hybrid_blocks_until_the_window_polls_across_the_due_instant_then_blocks_again() {
+        let h = SampleWait::Hybrid { window_ns: 50 };
+        let (due, deadline) = (1_000, 1_500);
+        assert_eq!(
+            step(h, 0, Some(due), deadline),
+            Step::Block(950),
+            "before the window"
+        );
+        assert_eq!(
+            step(h, 950, Some(due), deadline),
+            Step::Poll,
+            "window opens"
+        );
+        assert_eq!(
+            step(h, 1_049, Some(due), deadline),
+            Step::Poll,
+            "window still open"
+        );
+        assert_eq!(
+            step(h, 1_050, Some(due), deadline),
+            Step::Block(deadline),
+            "a late sample is waited for on the event"
+        );
+        assert_eq!(
+            step(h, 0, None, deadline),
+            Step::Block(deadline),
+            "nothing due (first sample, after a fallback): the event alone"
+        );
+        assert_eq!(step(h, 1_020, Some(1_480), 1_500), Step::Block(1_430));
+        assert_eq!(
+            step(h, 1_499, Some(1_480), 1_500),
+            Step::Poll,
+            "the window ends at the deadline at the latest"
+        );
+        assert_eq!(
+            step(SampleWait::Event, 990, Some(due), deadline),
+            Step::Block(deadline),
+            "event mode never polls"
+        );
+        assert_eq!(
+            step(SampleWait::Spin, 0, None, deadline),
+            Step::Poll,
+            "spin always polls"
         );
     }
 
