@@ -1,7 +1,8 @@
 """Prints, as JSON, the flange pose fMe (panda_link8 in panda_link0) and the
 camera pose fMc (vision convention) that the MuJoCo model gives at N
-configurations drawn uniformly within the joint limits (fixed seed), for
-the test comparing them with servod's URDF chain.
+configurations drawn uniformly within the joint limits (fixed seed), with
+the model's joint names, limits and speed limits, for the test comparing
+them with servod's URDF chain (tests/tests/mujoco_model.rs).
 
     python plants/mujoco/flange_poses.py [N]
 """
@@ -44,7 +45,16 @@ def main():
         f_m_e = f_m_w @ pose_of(data.xmat[flange], data.xpos[flange])
         f_m_c = f_m_w @ pose_of(data.cam_xmat[cam], data.cam_xpos[cam]) @ scene.C_M_J
         out.append({"q": q.tolist(), "f_m_e": f_m_e.tolist(), "f_m_c": f_m_c.tolist()})
-    json.dump({"e_t_c_m": scene.E_T_C_M, "e_thetau_c_rad": scene.E_THETAU_C_RAD, "poses": out}, sys.stdout)
+    joints = {
+        "names": [model.joint(i).name for i in range(model.njnt)],
+        "q_min": model.jnt_range[:, 0].tolist(),
+        "q_max": model.jnt_range[:, 1].tolist(),
+        "dq_max": model.numeric("dq_max").data.tolist(),
+    }
+    json.dump(
+        {"e_t_c_m": scene.E_T_C_M, "e_thetau_c_rad": scene.E_THETAU_C_RAD, "joints": joints, "poses": out},
+        sys.stdout,
+    )
 
 
 if __name__ == "__main__":

@@ -14,10 +14,13 @@ physics, and publishes the joint state and the camera's view of the target
 With `--lockstep` it publishes sample k, waits for the command computed
 from it (republishing every 5 ms), then steps exactly one period: runs are
 reproducible whatever the machine load, as with `viper-sim --lockstep`.
-`--stats-out FILE` writes the cycle jitter and command latency on exit.
+`--stats` prints, on exit, the plant's cycle period, overrun (lateness
+after the deadline) and work time and the command latency (p50 … max);
+`--stats-out FILE` writes them with the run's other figures as JSON.
 """
 
 import argparse
+import gc
 import json
 import math
 import pathlib
@@ -65,6 +68,7 @@ class Panda:
         self.teleport(np.array(scene.Q0_RAD))
         self.scene = scene.Scene(self.f_m_c())
         self.sim_time_ns = 0
+        self.last_reference = np.zeros(self.n)
 
     def teleport(self, q):
         self.data.qpos[: self.n] = q
@@ -82,6 +86,7 @@ class Panda:
     def step(self, dq_cmd, dt: float):
         q = self.data.qpos[: self.n].copy()
         ref = self.servo.reference(dq_cmd, q)
+        self.last_reference = ref
         for _ in range(self.substeps):
             self.data.ctrl[:] = self.servo.torque(self.data, ref, self.model.opt.timestep)
             mujoco.mj_step(self.model, self.data)
@@ -103,40 +108,105 @@ class Panda:
         return js, s
 
 
-class Stats:
-    """Cycle wake-up lateness and command latency (arrival − joint_stamp_ns), ns."""
+class Histogram:
+    """Durations (ns) in 1 µs bins up to 200 ms, the rest in one overflow
+    bin: bounded memory however long the run, an exact count and max."""
+
+    BIN_NS = 1_000
+    BINS = 200_000
 
     def __init__(self):
-        self.wake_late = []
-        self.latency = []
-        self.missed = 0
+        self.bins = np.zeros(self.BINS + 1, dtype=np.int64)
+        self.count = 0
+        self.total_ns = 0
+        self.max_ns = 0
 
-    def summary(self, values):
-        if not values:
+    def add(self, ns: int) -> None:
+        self.bins[min(ns // self.BIN_NS, self.BINS)] += 1
+        self.count += 1
+        self.total_ns += ns
+        if ns > self.max_ns:
+            self.max_ns = ns
+
+    def quantile_ns(self, p: float) -> int:
+        """Upper edge of the bin holding the p-quantile (the max beyond the bins)."""
+        rank = max(1, math.ceil(p * self.count))
+        i = int(np.searchsorted(np.cumsum(self.bins), rank))
+        return self.max_ns if i >= self.BINS else min(self.max_ns, (i + 1) * self.BIN_NS)
+
+    def summary(self) -> dict:
+        if self.count == 0:
             return {"count": 0}
-        v = np.sort(np.asarray(values, dtype=float))
-        pick = lambda p: float(v[min(len(v) - 1, int(p * len(v)))])  # noqa: E731
-        return {
-            "count": len(v),
-            "mean_ns": float(v.mean()),
-            "p50_ns": pick(0.5),
-            "p90_ns": pick(0.9),
-            "p99_ns": pick(0.99),
-            "p999_ns": pick(0.999),
-            "max_ns": float(v[-1]),
-        }
+        out = {"count": self.count, "mean_ns": self.total_ns / self.count}
+        for name, p in QUANTILES:
+            out[f"{name}_ns"] = self.quantile_ns(p)
+        out["max_ns"] = self.max_ns
+        return out
 
-    def report(self, drv: Driver) -> dict:
+
+QUANTILES = (("p50", 0.5), ("p90", 0.9), ("p99", 0.99), ("p999", 0.999))
+
+
+class Stats:
+    """The plant's own timing, all on CLOCK_MONOTONIC (`time.monotonic_ns`,
+    the clock of the wire's stamps): the cycle period (start to start), the
+    overrun (how late a cycle starts after its deadline), the work (Python
+    and MuJoCo time of one cycle), the command latency (arrival of a new
+    command − the `joint_stamp_ns` it answers), and the velocity servo's
+    tracking (measured − reference joint velocity after each step)."""
+
+    def __init__(self, period_ns: int):
+        self.period_ns = period_ns
+        self.period = Histogram()
+        self.overrun = Histogram()
+        self.work = Histogram()
+        self.latency = Histogram()
+        self.missed = 0
+        self.cycles = 0
+        self.tracking_max_rad_s = 0.0
+        self.reference_max_rad_s = 0.0
+
+    def track(self, reference, measured) -> None:
+        self.reference_max_rad_s = max(self.reference_max_rad_s, float(np.max(np.abs(reference))))
+        self.tracking_max_rad_s = max(self.tracking_max_rad_s, float(np.max(np.abs(measured - reference))))
+
+    def report(self, drv: Driver, panda: "Panda") -> dict:
         return {
-            "format": "mujoco-plant-run/1",
-            "wake_late_ns": self.summary(self.wake_late),
-            "command_latency_ns": self.summary(self.latency),
+            "format": "mujoco-plant-run/2",
+            "period_ns": self.period_ns,
+            "cycles": self.cycles,
+            "sim_time_ns": panda.sim_time_ns,
+            "cycle_period_ns": self.period.summary(),
+            "overrun_ns": self.overrun.summary(),
+            "work_ns": self.work.summary(),
+            "command_latency_ns": self.latency.summary(),
             "missed_cycles": self.missed,
+            "velocity_tracking": {
+                "reference_max_rad_s": self.reference_max_rad_s,
+                "error_max_rad_s": self.tracking_max_rad_s,
+            },
             "commands_applied": drv.commands_applied,
             "commands_refused": drv.commands_refused,
             "last_refusal": drv.last_refusal,
             "watchdog_trips": drv.watchdog.trips,
+            "q_rad": panda.data.qpos[: panda.n].tolist(),
         }
+
+    def table(self) -> str:
+        """The report for a terminal, µs."""
+        rows = [("cycle period", self.period), ("overrun", self.overrun), ("work", self.work)]
+        rows.append(("command latency", self.latency))
+        head = f"{'µs':<16}" + "".join(f"{n:>9}" for n, _ in QUANTILES) + f"{'max':>9}{'count':>9}"
+        lines = [
+            f"mujoco-plant: {self.cycles} cycles of {self.period_ns / 1e6:g} ms, {self.missed} missed",
+            head,
+        ]
+        for name, h in rows:
+            if h.count == 0:
+                continue
+            vals = [h.quantile_ns(p) for _, p in QUANTILES] + [h.max_ns]
+            lines.append(f"{name:<16}" + "".join(f"{v / 1e3:>9.0f}" for v in vals) + f"{h.count:>9}")
+        return "\n".join(lines)
 
 
 class NanWindow:
@@ -153,31 +223,52 @@ class NanWindow:
 
 
 def run_realtime(panda: Panda, drv: Driver, period_ns: int, stop, end_ns, stats: Stats, nan: NanWindow):
-    next_ns = transport.now_ns()
+    """Cycles on absolute deadlines (a late cycle never pushes the next one
+    back; deadlines already missed are skipped and counted)."""
+    clock = transport.now_ns
+    next_ns = clock()
+    prev_start = None
     last_cmd_seq = 0
-    while not stop() and (end_ns is None or transport.now_ns() < end_ns):
-        now = transport.now_ns()
-        stats.wake_late.append(max(0, now - next_ns))
-        dq = drv.command_dq(now)
-        if drv._latest is not None and drv._latest.seq != last_cmd_seq:
-            last_cmd_seq = drv._latest.seq
-            if drv._latest.joint_stamp_ns:
-                stats.latency.append(now - drv._latest.joint_stamp_ns)
-        panda.step(dq, period_ns * 1e-9)
-        js, s = panda.samples(drv, transport.now_ns())
-        nan.apply(js, js.stamp_ns)
-        drv.publish(js, s)
-        drv.serve_requests(panda.teleport, lambda: panda.samples(drv, transport.now_ns())[0])
+    while not stop() and (end_ns is None or clock() < end_ns):
+        start = clock()
+        stats.overrun.add(max(0, start - next_ns))
+        if prev_start is not None:
+            stats.period.add(start - prev_start)
+        prev_start = start
+        dq = drv.command_dq(start)
+        cmd = drv.latest
+        if cmd is not None and cmd.seq != last_cmd_seq:
+            last_cmd_seq = cmd.seq
+            if cmd.joint_stamp_ns:
+                stats.latency.add(start - cmd.joint_stamp_ns)
+        cycle(panda, drv, dq, period_ns, stats, nan)
+        drv.serve_requests(panda.teleport, lambda: panda.samples(drv, clock())[0])
+        stats.work.add(clock() - start)
         next_ns += period_ns
-        now = transport.now_ns()
-        if now > next_ns:
-            skipped = (now - next_ns) // period_ns
+        now = clock()
+        skipped = max(0, now - next_ns) // period_ns
+        if skipped:
+            # Whole periods gone by: those cycles are lost, the next one runs late.
             stats.missed += int(skipped)
             next_ns += skipped * period_ns
         time.sleep(max(0.0, (next_ns - now) * 1e-9))
 
 
+def cycle(panda: Panda, drv: Driver, dq, period_ns: int, stats: Stats, nan=None):
+    """Steps one period at `dq` and publishes the samples of the new instant;
+    returns (seq, joint state, sensor sample)."""
+    panda.step(dq, period_ns * 1e-9)
+    stats.track(panda.last_reference, panda.data.qvel[: panda.n])
+    stats.cycles += 1
+    js, s = panda.samples(drv, transport.now_ns())
+    if nan is not None:
+        nan.apply(js, js.stamp_ns)
+    return drv.publish(js, s), js, s
+
+
 def run_lockstep(panda: Panda, drv: Driver, period_ns: int, stop, end_sim_ns, stats: Stats):
+    """Publishes sample k, waits for the command of `joint_seq == k`
+    (republishing sample k every 5 ms), then steps exactly one period."""
     drv.flags |= int(wire.PlantFlag.LOCKSTEP)
     js, s = panda.samples(drv, transport.now_ns())
     seq = drv.publish(js, s)
@@ -191,18 +282,17 @@ def run_lockstep(panda: Panda, drv: Driver, period_ns: int, stop, end_sim_ns, st
                 sent_ns = transport.now_ns()
             elif transport.now_ns() - sent_ns > REPUBLISH_NS:
                 js.stamp_ns = s.stamp_ns = transport.now_ns()
-                drv._joint_pub.send_copy(js)
-                drv._sensor_pub.send_copy(s)
-                drv._notifier.notify()
+                drv.republish(js, s)
                 sent_ns = transport.now_ns()
             drv.wait_command_event(0.0005)
             continue
-        stats.latency.append(transport.now_ns() - cmd.joint_stamp_ns)
-        dq = np.zeros(panda.n) if drv.state != wire.PlantState.VELOCITY_CONTROL else np.array(cmd.dq[: panda.n])
-        panda.step(dq, period_ns * 1e-9)
-        js, s = panda.samples(drv, transport.now_ns())
-        seq = drv.publish(js, s)
+        start = transport.now_ns()
+        stats.latency.add(start - cmd.joint_stamp_ns)
+        moving = drv.state == wire.PlantState.VELOCITY_CONTROL
+        dq = np.array(cmd.dq[: panda.n]) if moving else np.zeros(panda.n)
+        seq, js, s = cycle(panda, drv, dq, period_ns, stats)
         sent_ns = transport.now_ns()
+        stats.work.add(sent_ns - start)
 
 
 def main(argv=None):
@@ -215,7 +305,13 @@ def main(argv=None):
     ap.add_argument("--robot-code", default="urdf", help="RobotCode carried in JointState")
     ap.add_argument("--publish-nan-at", type=float, metavar="S", help="test fault: NaN joint positions from S s on")
     ap.add_argument("--publish-nan-for", type=float, default=1.0, metavar="S", help="… for this long")
-    ap.add_argument("--stats-out", help="write the run's timing figures (JSON) here on exit")
+    ap.add_argument("--stats", action="store_true", help="print the cycle timing table to stderr on exit")
+    ap.add_argument("--stats-out", metavar="FILE", help="write the run's figures (JSON) here on exit")
+    ap.add_argument(
+        "--no-gc",
+        action="store_true",
+        help="freeze and disable Python's cyclic garbage collector after set-up (no collector pauses)",
+    )
     args = ap.parse_args(argv)
     if not (args.period_ms > 0 and math.isfinite(args.period_ms)):
         raise SystemExit("--period-ms must be a positive number")
@@ -233,7 +329,11 @@ def main(argv=None):
     stopping = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stopping.append(True))
-    stats = Stats()
+    stats = Stats(period_ns)
+    if args.no_gc:
+        gc.collect()
+        gc.freeze()
+        gc.disable()
     end = None if args.duration is None else round(args.duration * 1e9)
     print(f"mujoco-plant: Panda, {panda.n} joints, namespace {args.namespace}", file=sys.stderr, flush=True)
     if args.lockstep:
@@ -248,8 +348,10 @@ def main(argv=None):
             stats,
             NanWindow(args.publish_nan_at, args.publish_nan_for),
         )
+    if args.stats:
+        print(stats.table(), file=sys.stderr, flush=True)
     if args.stats_out:
-        pathlib.Path(args.stats_out).write_text(json.dumps(stats.report(drv), indent=2) + "\n")
+        pathlib.Path(args.stats_out).write_text(json.dumps(stats.report(drv, panda), indent=2) + "\n")
 
 
 if __name__ == "__main__":

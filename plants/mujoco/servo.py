@@ -15,6 +15,8 @@ the joint already reached.
 
 import numpy as np
 
+from servod import wire
+
 #: Velocity bandwidth of the drives, rad/s (1 kHz loop: ω·dt = 0.06).
 BANDWIDTH_RAD_S = 60.0
 #: A joint this close to a limit (rad) is "at" it: no motion further out.
@@ -47,8 +49,6 @@ class VelocityServo:
 
     def reference(self, dq_cmd, q):
         """The command after saturation and joint-limit stops, with the limit flags."""
-        from servod import wire
-
         dq, saturated = saturate(dq_cmd, self.dq_max)
         dq = dq.copy()
         flags = np.zeros(self.n, dtype=np.uint8)

@@ -161,6 +161,11 @@ class Driver:
             self.commands_applied += 1
         return newest
 
+    @property
+    def latest(self) -> "wire.JointVelocityCommand | None":
+        """The newest valid command received so far (None before the first)."""
+        return self._latest
+
     def command_dq(self, now_ns: int | None = None) -> np.ndarray:
         """The velocity to apply now: the newest valid command's dq, or zero
         when the watchdog expired or the plant is not in velocity control."""
@@ -214,6 +219,15 @@ class Driver:
             self._sensor_pub.send_copy(sensor)
         self._notifier.notify()
         return self.seq
+
+    def republish(self, joint: "wire.JointState", sensor: "wire.SensorSample | None") -> None:
+        """Sends the samples of the last `publish` again, same seq (a
+        lockstep plant does so while it waits for their command), then
+        notifies `sample_event`."""
+        self._joint_pub.send_copy(joint)
+        if sensor is not None:
+            self._sensor_pub.send_copy(sensor)
+        self._notifier.notify()
 
     # -- plant_control --------------------------------------------------
 

@@ -145,16 +145,26 @@ pub fn spawn(script: &str, args: &[String]) -> crate::Proc {
 /// Runs `python -c code args…` to completion; returns stdout, panicking
 /// with stderr when it fails.
 pub fn run_code(code: &str, args: &[&str]) -> String {
+    run_to_end(&["-c", code], args)
+}
+
+/// Runs `python <script> args…` (script relative to the workspace root) to
+/// completion; returns stdout, panicking with stderr when it fails.
+pub fn run_script(script: &str, args: &[&str]) -> String {
+    let path = workspace_root().join(script);
+    run_to_end(&[path.to_str().expect("a UTF-8 workspace path")], args)
+}
+
+fn run_to_end(program: &[&str], args: &[&str]) -> String {
     let out = Command::new(venv())
-        .arg("-c")
-        .arg(code)
+        .args(program)
         .args(args)
         .current_dir(workspace_root())
         .output()
         .expect("run the test interpreter");
     assert!(
         out.status.success(),
-        "python failed ({}):\n{}",
+        "python {program:?} failed ({}):\n{}",
         out.status,
         String::from_utf8_lossy(&out.stderr)
     );

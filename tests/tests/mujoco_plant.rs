@@ -6,7 +6,7 @@
 
 use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
-use tests::{now_ns, python, watch_commands, Rig};
+use tests::{now_ns, python, temp_file, watch_commands, watch_telemetry, Rig};
 
 const PLANT: &str = "plants/mujoco/plant.py";
 
@@ -49,35 +49,83 @@ fn plant_stderr(rig: &mut Rig) -> String {
     rig.plant.as_mut().map(|p| p.stderr()).unwrap_or_default()
 }
 
+/// Simulated seconds of the lockstep run: classic IBVS brings the Panda
+/// below 0.5 px in about 3 s of simulated time from the plant's start pose.
+const SIM_S: f64 = 5.0;
+/// Final image error the run must reach, px.
+const CONVERGED_PX: f64 = 0.5;
+
 #[test]
-#[ignore = "needs servod --robot urdf (issue 15: joints + urdf branches)"]
 fn servod_servoes_the_mujoco_panda_to_the_target_in_lockstep() {
+    let _serial = one_at_a_time();
     let mut rig = Rig::new("mj-converge");
-    start(&mut rig, &["--lockstep"], &["--lockstep"]);
-    rig.servoctl_json(&["switch", "classic"]);
-    let s = rig.wait_status(Duration::from_secs(240), "converged below 0.5 px", |s| {
-        s["fault_bits"] == 0 && s["error_px"].as_f64().is_some_and(|e| e < 0.5)
-    });
-    let ticks = s["ticks"].as_u64().unwrap_or(0);
+    let stats = temp_file(&format!("{}.json", rig.ns), "");
+    let sim = SIM_S.to_string();
+    let stats_arg = stats.to_str().expect("utf-8 temp path");
+    start(
+        &mut rig,
+        &["--lockstep", "--duration", &sim, "--stats-out", stats_arg],
+        &["--lockstep", "--scheme", "classic"],
+    );
+    let telemetry = watch_telemetry(&rig.ns);
+    let exit = rig
+        .plant
+        .as_mut()
+        .expect("plant")
+        .wait_exit(Duration::from_secs(180));
+    assert!(
+        exit.is_some_and(|s| s.success()),
+        "the plant ends after {SIM_S} s of simulated time: {}",
+        plant_stderr(&mut rig)
+    );
+    std::thread::sleep(Duration::from_millis(200));
+    let seen = telemetry.snapshot();
+    let first = seen
+        .iter()
+        .map(|t| t.value.error_px)
+        .find(|e| e.is_finite())
+        .expect("servod published an image error");
+    let last = telemetry.latest().expect("servod published telemetry");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).expect("the plant wrote its report"))
+            .expect("the plant's report is JSON");
     eprintln!(
-        "mujoco-panda: converged to {:.3} px after {ticks} ticks ({:.2} s simulated)",
-        s["error_px"].as_f64().unwrap_or(f64::NAN),
-        ticks as f64 * 1e-3
+        "mujoco-panda: {first:.1} px → {:.3} px in {SIM_S} s simulated; plant report {report}",
+        last.error_px
+    );
+    assert!(first > 20.0, "the start is away from the goal: {first} px");
+    assert_eq!(last.fault, 0, "no fault at the end: {last:?}");
+    assert!(
+        last.error_px.is_finite() && last.error_px < CONVERGED_PX,
+        "classic IBVS on the MuJoCo Panda converges below {CONVERGED_PX} px: final error {} px",
+        last.error_px
+    );
+    let cycles = report["cycles"].as_u64().unwrap_or(0);
+    assert_eq!(
+        cycles,
+        (SIM_S * 1e3).round() as u64,
+        "one MuJoCo period per servod command, {SIM_S} s of them: {report}"
+    );
+    assert_eq!(
+        report["commands_applied"].as_u64(),
+        Some(cycles),
+        "every period applied the command answering its sample: {report}"
+    );
+    let tracking = &report["velocity_tracking"];
+    let reference = tracking["reference_max_rad_s"].as_f64().unwrap_or(0.0);
+    let error = tracking["error_max_rad_s"].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        reference > 0.05,
+        "servod commanded real joint motion: {tracking}"
     );
     assert!(
-        ticks > 100,
-        "convergence took a real servo run, not one tick: {s}"
+        error > 0.0 && error < 0.5 * reference,
+        "the joints follow the commands through MuJoCo's dynamics (a velocity servo: \
+         some lag, bounded), not by integration: {tracking}"
     );
-    if let Some(p) = rig.plant.as_mut() {
-        assert!(
-            p.child.try_wait().ok().flatten().is_none(),
-            "the plant is still running"
-        );
-    }
 }
 
 #[test]
-#[ignore = "needs servod --robot urdf (issue 15: joints + urdf branches)"]
 fn a_killed_python_plant_gets_zero_commands_within_2_ticks_of_its_samples_going_stale() {
     let _serial = one_at_a_time();
     let mut rig = Rig::new("mj-kill");
@@ -90,7 +138,6 @@ fn a_killed_python_plant_gets_zero_commands_within_2_ticks_of_its_samples_going_
 }
 
 #[test]
-#[ignore = "needs servod --robot urdf (issue 15: joints + urdf branches)"]
 fn nan_joint_positions_from_the_python_driver_are_refused_and_servoing_resumes() {
     let _serial = one_at_a_time();
     let mut rig = Rig::new("mj-nan");
