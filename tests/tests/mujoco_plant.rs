@@ -49,8 +49,9 @@ fn plant_stderr(rig: &mut Rig) -> String {
     rig.plant.as_mut().map(|p| p.stderr()).unwrap_or_default()
 }
 
-/// Simulated seconds of the lockstep run: classic IBVS brings the Panda
-/// below 0.5 px in about 3 s of simulated time from the plant's start pose.
+/// Simulated seconds of the lockstep run: classic IBVS (λ = 1.5 /s in
+/// servod-panda.toml) brings the Panda from about 105 px to below 0.5 px in
+/// about 4 s of simulated time from the plant's start pose.
 const SIM_S: f64 = 5.0;
 /// Final image error the run must reach, px.
 const CONVERGED_PX: f64 = 0.5;
