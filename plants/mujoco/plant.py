@@ -102,9 +102,8 @@ class Panda:
         )
         if self.servo.limit_hit:
             js.plant_flags |= int(wire.PlantFlag.LIMIT_HIT)
-        s = wire.SensorSample()
+        s = self.scene.observe(self.f_m_c())
         s.stamp_ns = stamp_ns
-        self.scene.observe(self.f_m_c(), s)
         return js, s
 
 

@@ -7,6 +7,7 @@ servod and ViSP (z forward, x right, y down), `o` the target. MuJoCo's own
 camera looks along its −z with y up: cMj = Rx(π).
 """
 
+import ctypes
 import math
 import pathlib
 import tomllib
@@ -106,34 +107,52 @@ def target_points() -> np.ndarray:
     return np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
 
 
+#: An `ImagePoint` as numpy sees it (x, y, u, v, z, visible; 48 bytes).
+POINT_DTYPE = np.dtype(
+    {
+        "names": ["x", "y", "u_px", "v_px", "z_m", "visible"],
+        "formats": ["<f8", "<f8", "<f8", "<f8", "<f8", "<u4"],
+        "offsets": [wire.ImagePoint.x.offset, wire.ImagePoint.y.offset, wire.ImagePoint.u_px.offset,
+                    wire.ImagePoint.v_px.offset, wire.ImagePoint.z_m.offset, wire.ImagePoint.visible.offset],
+        "itemsize": ctypes.sizeof(wire.ImagePoint),
+    }
+)
+
+
 class Scene:
     """The target fixed in the base frame, placed from cMo at the initial camera pose."""
 
     def __init__(self, f_m_c0: np.ndarray):
         self.f_m_o = f_m_c0 @ pose(C_T_O_M, C_THETAU_O_RAD)
         self.o_points = target_points()
-
-    def observe(self, f_m_c: np.ndarray, out: "wire.SensorSample") -> None:
-        """Fills camera, points, model and cMo of `out` (not seq/stamps)."""
-        c_m_o = inverse(f_m_c) @ self.f_m_o
-        cam = out.camera
+        # What never changes (intrinsics, the target's model), filled once.
+        t = wire.SensorSample()
+        cam = t.camera
         cam.px, cam.py, cam.u0, cam.v0, cam.width_px, cam.height_px = PX, PY, U0, V0, WIDTH, HEIGHT
-        out.n_points = len(self.o_points)
+        t.n_points = len(self.o_points)
         for i, o_p in enumerate(self.o_points):
-            c_p = c_m_o[:3, :3] @ o_p + c_m_o[:3, 3]
-            p = out.points[i]
-            z = float(c_p[2])
-            if z == 0.0:
-                p.x = p.y = p.u_px = p.v_px = p.z_m = 0.0
-                p.visible = 0
-            else:
-                x, y = c_p[0] / z, c_p[1] / z
-                u, v = U0 + PX * x, V0 + PY * y
-                p.x, p.y, p.u_px, p.v_px, p.z_m = float(x), float(y), float(u), float(v), z
-                p.visible = int(z > 0 and 0 <= u < WIDTH and 0 <= v < HEIGHT)
-            out.o_p_points_m[i][0], out.o_p_points_m[i][1], out.o_p_points_m[i][2] = map(float, o_p)
-        t = c_m_o[:3, 3]
-        tu = thetau(c_m_o[:3, :3])
-        for k in range(3):
-            out.c_t_o_m[k] = float(t[k])
-            out.c_thetau_o_rad[k] = float(tu[k])
+            t.o_p_points_m[i][:] = [float(v) for v in o_p]
+        self.template = t
+
+    def observe(self, f_m_c: np.ndarray) -> "wire.SensorSample":
+        """A `SensorSample` of the view from `f_m_c`: camera, points, model and
+        cMo filled (not seq/stamps). Vectorised: the cycle budget is 1 ms."""
+        out = wire.SensorSample.from_buffer_copy(self.template)
+        c_m_o = inverse(f_m_c) @ self.f_m_o
+        c_p = self.o_points @ c_m_o[:3, :3].T + c_m_o[:3, 3]
+        n = len(c_p)
+        pts = np.frombuffer(out, dtype=POINT_DTYPE, count=n, offset=wire.SensorSample.points.offset)
+        z = c_p[:, 2]
+        front = z != 0.0
+        safe_z = np.where(front, z, 1.0)
+        x, y = c_p[:, 0] / safe_z, c_p[:, 1] / safe_z
+        u, v = U0 + PX * x, V0 + PY * y
+        pts["x"] = np.where(front, x, 0.0)
+        pts["y"] = np.where(front, y, 0.0)
+        pts["u_px"] = np.where(front, u, 0.0)
+        pts["v_px"] = np.where(front, v, 0.0)
+        pts["z_m"] = np.where(front, z, 0.0)
+        pts["visible"] = front & (z > 0) & (u >= 0) & (u < WIDTH) & (v >= 0) & (v < HEIGHT)
+        out.c_t_o_m[:] = [float(k) for k in c_m_o[:3, 3]]
+        out.c_thetau_o_rad[:] = [float(k) for k in thetau(c_m_o[:3, :3])]
+        return out

@@ -93,6 +93,8 @@ class Driver:
         self.robot = robot
         self.q_min = np.asarray(q_min, dtype=float)
         self.q_max = np.asarray(q_max, dtype=float)
+        self._q_min_list = [float(v) for v in self.q_min[:n_joints]]
+        self._q_max_list = [float(v) for v in self.q_max[:n_joints]]
         self.watchdog = Watchdog(watchdog_s)
         self.state = wire.PlantState.VELOCITY_CONTROL
         self.flags = 0
@@ -197,13 +199,14 @@ class Driver:
         js.plant_state = int(self.state)
         js.plant_flags = self.flags
         js.applied_command_seq = self.applied_command_seq
-        for i in range(self.n):
-            js.q[i] = float(q[i])
-            js.dq[i] = float(dq[i])
-            js.q_min[i] = float(self.q_min[i])
-            js.q_max[i] = float(self.q_max[i])
-            if limit_flags is not None:
-                js.limit_flags[i] = int(limit_flags[i])
+        n = self.n
+        # Slice assignment: one ctypes call per array, not one per joint.
+        js.q[:n] = [float(v) for v in q[:n]]
+        js.dq[:n] = [float(v) for v in dq[:n]]
+        js.q_min[:n] = self._q_min_list
+        js.q_max[:n] = self._q_max_list
+        if limit_flags is not None:
+            js.limit_flags[:n] = [int(v) for v in limit_flags[:n]]
         return js
 
     def publish(self, joint: "wire.JointState", sensor: "wire.SensorSample | None") -> int:
