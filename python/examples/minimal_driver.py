@@ -1,20 +1,21 @@
 """A servod plant driver in 30 lines: replace the three `arm_*` / `camera_*`
-functions with your SDK's calls (here a fake arm that integrates velocity
+functions with your SDK's calls (here a fake Panda that integrates velocity
 and a camera that sees nothing). Run: python minimal_driver.py NAMESPACE"""
 import sys, time
 import numpy as np
 from servod import Driver, transport, wire
 
-N, PERIOD = 7, 0.001
-Q_MIN, Q_MAX = np.full(N, -2.8), np.full(N, 2.8)
-q = np.zeros(N)                               # fake arm state
-
+PERIOD = 0.001                                # 1 kHz; the Panda's hard limits, rad:
+Q_MIN = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+Q_MAX = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+q = (Q_MIN + Q_MAX) / 2                       # fake arm state
 def arm_read():            return q.copy()    # encoders, rad
 def arm_send(dq):          q[:] = np.clip(q + dq * PERIOD, Q_MIN, Q_MAX)
-def camera_observe(s):     s.n_points = 0     # fill s.points / s.camera here
+def camera_observe(s):                        # intrinsics (px); detections go in s.points
+    s.camera, s.n_points = wire.CameraIntrinsics(800.0, 800.0, 320.0, 240.0, 640.0, 480.0), 0
 
-drv = Driver(sys.argv[1] if len(sys.argv) > 1 else "servod", N, Q_MIN, Q_MAX,
-             robot=int(wire.RobotCode.URDF) if hasattr(wire.RobotCode, "URDF") else 0)
+drv = Driver(sys.argv[1] if len(sys.argv) > 1 else "servod", len(q), Q_MIN, Q_MAX,
+             robot=int(wire.RobotCode.URDF))  # servod --robot urdf:robots/panda/panda.urdf
 next_t = time.monotonic()
 while True:
     dq = drv.command_dq()                     # newest valid command; 0 on watchdog

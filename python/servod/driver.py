@@ -8,10 +8,13 @@ validation (another format version, NaN or infinity) are refused: counted,
 never applied.
 
     drv = Driver("servod", n_joints=7, q_min=..., q_max=...)
-    while True:
-        cmd = drv.latest_command()          # None, or a validated command
-        ...apply cmd.dq, or zero when drv.watchdog.expired()...
-        drv.publish(q, dq, sensor)          # joint state + sensor + event
+    while True:                             # every cycle (1 ms)
+        dq = drv.command_dq()               # newest valid command; 0 on watchdog
+        ...apply dq, read q...
+        drv.publish(drv.joint_state(q, dq, transport.now_ns()), sensor)
+        drv.serve_requests()                # plant_control
+
+(`python/examples/minimal_driver.py` is that loop in 30 lines.)
 """
 
 import math
@@ -104,6 +107,7 @@ class Driver:
         self.commands_refused = 0
         self.last_refusal = None
         self._latest = None
+        self._last_joint = None
         self.node = transport.node(node_name)
         buf = wire.QOS["stream_buffer"]
         self._joint_pub = (
@@ -215,6 +219,7 @@ class Driver:
         self.seq += 1
         joint.seq = self.seq
         self._joint_pub.send_copy(joint)
+        self._last_joint = joint
         if sensor is not None:
             sensor.format_version = wire.FORMAT_VERSION
             sensor.seq = self.seq
@@ -237,7 +242,9 @@ class Driver:
     def serve_requests(self, on_teleport=None, current_joint_state=None) -> int:
         """Answers pending `plant_control` requests: Status, Enable, Stop,
         EmergencyStop (held until Enable), Teleport (through `on_teleport(q)`
-        when given). Returns how many were answered."""
+        when given). Each response carries `current_joint_state()` when
+        given, else the last published joint state. Returns how many were
+        answered."""
         if self._server is None:
             return 0
         n = 0
@@ -255,6 +262,8 @@ class Driver:
             transport.set_text(resp.message, message)
             if current_joint_state is not None:
                 resp.joint_state = current_joint_state()
+            elif self._last_joint is not None:
+                resp.joint_state = self._last_joint
             active.send_copy(resp)
             active.delete()
 

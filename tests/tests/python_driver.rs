@@ -3,7 +3,9 @@
 //! fixed target) is served by the real servod through iceoryx2: servoing
 //! commands answer its samples; killed, it gets zero commands within 2 ticks
 //! of its samples going stale; NaN it publishes is refused (zero velocity,
-//! named fault, counted) and servoing resumes.
+//! named fault, counted) and servoing resumes. The README's 30-line
+//! example driver (`python/examples/minimal_driver.py`) is served as the
+//! URDF Panda and answers `plant_control`.
 
 use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
@@ -51,4 +53,70 @@ fn nan_from_a_python_driver_is_refused_with_zero_velocity_and_servoing_resumes()
     python::wait_servoing(&cmds, "servoing the Python plant");
     let late = python::check_nan_refused_and_resumed(&rig, &cmds, since);
     eprintln!("fault-matrix | python driver NaN q → non-finite-input | {late} ticks late");
+}
+
+/// The README's 30-line driver, as shipped: a fake Panda with no camera.
+const MINIMAL: &str = "python/examples/minimal_driver.py";
+
+#[test]
+fn the_30_line_example_driver_is_served_by_servod_as_the_urdf_panda_and_answers_plant_control() {
+    use shm_types::{fault, PlantRequest, PlantRequestCode};
+    let root = python::workspace_root();
+    let text = std::fs::read_to_string(root.join(MINIMAL)).expect("the example driver");
+    assert!(
+        text.lines().count() <= 30,
+        "the example driver is 30 lines or fewer"
+    );
+    let readme = std::fs::read_to_string(root.join("README.md")).expect("README.md");
+    assert!(
+        readme.contains(&text),
+        "README.md shows {MINIMAL} verbatim (copy it into \"Drive your own robot\")"
+    );
+    let _serial = one_at_a_time();
+    let mut rig = Rig::new("py-minimal");
+    rig.plant = Some(python::spawn(MINIMAL, std::slice::from_ref(&rig.ns)));
+    let urdf = root.join("robots/panda/panda.urdf");
+    let spec = format!("urdf:{}", urdf.display());
+    rig.start_daemon(&[
+        "--robot",
+        &spec,
+        "--base",
+        "panda_link0",
+        "--tip",
+        "panda_link8",
+        "--scheme",
+        "classic",
+    ]);
+    rig.wait_ready(Duration::from_secs(30));
+    let cmds = watch_commands(&rig.ns);
+    // Its samples pass every check but the camera's: it sees no point.
+    let answered = cmds.wait_for(
+        now_ns(),
+        Duration::from_secs(20),
+        "a command answering the driver's samples",
+        |c| c.joint_seq > 0 && c.fault == fault::NOT_ENOUGH_POINTS,
+    );
+    assert_eq!(
+        tests::max_abs(&answered.dq),
+        0.0,
+        "no visible point: zero velocity"
+    );
+    let s = rig.servoctl_json(&["status"]);
+    assert_eq!(
+        s["rejected_samples"].as_u64(),
+        Some(0),
+        "servod accepts the driver's samples (version, limits, model): {s}"
+    );
+    let req = PlantRequest {
+        code: PlantRequestCode::Status.code(),
+        id: 7,
+        ..Default::default()
+    };
+    let r = tests::plant_request(&rig.ns, req);
+    assert_eq!(r.code, 0, "Status is answered (Ok): {}", r.message);
+    assert_eq!(r.id, 7, "the response names its request");
+    assert_eq!(
+        r.joint_state.n_joints, 7,
+        "the response carries the driver's 7-joint state"
+    );
 }
