@@ -205,6 +205,35 @@ impl Rig {
     }
 }
 
+impl Rig {
+    /// Waits (up to `timeout`) for the rig's lockstep plant to end its
+    /// simulated run with exit 0, then returns the first finite image error
+    /// servod published on `telemetry` and its last telemetry record.
+    pub fn finish_lockstep_run(
+        &mut self,
+        telemetry: &StreamWatcher<shm_types::Telemetry>,
+        timeout: Duration,
+    ) -> (f64, shm_types::Telemetry) {
+        let plant = self.plant.as_mut().expect("a plant");
+        let status = plant.wait_exit(timeout);
+        let name = plant.name.clone();
+        assert!(
+            status.is_some_and(|s| s.success()),
+            "{name} ends its simulated run within {timeout:?}: {}",
+            plant.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(200));
+        let first = telemetry
+            .snapshot()
+            .iter()
+            .map(|t| t.value.error_px)
+            .find(|e| e.is_finite())
+            .expect("servod published an image error");
+        let last = telemetry.latest().expect("servod published telemetry");
+        (first, last)
+    }
+}
+
 /// One joint sample as the test saw it.
 #[derive(Debug, Clone, Copy)]
 pub struct SeenJoint {

@@ -69,24 +69,7 @@ fn servod_servoes_the_mujoco_panda_to_the_target_in_lockstep() {
         &["--lockstep", "--scheme", "classic"],
     );
     let telemetry = watch_telemetry(&rig.ns);
-    let exit = rig
-        .plant
-        .as_mut()
-        .expect("plant")
-        .wait_exit(Duration::from_secs(180));
-    assert!(
-        exit.is_some_and(|s| s.success()),
-        "the plant ends after {SIM_S} s of simulated time: {}",
-        plant_stderr(&mut rig)
-    );
-    std::thread::sleep(Duration::from_millis(200));
-    let seen = telemetry.snapshot();
-    let first = seen
-        .iter()
-        .map(|t| t.value.error_px)
-        .find(|e| e.is_finite())
-        .expect("servod published an image error");
-    let last = telemetry.latest().expect("servod published telemetry");
+    let (first, last) = rig.finish_lockstep_run(&telemetry, Duration::from_secs(180));
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&stats).expect("the plant wrote its report"))
             .expect("the plant's report is JSON");

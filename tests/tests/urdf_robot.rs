@@ -46,24 +46,7 @@ fn servod_and_viper_sim_servo_the_urdf_panda_to_convergence_in_lockstep() {
     daemon.extend(["--lockstep", "--config", cfg]);
     rig.start_daemon(&daemon);
     let telemetry = watch_telemetry(&rig.ns);
-    let status = rig
-        .plant
-        .as_mut()
-        .expect("plant")
-        .wait_exit(Duration::from_secs(120));
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "viper-sim ends after {SIM_S} s of simulated time: {}",
-        rig.plant.as_mut().expect("plant").stderr()
-    );
-    std::thread::sleep(Duration::from_millis(200));
-    let seen = telemetry.snapshot();
-    let first = seen
-        .iter()
-        .map(|t| t.value.error_px)
-        .find(|e| e.is_finite())
-        .expect("servod published an image error");
-    let last = telemetry.latest().expect("servod published telemetry");
+    let (first, last) = rig.finish_lockstep_run(&telemetry, Duration::from_secs(120));
     assert!(first > 10.0, "the start is away from the goal: {first} px");
     assert_eq!(
         last.fault, 0,
