@@ -164,6 +164,16 @@ class Stats:
         self.cycles = 0
         self.tracking_max_rad_s = 0.0
         self.reference_max_rad_s = 0.0
+        self.gc_pause = Histogram()
+        self._gc_start = None
+
+    def on_gc(self, phase: str, info: dict) -> None:
+        """`gc.callbacks` hook: the duration of each cyclic-collector pass."""
+        if phase == "start":
+            self._gc_start = transport.now_ns()
+        elif self._gc_start is not None:
+            self.gc_pause.add(transport.now_ns() - self._gc_start)
+            self._gc_start = None
 
     def track(self, reference, measured) -> None:
         self.reference_max_rad_s = max(self.reference_max_rad_s, float(np.max(np.abs(reference))))
@@ -180,6 +190,7 @@ class Stats:
             "work_ns": self.work.summary(),
             "command_latency_ns": self.latency.summary(),
             "missed_cycles": self.missed,
+            "gc_pause_ns": self.gc_pause.summary(),
             "velocity_tracking": {
                 "reference_max_rad_s": self.reference_max_rad_s,
                 "error_max_rad_s": self.tracking_max_rad_s,
@@ -194,7 +205,7 @@ class Stats:
     def table(self) -> str:
         """The report for a terminal, µs."""
         rows = [("cycle period", self.period), ("overrun", self.overrun), ("work", self.work)]
-        rows.append(("command latency", self.latency))
+        rows += [("command latency", self.latency), ("gc pause", self.gc_pause)]
         head = f"{'µs':<16}" + "".join(f"{n:>9}" for n, _ in QUANTILES) + f"{'max':>9}{'count':>9}"
         lines = [
             f"mujoco-plant: {self.cycles} cycles of {self.period_ns / 1e6:g} ms, {self.missed} missed",
@@ -333,6 +344,8 @@ def main(argv=None):
         gc.collect()
         gc.freeze()
         gc.disable()
+    else:
+        gc.callbacks.append(stats.on_gc)
     end = None if args.duration is None else round(args.duration * 1e9)
     print(f"mujoco-plant: Panda, {panda.n} joints, namespace {args.namespace}", file=sys.stderr, flush=True)
     if args.lockstep:
