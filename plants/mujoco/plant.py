@@ -20,9 +20,11 @@ after the deadline) and work time and the command latency (p50 … max);
 """
 
 import argparse
+import ctypes
 import gc
 import json
 import math
+import os
 import pathlib
 import signal
 import sys
@@ -305,6 +307,24 @@ def run_lockstep(panda: Panda, drv: Driver, period_ns: int, stop, end_sim_ns, st
         stats.work.add(sent_ns - start)
 
 
+def realtime_setup(priority, lock_memory: bool) -> None:
+    """SCHED_FIFO and mlockall as servod's `--rt-priority` / `--lock-memory`;
+    a refusal (no CAP_SYS_NICE / CAP_IPC_LOCK) is a warning, not an error."""
+    if priority is not None:
+        if not 1 <= priority <= 99:
+            raise SystemExit("--rt-priority must be 1..=99")
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError as e:
+            print(f"mujoco-plant: warning: SCHED_FIFO {priority} refused ({e})", file=sys.stderr)
+    if lock_memory:
+        libc = ctypes.CDLL(None, use_errno=True)
+        mcl_current, mcl_future = 1, 2
+        if libc.mlockall(mcl_current | mcl_future) != 0:
+            err = os.strerror(ctypes.get_errno())
+            print(f"mujoco-plant: warning: mlockall refused ({err})", file=sys.stderr)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--namespace", default="servod")
@@ -317,6 +337,8 @@ def main(argv=None):
     ap.add_argument("--publish-nan-for", type=float, default=1.0, metavar="S", help="… for this long")
     ap.add_argument("--stats", action="store_true", help="print the cycle timing table to stderr on exit")
     ap.add_argument("--stats-out", metavar="FILE", help="write the run's figures (JSON) here on exit")
+    ap.add_argument("--rt-priority", type=int, metavar="N", help="SCHED_FIFO priority 1..=99 (refused: a warning)")
+    ap.add_argument("--lock-memory", action="store_true", help="mlockall before the loop (refused: a warning)")
     ap.add_argument(
         "--no-gc",
         action="store_true",
@@ -347,6 +369,7 @@ def main(argv=None):
     else:
         gc.callbacks.append(stats.on_gc)
     end = None if args.duration is None else round(args.duration * 1e9)
+    realtime_setup(args.rt_priority, args.lock_memory)
     print(f"mujoco-plant: Panda, {panda.n} joints, namespace {args.namespace}", file=sys.stderr, flush=True)
     if args.lockstep:
         run_lockstep(panda, drv, period_ns, lambda: bool(stopping), end, stats)
