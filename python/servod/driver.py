@@ -8,10 +8,13 @@ validation (another format version, NaN or infinity) are refused: counted,
 never applied.
 
     drv = Driver("servod", n_joints=7, q_min=..., q_max=...)
-    while True:
-        cmd = drv.latest_command()          # None, or a validated command
-        ...apply cmd.dq, or zero when drv.watchdog.expired()...
-        drv.publish(q, dq, sensor)          # joint state + sensor + event
+    while True:                             # every cycle (1 ms)
+        dq = drv.command_dq()               # newest valid command; 0 on watchdog
+        ...apply dq, read q...
+        drv.publish(drv.joint_state(q, dq, transport.now_ns()), sensor)
+        drv.serve_requests()                # plant_control
+
+(`python/examples/minimal_driver.py` is that loop in 30 lines.)
 """
 
 import math
@@ -93,6 +96,8 @@ class Driver:
         self.robot = robot
         self.q_min = np.asarray(q_min, dtype=float)
         self.q_max = np.asarray(q_max, dtype=float)
+        self._q_min_list = [float(v) for v in self.q_min[:n_joints]]
+        self._q_max_list = [float(v) for v in self.q_max[:n_joints]]
         self.watchdog = Watchdog(watchdog_s)
         self.state = wire.PlantState.VELOCITY_CONTROL
         self.flags = 0
@@ -102,6 +107,7 @@ class Driver:
         self.commands_refused = 0
         self.last_refusal = None
         self._latest = None
+        self._last_joint = None
         self.node = transport.node(node_name)
         buf = wire.QOS["stream_buffer"]
         self._joint_pub = (
@@ -161,6 +167,11 @@ class Driver:
             self.commands_applied += 1
         return newest
 
+    @property
+    def latest(self) -> "wire.JointVelocityCommand | None":
+        """The newest valid command received so far (None before the first)."""
+        return self._latest
+
     def command_dq(self, now_ns: int | None = None) -> np.ndarray:
         """The velocity to apply now: the newest valid command's dq, or zero
         when the watchdog expired or the plant is not in velocity control."""
@@ -192,13 +203,14 @@ class Driver:
         js.plant_state = int(self.state)
         js.plant_flags = self.flags
         js.applied_command_seq = self.applied_command_seq
-        for i in range(self.n):
-            js.q[i] = float(q[i])
-            js.dq[i] = float(dq[i])
-            js.q_min[i] = float(self.q_min[i])
-            js.q_max[i] = float(self.q_max[i])
-            if limit_flags is not None:
-                js.limit_flags[i] = int(limit_flags[i])
+        n = self.n
+        # Slice assignment: one ctypes call per array, not one per joint.
+        js.q[:n] = [float(v) for v in q[:n]]
+        js.dq[:n] = [float(v) for v in dq[:n]]
+        js.q_min[:n] = self._q_min_list
+        js.q_max[:n] = self._q_max_list
+        if limit_flags is not None:
+            js.limit_flags[:n] = [int(v) for v in limit_flags[:n]]
         return js
 
     def publish(self, joint: "wire.JointState", sensor: "wire.SensorSample | None") -> int:
@@ -207,6 +219,7 @@ class Driver:
         self.seq += 1
         joint.seq = self.seq
         self._joint_pub.send_copy(joint)
+        self._last_joint = joint
         if sensor is not None:
             sensor.format_version = wire.FORMAT_VERSION
             sensor.seq = self.seq
@@ -215,12 +228,23 @@ class Driver:
         self._notifier.notify()
         return self.seq
 
+    def republish(self, joint: "wire.JointState", sensor: "wire.SensorSample | None") -> None:
+        """Sends the samples of the last `publish` again, same seq (a
+        lockstep plant does so while it waits for their command), then
+        notifies `sample_event`."""
+        self._joint_pub.send_copy(joint)
+        if sensor is not None:
+            self._sensor_pub.send_copy(sensor)
+        self._notifier.notify()
+
     # -- plant_control --------------------------------------------------
 
     def serve_requests(self, on_teleport=None, current_joint_state=None) -> int:
         """Answers pending `plant_control` requests: Status, Enable, Stop,
         EmergencyStop (held until Enable), Teleport (through `on_teleport(q)`
-        when given). Returns how many were answered."""
+        when given). Each response carries `current_joint_state()` when
+        given, else the last published joint state. Returns how many were
+        answered."""
         if self._server is None:
             return 0
         n = 0
@@ -238,6 +262,8 @@ class Driver:
             transport.set_text(resp.message, message)
             if current_joint_state is not None:
                 resp.joint_state = current_joint_state()
+            elif self._last_joint is not None:
+                resp.joint_state = self._last_joint
             active.send_copy(resp)
             active.delete()
 
