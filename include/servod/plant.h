@@ -352,7 +352,7 @@ typedef struct servod_Telemetry {
    */
   double desired_px[SERVOD_MAX_POINTS][2];
   /*
-   How the loop is timed (`timing_mode`: clock, locked, locked-spin, lockstep).
+   How the loop is timed (`timing_mode`: clock, locked, locked-spin, lockstep, locked-hybrid).
    */
   uint32_t timing_mode;
   /*
