@@ -276,6 +276,29 @@ fn pace_name(p: Pace) -> &'static str {
     }
 }
 
+/// Starts the responder, waits until it attached to `i`'s endpoint (shared
+/// memory: iceoryx2, futex), measures, stops it.
+fn attach_and_run(
+    i: &mut dyn Initiator,
+    transport: Transport,
+    endpoint: &str,
+    args: &Args,
+    pace: Pace,
+) -> Result<transport_bench::Measured> {
+    let mut peer = Peer::start(transport, endpoint, args)?;
+    let start = Instant::now();
+    while !i.peer_connected() {
+        peer.check_alive()?;
+        if start.elapsed() >= CONNECT_TIMEOUT {
+            return Err(anyhow!("the {transport:?} responder did not attach"));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let m = run_initiator(i, pace, Duration::from_secs_f64(args.duration_s))?;
+    peer.finish()?;
+    Ok(m)
+}
+
 /// One run: start the responder, connect, measure, stop.
 fn measure(transport: Transport, pace: Pace, k: usize, args: &Args) -> Result<RunReport> {
     let endpoint = match transport {
@@ -291,18 +314,7 @@ fn measure(transport: Transport, pace: Pace, k: usize, args: &Args) -> Result<Ru
     let measured = match transport {
         Transport::Iceoryx2 => {
             let mut i = IoxInitiator::new(&endpoint, wait)?;
-            let mut peer = Peer::start(transport, &endpoint, args)?;
-            let start = Instant::now();
-            while !i.peer_connected() {
-                peer.check_alive()?;
-                if start.elapsed() >= CONNECT_TIMEOUT {
-                    return Err(anyhow!("the iceoryx2 responder did not attach"));
-                }
-                std::thread::sleep(Duration::from_millis(5));
-            }
-            let m = run_initiator(&mut i, pace, duration)?;
-            peer.finish()?;
-            m
+            attach_and_run(&mut i, transport, &endpoint, args, pace)?
         }
         Transport::Uds => {
             let path = std::path::PathBuf::from(&endpoint);
@@ -317,18 +329,7 @@ fn measure(transport: Transport, pace: Pace, k: usize, args: &Args) -> Result<Ru
         }
         Transport::Futex => {
             let mut i = FutexInitiator::new(&endpoint, wait)?;
-            let mut peer = Peer::start(transport, &endpoint, args)?;
-            let start = Instant::now();
-            while !i.peer_connected() {
-                peer.check_alive()?;
-                if start.elapsed() >= CONNECT_TIMEOUT {
-                    return Err(anyhow!("the futex responder did not attach"));
-                }
-                std::thread::sleep(Duration::from_millis(5));
-            }
-            let m = run_initiator(&mut i, pace, duration)?;
-            peer.finish()?;
-            m
+            attach_and_run(&mut i, transport, &endpoint, args, pace)?
         }
     };
     Ok(RunReport {
