@@ -1,8 +1,8 @@
 //! Renders what `bridge/foxglove-layout.json` shows (3D panel, Image panel,
 //! the task-error plot) from a recording's `foxglove.*` and `servod.*`
 //! messages, into a PNG: the picture in bridge/README.md, made without a
-//! GUI. It draws the messages exactly as recorded: the arm's line and
-//! joints, every frame of `/servod/tf` as RGB axes, the target's points,
+//! GUI. It draws the messages exactly as recorded: the arm's link bodies
+//! (cylinders and joint spheres), every frame of `/servod/tf` as RGB axes, the target's points,
 //! the occluder and the frustum from `/servod/scene` placed through the
 //! transforms, and `/servod/camera/annotations` on the calibration's image.
 //!
@@ -190,6 +190,21 @@ fn draw_3d(area: &Area, m: &Moment) -> Result<()> {
             } else {
                 area.draw(&PathElement::new(pts, style)).map_err(e)?;
             }
+        }
+        for c in entity["cylinders"].as_array().into_iter().flatten() {
+            // The cylinder's axis is z of its pose, `size.z` long, centred.
+            let axis = frame * isometry(&c["pose"]["position"], &c["pose"]["orientation"]);
+            let half = f(&c["size"]["z"]) / 2.0;
+            let ends = [
+                view.project(&(axis * Point3::new(0.0, 0.0, -half))),
+                view.project(&(axis * Point3::new(0.0, 0.0, half))),
+            ];
+            let width = (f(&c["size"]["x"]) * view.focal_px / 2.2).clamp(2.0, 30.0) as u32;
+            area.draw(&PathElement::new(
+                ends.to_vec(),
+                color(&c["color"]).stroke_width(width),
+            ))
+            .map_err(e)?;
         }
         for s in entity["spheres"].as_array().into_iter().flatten() {
             let c = frame * point(&s["pose"]["position"]);

@@ -9,6 +9,8 @@ Examples:
   servod-bridge                                     read-only, Zenoh peer on tcp/[::]:7447
   servod-bridge --allow-control --token-file /etc/servod/token
   servod-bridge --namespace rig2 --rate 50 --foxglove 0.0.0.0:8765
+  servod-bridge --config /etc/servod/servod.toml --foxglove 0.0.0.0:8765
+  servod-bridge --foxglove 127.0.0.1:8765 --robot urdf:panda.urdf --base panda_link0 --tip panda_link8
   servod-bridge --mode client --connect tcp/router.lan:7447
   servod-bridge --zenoh-config zenoh.json5
 
@@ -61,9 +63,26 @@ Examples:
 /// Options of the bridge.
 #[derive(Debug, Args)]
 pub struct BridgeArgs {
-    /// Namespace of the rig to bridge.
-    #[arg(long, default_value = shm_types::services::DEFAULT_NAMESPACE)]
-    pub namespace: String,
+    /// Namespace of the rig to bridge [default: the `namespace` of --config, else servod].
+    #[arg(long)]
+    pub namespace: Option<String>,
+
+    /// servod's configuration file: the 3D view draws its robot, with its camera mount.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+
+    /// The robot servod runs, as servod's --robot (viper850, …, urdf:FILE) [default: the model
+    /// each joint sample names].
+    #[arg(long, value_name = "SPEC")]
+    pub robot: Option<String>,
+
+    /// Base link of a urdf:FILE robot, as servod's --base.
+    #[arg(long, value_name = "LINK")]
+    pub base: Option<String>,
+
+    /// Tip link of a urdf:FILE robot, as servod's --tip.
+    #[arg(long, value_name = "LINK")]
+    pub tip: Option<String>,
 
     /// Telemetry rate towards Zenoh and Foxglove, samples per second of loop time.
     #[arg(long, value_name = "HZ", default_value_t = 100.0)]

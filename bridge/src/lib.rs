@@ -15,12 +15,14 @@
 //! `servod-bridge remote` is the other end: the transport helper that
 //! `servoctl --remote ENDPOINT` runs, so servoctl itself never links Zenoh.
 //!
-//! Modules: `keys` (key expressions), `access` (who may steer), `zconfig`
+//! Modules: `keys` (key expressions), `access` (who may steer), `arm` (the
+//! robot and eMc of the 3D view, from servod's configuration), `zconfig`
 //! (Zenoh configuration from a file and flags), `feed` (the iceoryx2 side),
 //! `serve` (the Zenoh side), `live` (Foxglove channels and schemas),
 //! `remote` (the servoctl helper), `cli` (command line).
 
 pub mod access;
+pub mod arm;
 pub mod cli;
 pub mod feed;
 pub mod keys;

@@ -11,14 +11,14 @@
 //! serialized for channels that have a subscriber; the log time is wall
 //! clock, the payload keeps the loop's monotonic `stamp_ns`.
 //!
-//! The 3D view draws the robot model the plant reports, with the camera
-//! mounted at the default eMc (`Viper850::e_m_c_default`, servod's default);
-//! a recording draws the eMc of its header.
+//! The 3D view draws the arm servod runs and its camera at servod's eMc,
+//! both read from servod's configuration and flags (`arm`); a recording
+//! draws the same from servod itself.
 
+use crate::arm::{ArmWatch, ViewModel};
 use crate::feed::{CountersSnapshot, Sample};
 use anyhow::{anyhow, Context, Result};
 use foxglove::{ChannelBuilder, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
-use kinematics::Viper850;
 use serde::Serialize;
 use servod_schemas::schema::{self, stamped};
 use servod_schemas::topics::{self, topic, JointStateJson, SensorJson};
@@ -102,6 +102,7 @@ fn json<T: Serialize>(v: &T) -> Option<Vec<u8>> {
 pub fn messages(
     s: &Sample,
     counters: &CountersSnapshot,
+    view: &ViewModel,
     wanted: &dyn Fn(&str) -> bool,
     wall_ns: u64,
 ) -> Vec<(&'static str, Vec<u8>)> {
@@ -133,13 +134,8 @@ pub fn messages(
     .iter()
     .any(|t| wanted(t));
     if scene_wanted {
-        let robots = scene::RobotModels::default();
-        let code = s
-            .joint
-            .map_or(shm_types::RobotCode::ViperS850.code(), |j| j.robot);
-        let e_m_c = Viper850::e_m_c_default();
-        for (topic, bytes) in
-            scene::scene_messages(robots.get(code), &e_m_c, t, s.sensor.as_ref(), wall_ns)
+        let arm = view.robots.for_sample(s.joint.as_ref()).ok();
+        for (topic, bytes) in scene::scene_messages(arm, &view.e_m_c, t, s.sensor.as_ref(), wall_ns)
         {
             if wanted(topic) {
                 out.push((topic, bytes));
@@ -157,6 +153,8 @@ pub struct Live {
     /// The server and the channels only hold weak references to it.
     _context: Arc<foxglove::Context>,
     channels: Vec<Arc<RawChannel>>,
+    view: Arc<ViewModel>,
+    arm_watch: ArmWatch,
     pub port: u16,
 }
 
@@ -178,8 +176,9 @@ pub fn parse_addr(addr: &str) -> Result<(String, u16)> {
 }
 
 impl Live {
-    /// Starts the server on `addr` ("host:port") for namespace `namespace`.
-    pub fn start(addr: &str, namespace: &str) -> Result<Self> {
+    /// Starts the server on `addr` ("host:port") for namespace `namespace`,
+    /// drawing the arm of `view`.
+    pub fn start(addr: &str, namespace: &str, view: Arc<ViewModel>) -> Result<Self> {
         let (host, port) = parse_addr(addr)?;
         let context = foxglove::Context::new();
         let mut channels = Vec::new();
@@ -211,18 +210,27 @@ impl Live {
             _server: server,
             _context: context,
             channels,
+            view,
+            arm_watch: ArmWatch::default(),
             port,
         })
     }
 
-    /// Logs one sample on every channel that has a subscriber.
+    /// Logs one sample on every channel that has a subscriber (and, once
+    /// per change, why the arm is not drawn).
     pub fn log(&self, s: &Sample, counters: &CountersSnapshot) {
+        let outcome = self.view.robots.for_sample(s.joint.as_ref()).map(|_| ());
+        match self.arm_watch.observe(outcome) {
+            Some((true, line)) => tracing::warn!("{line}"),
+            Some((false, line)) => tracing::info!("{line}"),
+            None => {}
+        }
         let subscribed = |topic: &str| {
             self.channels
                 .iter()
                 .any(|c| c.topic() == topic && c.has_sinks())
         };
-        for (topic, bytes) in messages(s, counters, &subscribed, wall_ns()) {
+        for (topic, bytes) in messages(s, counters, &self.view, &subscribed, wall_ns()) {
             if let Some(c) = self.channels.iter().find(|c| c.topic() == topic) {
                 c.log(&bytes);
             }
@@ -234,44 +242,17 @@ impl Live {
 mod tests {
     use super::*;
     use serde_json::Value;
-    use servod_schemas::rules;
-    use shm_types::{FixedText, JointState, SensorSample, Telemetry};
+    use servod_schemas::{fixture, rules};
     use std::collections::{BTreeMap, BTreeSet};
 
     fn sample() -> Sample {
-        let mut t = Telemetry {
-            tick: 42,
-            stamp_ns: 1_000_000,
-            scheme: FixedText::new("fusion"),
-            n_points: 2,
-            n_weights: 3,
-            lambda: 0.8,
-            compute_ns: 12_000,
-            error_px: f64::NAN,
-            ..Telemetry::default()
-        };
-        t.points_px[0] = [1.0, 2.0];
-        t.points_px[1] = [3.0, 4.0];
-        let joint = JointState {
-            q_min: [-2.0; shm_types::MAX_JOINTS],
-            q_max: [2.0; shm_types::MAX_JOINTS],
-            ..JointState::default()
-        };
-        let mut sensor = SensorSample {
-            n_points: 2,
-            c_t_o_m: [0.0, 0.0, 0.5],
-            ..SensorSample::default()
-        };
-        sensor.camera.px = 800.0;
-        sensor.camera.py = 800.0;
-        sensor.camera.width_px = 640.0;
-        sensor.camera.height_px = 480.0;
+        let joint = fixture::joint_state();
         Sample {
-            telemetry: t,
+            telemetry: fixture::telemetry(),
             limits: Some(crate::feed::JointLimits::from_joint_state(&joint)),
             joint: Some(joint),
-            sensor: Some(sensor),
-            received_ns: 1_250_000,
+            sensor: Some(fixture::sensor()),
+            received_ns: fixture::STAMP_NS + 250_000,
         }
     }
 
@@ -281,7 +262,8 @@ mod tests {
         for spec in &specs {
             rules::check(&spec.schema).unwrap_or_else(|e| panic!("{}: {e}", spec.topic));
         }
-        let msgs = messages(&sample(), &CountersSnapshot::default(), &|_| true, 5);
+        let view = ViewModel::default();
+        let msgs = messages(&sample(), &CountersSnapshot::default(), &view, &|_| true, 5);
         let by_topic: BTreeMap<&str, Value> = msgs
             .iter()
             .map(|(t, b)| (*t, serde_json::from_slice(b).expect("JSON")))
@@ -315,6 +297,7 @@ mod tests {
         let msgs = messages(
             &sample(),
             &CountersSnapshot::default(),
+            &ViewModel::default(),
             &|t| t == "/servod/tf",
             5,
         );

@@ -26,9 +26,17 @@ fn init_logging(default: &str) {
     session::rpc::quiet_iceoryx2_logs();
 }
 
-/// Arguments → the bridge's configuration, refusing bad values up front.
+/// Arguments → the bridge's configuration, refusing bad values up front
+/// (servod's file and robot included: a bad URDF ends the bridge here).
 fn validate(args: &BridgeArgs) -> Result<BridgeConfig> {
-    shm_types::ServiceNames::new(&args.namespace)?;
+    let servod = bridge::arm::servod_settings(
+        args.config.as_deref(),
+        args.robot.as_deref(),
+        args.base.as_deref(),
+        args.tip.as_deref(),
+    )?;
+    let namespace = args.namespace.clone().unwrap_or(servod.namespace);
+    shm_types::ServiceNames::new(&namespace)?;
     if !(args.rate.is_finite() && args.rate > 0.0) {
         return Err(anyhow!(
             "--rate must be a positive number of samples per second, got {}",
@@ -39,14 +47,18 @@ fn validate(args: &BridgeArgs) -> Result<BridgeConfig> {
         bridge::live::parse_addr(addr)?;
     }
     let token = args.token_file.as_deref().map(read_token).transpose()?;
+    if let Some(arm) = servod.view.robots.configured() {
+        tracing::info!("3D view: {}", arm.label);
+    }
     Ok(BridgeConfig {
-        namespace: args.namespace.clone(),
+        namespace,
         rate_hz: args.rate,
         access: Access {
             allow_control: args.allow_control,
             token,
         },
         foxglove: args.foxglove.clone(),
+        view: Arc::new(servod.view),
     })
 }
 

@@ -13,6 +13,7 @@
 //! with code `refused` and a message that says why and how to fix it.
 
 use crate::access::Access;
+use crate::arm::ViewModel;
 use crate::feed::{self, Counters, CountersSnapshot, Sample};
 use crate::keys::Keys;
 use crate::live::Live;
@@ -45,6 +46,8 @@ pub struct BridgeConfig {
     pub access: Access,
     /// `host:port` of the Foxglove server, if any.
     pub foxglove: Option<String>,
+    /// The arm and camera mount its 3D view draws.
+    pub view: Arc<ViewModel>,
 }
 
 /// The bridge's part of a status reply.
@@ -107,7 +110,7 @@ pub fn run(
     let counters = Arc::new(Counters::default());
     let live = match &config.foxglove {
         Some(addr) => {
-            let live = Live::start(addr, &config.namespace)?;
+            let live = Live::start(addr, &config.namespace, config.view.clone())?;
             tracing::info!("Foxglove WebSocket server on port {}", live.port);
             Some(live)
         }
@@ -373,6 +376,7 @@ mod tests {
             rate_hz: 100.0,
             access,
             foxglove: None,
+            view: Arc::default(),
         }
     }
 

@@ -74,25 +74,18 @@ fn read(ws: &mut Ws) -> Option<Message> {
     }
 }
 
-#[test]
-fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
-    let rig = lockstep_rig("br-fox");
-    let port = free_port();
-    let addr = format!("127.0.0.1:{port}");
-    let _bridge = Bridge::start(&rig, &["--foxglove", &addr, "--rate", "100"]);
-    let mut ws = connect(port);
-
-    // serverInfo, then one advertise per channel (or one for all).
-    let topics = topics();
+/// Reads serverInfo and the advertisements until every topic of `topics`
+/// is advertised: the channel descriptions by topic.
+fn advertised(ws: &mut Ws, topics: &[&str]) -> BTreeMap<String, Value> {
     let mut channels: BTreeMap<String, Value> = BTreeMap::new();
     let deadline = Instant::now() + Duration::from_secs(10);
-    while channels.len() < topics.len() {
+    while !topics.iter().all(|t| channels.contains_key(*t)) {
         assert!(
             Instant::now() < deadline,
             "advertised only {:?}",
             channels.keys()
         );
-        if let Some(Message::Text(text)) = read(&mut ws) {
+        if let Some(Message::Text(text)) = read(ws) {
             let v: Value = serde_json::from_str(text.as_str()).expect("JSON control message");
             if v["op"] == "advertise" {
                 for c in v["channels"].as_array().expect("channels") {
@@ -101,6 +94,50 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
             }
         }
     }
+    channels
+}
+
+/// Subscribes to `topics`, subscription id = index in `topics`.
+fn subscribe(ws: &mut Ws, channels: &BTreeMap<String, Value>, topics: &[&str]) {
+    let subscriptions: Vec<Value> = topics
+        .iter()
+        .enumerate()
+        .map(|(i, t)| json!({"id": i, "channelId": channels[*t]["id"]}))
+        .collect();
+    ws.send(Message::text(
+        json!({"op": "subscribe", "subscriptions": subscriptions}).to_string(),
+    ))
+    .expect("subscribe");
+}
+
+/// The messages of each subscription for `time`:
+/// [op 0x01][subscription u32][log time u64][JSON].
+fn receive(ws: &mut Ws, n: usize, time: Duration) -> Vec<Vec<Value>> {
+    let mut received: Vec<Vec<Value>> = vec![Vec::new(); n];
+    let until = Instant::now() + time;
+    while Instant::now() < until {
+        if let Some(Message::Binary(data)) = read(ws) {
+            assert!(data.len() > 13 && data[0] == 1, "message data frame");
+            let sub = u32::from_le_bytes(data[1..5].try_into().expect("4 bytes")) as usize;
+            let log_time = u64::from_le_bytes(data[5..13].try_into().expect("8 bytes"));
+            assert!(log_time > 0, "messages have a log time");
+            let v: Value = serde_json::from_slice(&data[13..]).expect("JSON message");
+            received[sub].push(v);
+        }
+    }
+    received
+}
+
+#[test]
+fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
+    let rig = lockstep_rig("br-fox");
+    let port = free_port();
+    let addr = format!("127.0.0.1:{port}");
+    let _bridge = Bridge::start(&rig, &["--foxglove", &addr, "--rate", "100"]);
+    let mut ws = connect(port);
+
+    let topics = topics();
+    let channels = advertised(&mut ws, &topics);
     let mut schemas: BTreeMap<&str, Value> = BTreeMap::new();
     for topic in &topics {
         let c = &channels[*topic];
@@ -112,15 +149,7 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
             .unwrap_or_else(|e| panic!("{topic}: the viewer's parser refuses the schema: {e}"));
         schemas.insert(topic, schema);
     }
-    let subscriptions: Vec<Value> = topics
-        .iter()
-        .enumerate()
-        .map(|(i, t)| json!({"id": i, "channelId": channels[*t]["id"]}))
-        .collect();
-    ws.send(Message::text(
-        json!({"op": "subscribe", "subscriptions": subscriptions}).to_string(),
-    ))
-    .expect("subscribe");
+    subscribe(&mut ws, &channels, &topics);
 
     // Meanwhile, the local reference: every sample as servoctl prints it.
     let mut watch = Command::new(tests::bin("servoctl"))
@@ -149,19 +178,7 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
         by_tick
     });
 
-    // Foxglove messages for 1.5 s: [op 0x01][subscription u32][log time u64][JSON].
-    let mut received: Vec<Vec<Value>> = vec![Vec::new(); topics.len()];
-    let until = Instant::now() + Duration::from_millis(1500);
-    while Instant::now() < until {
-        if let Some(Message::Binary(data)) = read(&mut ws) {
-            assert!(data.len() > 13 && data[0] == 1, "message data frame");
-            let sub = u32::from_le_bytes(data[1..5].try_into().expect("4 bytes")) as usize;
-            let log_time = u64::from_le_bytes(data[5..13].try_into().expect("8 bytes"));
-            assert!(log_time > 0, "messages have a log time");
-            let v: Value = serde_json::from_slice(&data[13..]).expect("JSON message");
-            received[sub].push(v);
-        }
-    }
+    let received = receive(&mut ws, topics.len(), Duration::from_millis(1500));
     let _ = watch.kill();
     let _ = watch.wait();
     let local = reader.join().expect("reader thread");
@@ -268,12 +285,7 @@ fn foxglove_channels_carry_the_values_servoctl_watch_shows() {
         );
     }
     let tf = &received[topics.iter().position(|t| *t == "/servod/tf").expect("tf")];
-    let frames: Vec<&str> = tf[0]["transforms"]
-        .as_array()
-        .expect("transforms")
-        .iter()
-        .map(|t| t["child_frame_id"].as_str().expect("child"))
-        .collect();
+    let frames = child_frames(&tf[0]);
     assert_eq!(
         frames,
         ["link1", "link2", "link3", "link4", "link5", "link6", "flange", "camera", "target"],
@@ -288,4 +300,98 @@ fn first_of(all: &Value, like: &Value) -> Value {
         Some(a) => Value::Array(a.iter().take(n).cloned().collect()),
         None => all.clone(),
     }
+}
+
+/// The Panda shipped in the repository, as servod's robot flags.
+fn panda_flags() -> Vec<String> {
+    let spec = format!(
+        "urdf:{}/../robots/panda/panda.urdf",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    [
+        "--robot",
+        &spec,
+        "--base",
+        "panda_link0",
+        "--tip",
+        "panda_link8",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+/// The child frames of a `foxglove.FrameTransforms` message.
+fn child_frames(tf: &Value) -> Vec<&str> {
+    tf["transforms"]
+        .as_array()
+        .expect("transforms")
+        .iter()
+        .map(|t| t["child_frame_id"].as_str().expect("child"))
+        .collect()
+}
+
+#[test]
+fn the_live_3d_view_draws_the_urdf_panda_servod_runs_and_warns_when_not_told() {
+    let flags = panda_flags();
+    let flags: Vec<&str> = flags.iter().map(String::as_str).collect();
+    let mut rig = tests::Rig::new("br-panda");
+    let mut plant = flags.clone();
+    plant.extend(["--lockstep", "--q0", "0,-0.785,0,-2.356,0,1.571,0.785"]);
+    rig.start_plant(&plant);
+    let mut daemon = flags.clone();
+    daemon.extend(["--lockstep", "--scheme", "classic"]);
+    rig.start_daemon(&daemon);
+    rig.wait_ready(Duration::from_secs(30));
+    let wanted = ["/servod/tf", "/servod/scene"];
+
+    // Told servod's robot (the same flags): the Panda's 7 links.
+    let port = free_port();
+    let addr = format!("127.0.0.1:{port}");
+    let mut told = vec!["--foxglove", addr.as_str()];
+    told.extend(&flags);
+    let _bridge = Bridge::start(&rig, &told);
+    let mut ws = connect(port);
+    let channels = advertised(&mut ws, &wanted);
+    subscribe(&mut ws, &channels, &wanted);
+    let got = receive(&mut ws, wanted.len(), Duration::from_millis(1000));
+    let tf = got[0].last().expect("/servod/tf messages");
+    assert_eq!(
+        child_frames(tf),
+        [
+            "link1", "link2", "link3", "link4", "link5", "link6", "link7", "flange", "camera",
+            "target"
+        ],
+        "the Panda's seven links, its camera and the target"
+    );
+    let scene = got[1].last().expect("/servod/scene messages");
+    let bodies: Vec<&str> = scene["entities"]
+        .as_array()
+        .expect("entities")
+        .iter()
+        .filter_map(|e| e["id"].as_str())
+        .filter(|id| id.starts_with("link"))
+        .collect();
+    assert_eq!(bodies.len(), 8, "one body per Panda link: {bodies:?}");
+
+    // Not told: no arm (never a Viper's) and a warning that says what to do.
+    let port = free_port();
+    let addr = format!("127.0.0.1:{port}");
+    let mut blind = Bridge::start(&rig, &["--foxglove", &addr]);
+    let mut ws = connect(port);
+    let channels = advertised(&mut ws, &wanted);
+    subscribe(&mut ws, &channels, &wanted);
+    let got = receive(&mut ws, wanted.len(), Duration::from_millis(1000));
+    assert!(
+        got[0].is_empty(),
+        "no frames for an arm the bridge does not know"
+    );
+    assert!(!got[1].is_empty(), "the scene still comes (without an arm)");
+    blind.proc.signal(libc::SIGTERM);
+    blind.proc.wait_exit(Duration::from_secs(10));
+    let stderr = blind.proc.stderr();
+    assert!(
+        stderr.contains("URDF robot") && stderr.contains("--config"),
+        "the bridge warns and says how to fix it: {stderr}"
+    );
 }

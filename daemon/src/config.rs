@@ -178,6 +178,19 @@ impl RobotChoice {
         };
         Ok((code, robot))
     }
+
+    /// The model again, for a 3D view of the arm (the recorder's, the
+    /// bridge's): read once more at start-up, labelled as the flags name it.
+    pub fn load_arm(&self) -> Result<servod_schemas::scene::ConfiguredArm, RobotSpecError> {
+        let (code, robot) = self.load()?;
+        Ok(servod_schemas::scene::ConfiguredArm::new(
+            code,
+            robot,
+            &self.spec.to_string(),
+            self.base_link.as_deref(),
+            self.tip_link.as_deref(),
+        ))
+    }
 }
 
 impl DaemonConfig {

@@ -361,7 +361,10 @@ fn run_daemon(
                 .map(|(s, n, v)| record::header::Param::from_config(s, n, v))
                 .collect();
             let header = record::Header::new(r.controller.clone(), r.task.clone(), params);
-            let (recorder, writer) = record::start(path, &header)?;
+            // The file's 3D view draws the arm servod runs: a second copy of it.
+            let arm = r.robot.as_ref().map(|c| c.load_arm()).transpose()?;
+            let arm = servod_schemas::scene::RobotModels::new(arm);
+            let (recorder, writer) = record::writer::start_drawing(path, &header, arm)?;
             tracing::info!(file = %path.display(), "recording");
             Some((recorder, writer))
         }

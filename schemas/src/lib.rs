@@ -11,11 +11,14 @@
 //! - `topics`: the per-quantity and decoded-input topics;
 //! - `scene`: `foxglove.*` messages for the 3D and Image panels;
 //! - `schema`: builders of the JSON Schemas; `rules`: the Foxglove /
-//!   Lichtblick parser's rules as a check.
+//!   Lichtblick parser's rules as a check;
+//! - `fixture` (feature `fixtures`): samples for tests of the JSON forms.
 //!
 //! Layering: above `shm_types` (payloads) and `kinematics` (link frames),
 //! below `client`, `bridge` and `daemon`.
 
+#[cfg(any(test, feature = "fixtures"))]
+pub mod fixture;
 pub mod names;
 pub mod rules;
 pub mod scene;

@@ -3,23 +3,26 @@
 //!
 //! | topic | schema | content |
 //! |---|---|---|
-//! | `/servod/tf` | `foxglove.FrameTransforms` | `world` → `link1` … `link6` → `flange` → `camera` → `target` |
-//! | `/servod/scene` | `foxglove.SceneUpdate` | the arm's links, the target's points, the occluder, the camera frustum |
+//! | `/servod/tf` | `foxglove.FrameTransforms` | `world` → `link1` … `link<dof>` → `flange` → `camera` → `target` |
+//! | `/servod/scene` | `foxglove.SceneUpdate` | the arm's link bodies `link0` …, the target's points, the occluder, the camera frustum |
 //! | `/servod/camera/calibration` | `foxglove.CameraCalibration` | the camera's pinhole model (frame `camera`) |
 //! | `/servod/camera/annotations` | `foxglove.ImageAnnotations` | current (green) and desired (red) image points, and the error between them |
 //!
-//! Link frames come from `kinematics::Robot::link_frames`, the camera from
-//! eMc, the target from the sensor's cMo. Timestamps are wall clock.
+//! Link frames come from `kinematics::Robot::link_frames` of the robot
+//! servod runs (`RobotModels`: the configured one, a URDF arm included, or
+//! the built-in model the joint samples name), the camera from eMc, the
+//! target from the sensor's cMo. Timestamps are wall clock.
 
+use crate::names::robot_name;
 use crate::schema::{
     self, array, boolean, enumeration, number, numbers, object, root, string, unsigned,
 };
-use kinematics::nalgebra::{Isometry3, Point3, Vector3};
+use kinematics::nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use kinematics::twist::pose;
-use kinematics::{Cartesian2d, Gantry6, Robot, Viper850, MAX_DOF, MAX_LINK_FRAMES};
+use kinematics::{Cartesian2d, Gantry6, PandaDh, Robot, Viper850, MAX_DOF, MAX_LINK_FRAMES};
 use serde::Serialize;
 use serde_json::Value;
-use shm_types::{CameraIntrinsics, RobotCode, SensorSample, Telemetry};
+use shm_types::{CameraIntrinsics, JointState, RobotCode, SensorSample, Telemetry};
 
 pub mod topic {
     pub const TF: &str = "/servod/tf";
@@ -34,23 +37,126 @@ pub const FLANGE: &str = "flange";
 pub const CAMERA: &str = "camera";
 pub const TARGET: &str = "target";
 
-/// The built-in robot models a plant may report (`JointState::robot`),
-/// with their default limits, to draw the arm.
-#[derive(Debug, Default)]
+/// A robot given to the view (`--robot`, the `robot` key of servod's
+/// configuration), with the wire code its plant publishes.
+pub struct ConfiguredArm {
+    pub code: RobotCode,
+    pub robot: Box<dyn Robot>,
+    /// How the robot was named, for messages (`urdf:panda.urdf (panda_link0 → panda_link8)`).
+    pub label: String,
+}
+
+impl ConfiguredArm {
+    /// `label` from the robot spec and its links, as servod's flags name them.
+    pub fn new(
+        code: RobotCode,
+        robot: Box<dyn Robot>,
+        spec: &str,
+        base: Option<&str>,
+        tip: Option<&str>,
+    ) -> Self {
+        let label = match (base, tip) {
+            (Some(b), Some(t)) => format!("{spec} ({b} → {t}, {} joints)", robot.dof()),
+            _ => format!("{spec} ({} joints)", robot.dof()),
+        };
+        Self { code, robot, label }
+    }
+}
+
+/// Why no arm is drawn for a joint sample.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ArmMismatch {
+    #[error("no joint sample yet: the robot is not known")]
+    NoJointSample,
+    #[error("the plant reports robot code {0}, which names no robot")]
+    UnknownCode(u32),
+    #[error(
+        "the plant reports a URDF robot, but no urdf:FILE robot was given: \
+         the 3D view cannot know its links"
+    )]
+    UrdfNotGiven,
+    #[error("the plant reports robot {reported}, but the 3D view was given {given}")]
+    Robot {
+        reported: &'static str,
+        given: String,
+    },
+    #[error("the plant reports {reported} joints, but {given} has {dof}")]
+    Joints {
+        reported: u32,
+        given: String,
+        dof: usize,
+    },
+}
+
+/// The arm the 3D view draws, chosen as servod chooses the model it servoes:
+/// the configured robot when there is one, else the built-in model a joint
+/// sample names. A sample of another robot or another number of joints is
+/// an [`ArmMismatch`]: no arm rather than a wrong one.
+#[derive(Default)]
 pub struct RobotModels {
     viper: Viper850,
     gantry: Gantry6,
     planar: Cartesian2d,
+    panda: PandaDh,
+    configured: Option<ConfiguredArm>,
+}
+
+impl core::fmt::Debug for RobotModels {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match &self.configured {
+            Some(c) => write!(f, "RobotModels({})", c.label),
+            None => f.write_str("RobotModels(built-in, by joint sample)"),
+        }
+    }
 }
 
 impl RobotModels {
-    /// The model of a robot code (the Viper s850 for an unknown code).
-    pub fn get(&self, robot_code: u32) -> &dyn Robot {
-        match RobotCode::try_from(robot_code) {
-            Ok(RobotCode::Gantry6) => &self.gantry,
-            Ok(RobotCode::Cartesian2d) => &self.planar,
-            _ => &self.viper,
+    /// The models with `configured` given (`None`: by joint sample).
+    pub fn new(configured: Option<ConfiguredArm>) -> Self {
+        Self {
+            configured,
+            ..Self::default()
         }
+    }
+
+    /// The robot given, if any.
+    pub fn configured(&self) -> Option<&ConfiguredArm> {
+        self.configured.as_ref()
+    }
+
+    /// The model to draw for the plant's joint sample `joint`.
+    pub fn for_sample(&self, joint: Option<&JointState>) -> Result<&dyn Robot, ArmMismatch> {
+        let Some(j) = joint else {
+            return match &self.configured {
+                Some(c) => Ok(c.robot.as_ref()),
+                None => Err(ArmMismatch::NoJointSample),
+            };
+        };
+        let code = RobotCode::try_from(j.robot).map_err(|_| ArmMismatch::UnknownCode(j.robot))?;
+        let (robot, given): (&dyn Robot, String) = match &self.configured {
+            Some(c) if c.code == code => (c.robot.as_ref(), c.label.clone()),
+            Some(c) => {
+                return Err(ArmMismatch::Robot {
+                    reported: robot_name(j.robot),
+                    given: c.label.clone(),
+                })
+            }
+            None => match code {
+                RobotCode::ViperS850 => (&self.viper, "viper850".into()),
+                RobotCode::Gantry6 => (&self.gantry, "gantry6".into()),
+                RobotCode::Cartesian2d => (&self.planar, "cartesian2d".into()),
+                RobotCode::PandaDh => (&self.panda, "panda_dh".into()),
+                RobotCode::Urdf => return Err(ArmMismatch::UrdfNotGiven),
+            },
+        };
+        if j.n_joints as usize != robot.dof() {
+            return Err(ArmMismatch::Joints {
+                reported: j.n_joints,
+                given,
+                dof: robot.dof(),
+            });
+        }
+        Ok(robot)
     }
 }
 
@@ -234,6 +340,17 @@ pub struct SpherePrimitive {
     pub color: Color,
 }
 
+/// `foxglove.CylinderPrimitive`: axis along z of `pose`, centred on it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CylinderPrimitive {
+    pub pose: PoseJson,
+    /// Diameters along x and y, height along z, m.
+    pub size: Vector3Json,
+    pub bottom_scale: f64,
+    pub top_scale: f64,
+    pub color: Color,
+}
+
 /// `foxglove.LinePrimitive` (`type`: 0 strip, 1 loop, 2 list).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LinePrimitive {
@@ -264,7 +381,7 @@ pub struct SceneEntity {
     pub arrows: Vec<Value>,
     pub cubes: Vec<Value>,
     pub spheres: Vec<SpherePrimitive>,
-    pub cylinders: Vec<Value>,
+    pub cylinders: Vec<CylinderPrimitive>,
     pub lines: Vec<LinePrimitive>,
     pub triangles: Vec<Value>,
     pub texts: Vec<Value>,
@@ -285,6 +402,9 @@ pub struct SceneEntityDeletion {
     pub kind: u32,
     pub id: String,
 }
+
+pub const DELETE_MATCHING_ID: u32 = 0;
+pub const DELETE_ALL: u32 = 1;
 
 /// `foxglove.SceneUpdate`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -351,30 +471,77 @@ fn image_corners(c: &CameraIntrinsics, z: f64) -> [Vector3<f64>; 4] {
     ]
 }
 
+/// Diameter of the drawn links and joints, m.
+const LINK_DIAMETER_M: f64 = 0.05;
+const JOINT_DIAMETER_M: f64 = 0.07;
+/// Shorter links (frames at one origin, as URDF joints often are) get no cylinder.
+const MIN_LINK_M: f64 = 1e-3;
+
+/// A cylinder from the origin to `to` (both in the entity's frame).
+fn cylinder_to(to: &Vector3<f64>, diameter: f64, color: Color) -> CylinderPrimitive {
+    let length = to.norm();
+    // The cylinder's axis is z: turn z onto `to` (half a turn about x when opposite).
+    let rotation = UnitQuaternion::rotation_between(&Vector3::z(), to).unwrap_or_else(|| {
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), core::f64::consts::PI)
+    });
+    let centre = to * 0.5;
+    let pose = Isometry3::from_parts(Translation3::from(centre), rotation);
+    CylinderPrimitive {
+        pose: PoseJson::from(&pose),
+        size: Vector3Json {
+            x: diameter,
+            y: diameter,
+            z: length,
+        },
+        bottom_scale: 1.0,
+        top_scale: 1.0,
+        color,
+    }
+}
+
+/// Id of the scene entity of the link body that starts at frame `i`.
+pub fn link_entity_id(i: usize) -> String {
+    format!("link{i}")
+}
+
+/// The arm's link bodies, one entity per body: body i, in frame i
+/// (`frames[i]`, base first), is a joint sphere at its origin and a
+/// cylinder to the origin of frame i + 1; the last ends at the flange.
+/// `frames.len() - 1` entities.
+pub fn arm_entities(time: Time, frames: &[Isometry3<f64>]) -> Vec<SceneEntity> {
+    let n = frames.len();
+    (0..n.saturating_sub(1))
+        .map(|i| {
+            let mut body = entity(time, &link_frame_name(i, n), &link_entity_id(i));
+            let to = (frames[i].inverse() * frames[i + 1]).translation.vector;
+            body.spheres
+                .push(sphere(Vector3::zeros(), JOINT_DIAMETER_M, JOINT));
+            if to.norm() >= MIN_LINK_M {
+                body.cylinders.push(cylinder_to(&to, LINK_DIAMETER_M, ARM));
+            }
+            if i + 2 == n {
+                body.spheres.push(sphere(to, 0.6 * JOINT_DIAMETER_M, JOINT));
+            }
+            body
+        })
+        .collect()
+}
+
 impl SceneUpdate {
-    /// The arm (links as a line through the frame origins, joints as
-    /// spheres), the target points (green visible, grey hidden), the
-    /// occluder and the camera frustum.
+    /// The arm's link bodies (`arm_entities`, none without a robot), the
+    /// target points (green visible, grey hidden), the occluder and the
+    /// camera frustum. Every update first deletes all older entities, so
+    /// that an occluder gone or an arm changed leaves nothing behind.
     pub fn new(
-        robot: &dyn Robot,
+        robot: Option<&dyn Robot>,
         q: &[f64; MAX_DOF],
         sensor: Option<&SensorSample>,
         wall_ns: u64,
     ) -> Self {
         let time = Time::from_ns(wall_ns);
-        let origins: Vec<Vector3<f64>> = link_frames(robot, q)
-            .iter()
-            .map(|f| f.translation.vector)
-            .collect();
-        let mut arm = entity(time, WORLD, "arm");
-        arm.lines.push(line(
-            LINE_STRIP,
-            0.04,
-            origins.iter().map(|p| (*p).into()).collect(),
-            ARM,
-        ));
-        arm.spheres = origins.iter().map(|p| sphere(*p, 0.07, JOINT)).collect();
-        let mut entities = vec![arm];
+        let mut entities = robot
+            .map(|r| arm_entities(time, &link_frames(r, q)))
+            .unwrap_or_default();
         if let Some(s) = sensor {
             let mut target = entity(time, TARGET, "target");
             target.spheres = s
@@ -420,7 +587,11 @@ impl SceneUpdate {
             }
         }
         Self {
-            deletions: Vec::new(),
+            deletions: vec![SceneEntityDeletion {
+                timestamp: time,
+                kind: DELETE_ALL,
+                id: String::new(),
+            }],
             entities,
         }
     }
@@ -625,6 +796,17 @@ pub fn specs() -> Vec<crate::topics::TopicSpec> {
         ],
         &[],
     );
+    let cylinder = object(
+        "cylinder, axis along z of its pose",
+        &[
+            ("pose", pose_schema("centre and axis")),
+            ("size", xyz("diameters along x and y, height along z, m")),
+            ("bottom_scale", number("bottom diameter / size")),
+            ("top_scale", number("top diameter / size")),
+            ("color", color("colour")),
+        ],
+        &[],
+    );
     let line = object(
         "line",
         &[
@@ -680,7 +862,7 @@ pub fn specs() -> Vec<crate::topics::TopicSpec> {
             ("arrows", unused("arrows (unused)")),
             ("cubes", unused("cubes (unused)")),
             ("spheres", array(sphere, "spheres")),
-            ("cylinders", unused("cylinders (unused)")),
+            ("cylinders", array(cylinder, "cylinders")),
             ("lines", array(line, "lines")),
             ("triangles", unused("triangles (unused)")),
             ("texts", unused("texts (unused)")),
@@ -795,29 +977,24 @@ pub fn specs() -> Vec<crate::topics::TopicSpec> {
 }
 
 /// The 3D and Image panel messages of one moment, as (topic, JSON):
-/// transforms, scene, calibration (with a sensor sample) and annotations.
+/// transforms (with a robot), scene, calibration (with a sensor sample)
+/// and annotations. Without a robot (`RobotModels::for_sample` refused the
+/// joint sample) no frames are sent and the scene holds no arm.
 pub fn scene_messages(
-    robot: &dyn Robot,
+    robot: Option<&dyn Robot>,
     e_m_c: &Isometry3<f64>,
     t: &Telemetry,
     sensor: Option<&SensorSample>,
     wall_ns: u64,
 ) -> Vec<(&'static str, Vec<u8>)> {
     let j = |v: Result<Vec<u8>, serde_json::Error>| v.unwrap_or_default();
-    let mut out = vec![
-        (
-            topic::TF,
-            j(serde_json::to_vec(&FrameTransforms::new(
-                robot, &t.q, e_m_c, sensor, wall_ns,
-            ))),
-        ),
-        (
-            topic::SCENE,
-            j(serde_json::to_vec(&SceneUpdate::new(
-                robot, &t.q, sensor, wall_ns,
-            ))),
-        ),
-    ];
+    let mut out = Vec::with_capacity(4);
+    if let Some(robot) = robot {
+        let tf = FrameTransforms::new(robot, &t.q, e_m_c, sensor, wall_ns);
+        out.push((topic::TF, j(serde_json::to_vec(&tf))));
+    }
+    let scene = SceneUpdate::new(robot, &t.q, sensor, wall_ns);
+    out.push((topic::SCENE, j(serde_json::to_vec(&scene))));
     if let Some(s) = sensor {
         out.push((
             topic::CALIBRATION,

@@ -77,13 +77,28 @@ impl Writer {
     }
 }
 
-/// Creates `path`, writes the header and starts the writer thread.
+/// Creates `path`, writes the header and starts the writer thread; the 3D
+/// view draws the built-in model each joint sample names.
 pub fn start(path: &Path, header: &Header) -> Result<(Recorder, Writer), RecordError> {
+    start_drawing(path, header, scene::RobotModels::default())
+}
+
+/// `start`, the 3D view drawing `arm` (servod's configured robot, a URDF
+/// arm included; samples of another robot get no arm).
+pub fn start_drawing(
+    path: &Path,
+    header: &Header,
+    arm: scene::RobotModels,
+) -> Result<(Recorder, Writer), RecordError> {
     let file = File::create(path).map_err(|source| RecordError::Create {
         path: path.to_path_buf(),
         source,
     })?;
-    let mut out = McapOut::new(NoSeek::new(BufWriter::with_capacity(1 << 20, file)), header)?;
+    let mut out = McapOut::new(
+        NoSeek::new(BufWriter::with_capacity(1 << 20, file)),
+        header,
+        arm,
+    )?;
     let (recorder, mut consumer) = ring(RING_CAPACITY);
     let counters = recorder.counters.clone();
     let thread = std::thread::Builder::new()
@@ -159,7 +174,7 @@ struct Channels {
     json: BTreeMap<&'static str, u16>,
 }
 
-/// What the 3D view needs besides the tick: the robot models and eMc.
+/// What the 3D view needs besides the tick: the arm servod runs and eMc.
 struct SceneModel {
     robots: scene::RobotModels,
     e_m_c: Isometry3<f64>,
@@ -210,7 +225,7 @@ fn raw_channel<T: PlainData, W: Write + Seek>(
 }
 
 impl<W: Write + Seek> McapOut<W> {
-    fn new(w: W, header: &Header) -> Result<Self, mcap::McapError> {
+    fn new(w: W, header: &Header, arm: scene::RobotModels) -> Result<Self, mcap::McapError> {
         let mut mcap = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_threads(0)
@@ -252,7 +267,7 @@ impl<W: Write + Seek> McapOut<W> {
             mcap,
             ch,
             scene: SceneModel {
-                robots: scene::RobotModels::default(),
+                robots: arm,
                 e_m_c: header.task.e_m_c,
             },
             clock_offset_ns,
@@ -310,10 +325,7 @@ impl<W: Write + Seek> McapOut<W> {
         }
         if now >= self.next_scene_ns {
             self.next_scene_ns = now.saturating_add(SCENE_PERIOD_NS);
-            let code = self
-                .joint_state
-                .map_or(shm_types::RobotCode::ViperS850.code(), |j| j.robot);
-            let robot = self.scene.robots.get(code);
+            let robot = self.scene.robots.for_sample(self.joint_state.as_ref()).ok();
             let messages = scene::scene_messages(
                 robot,
                 &self.scene.e_m_c,
