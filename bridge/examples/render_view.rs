@@ -96,10 +96,17 @@ struct View {
 }
 
 impl View {
-    fn new(w: f64, h: f64) -> Self {
-        let target = Point3::new(0.25, 0.0, 0.45);
-        let eye = Point3::new(1.6, -1.4, 1.2);
-        let look = Isometry3::look_at_rh(&eye, &target, &Vector3::z());
+    /// Looks at the centre of `points` from the front right, above, far
+    /// enough to see them all (the 3D panel's orbit camera, framed).
+    fn new(w: f64, h: f64, points: &[Point3<f64>]) -> Self {
+        let n = points.len().max(1) as f64;
+        let centre = Point3::from(points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n);
+        let radius = points
+            .iter()
+            .map(|p| (p - centre).norm())
+            .fold(0.3, f64::max);
+        let eye = centre + Vector3::new(1.0, -0.9, 0.6).normalize() * radius * 2.4;
+        let look = Isometry3::look_at_rh(&eye, &centre, &Vector3::z());
         Self {
             eye_m_world: look,
             focal_px: 0.9 * h,
@@ -131,7 +138,9 @@ type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 fn draw_3d(area: &Area, m: &Moment) -> Result<()> {
     let e = |e: DrawingAreaErrorKind<_>| anyhow!("{e:?}");
     let (w, h) = area.dim_in_pixel();
-    let view = View::new(w as f64, h as f64);
+    let world = m.latest.get("/servod/tf").map(frames).unwrap_or_default();
+    let origins: Vec<Point3<f64>> = world.values().map(|p| p * Point3::origin()).collect();
+    let view = View::new(w as f64, h as f64, &origins);
     area.fill(&RGBColor(40, 40, 48)).map_err(e)?;
     // Grid on the floor, 2 m × 2 m, 0.2 m steps.
     for k in -5..=5 {
@@ -148,7 +157,6 @@ fn draw_3d(area: &Area, m: &Moment) -> Result<()> {
             .map_err(e)?;
         }
     }
-    let world = m.latest.get("/servod/tf").map(frames).unwrap_or_default();
     for pose in world.values() {
         let o = pose * Point3::origin();
         for (axis, c) in [
@@ -298,7 +306,7 @@ fn draw_plot(area: &Area, m: &Moment) -> Result<()> {
         .map_err(e)?;
     chart
         .configure_mesh()
-        .x_desc("t (s)")
+        .x_desc("log time from the start (s)")
         .y_desc("RMS error (px)")
         .draw()
         .map_err(e)?;
