@@ -12,7 +12,7 @@
 //! arm drawn and a warning. Samples of another robot than the one given
 //! (code or number of joints) are not drawn: `ArmWatch` says so in the log.
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::{anyhow, Result};
 use daemon::config::{self, DaemonConfig};
 use kinematics::nalgebra::Isometry3;
 use servod_schemas::scene::{ArmMismatch, RobotModels};
@@ -78,7 +78,8 @@ pub fn servod_settings(
         .as_ref()
         .map(|choice| choice.load_arm())
         .transpose()
-        .context("the robot of the 3D view")?;
+        // Display only: the spec error already quotes its source.
+        .map_err(|e| anyhow!("the robot of the 3D view: {e}"))?;
     Ok(ServodSettings {
         view: ViewModel {
             robots: RobotModels::new(configured),
