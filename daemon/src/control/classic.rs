@@ -11,7 +11,7 @@
 
 use super::linalg::Svd;
 use super::{
-    check_input, norm, ControlLaw, Dims, LawError, ParamSpec, ParamTable, TickInput, TickReport,
+    check_input, ControlLaw, Dims, LawError, ParamSpec, ParamTable, TickInput, TickReport,
 };
 use faer::{Mat, MatRef};
 
@@ -124,16 +124,14 @@ impl ControlLaw for ClassicLaw {
         let j = select_jacobian(source, t.j, t.j_desired, &mut self.j_buf);
         self.svd.decompose(j).map_err(|_| LawError::Svd)?;
         let m = t.e.len();
-        for (d, e) in self.de[..m].iter_mut().zip(t.e) {
-            *d = -lambda * e;
-        }
-        // q̇ = J⁺ (−λ e), computed as V Σ⁺ Uᵀ (−λ e) without forming J⁺.
+        let error_norm = scale_and_norm(-lambda, t.e, &mut self.de[..m]);
+        // q̇ = J⁺ (−λ e), without forming J⁺ (`Svd::solve`).
         let rank = self
             .svd
             .solve(self.params.get(RCOND), &self.de[..m], &mut dq[..n]);
         dq[n..].fill(0.0);
         Ok(TickReport {
-            error_norm: norm(t.e),
+            error_norm,
             lambda,
             task_rank: rank as u32,
             projector_rank: (n - rank.min(n)) as u32,
@@ -142,6 +140,28 @@ impl ControlLaw for ClassicLaw {
     }
 
     fn reset(&mut self) {}
+}
+
+/// out = α e and ‖e‖₂ in one pass (four partial sums: vectorizes).
+fn scale_and_norm(alpha: f64, e: &[f64], out: &mut [f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let len = e.len().min(out.len());
+    let (e, out) = (&e[..len], &mut out[..len]);
+    let body = len - len % 4;
+    for (x, y) in e[..body]
+        .chunks_exact(4)
+        .zip(out[..body].chunks_exact_mut(4))
+    {
+        for k in 0..4 {
+            acc[k] += x[k] * x[k];
+            y[k] = alpha * x[k];
+        }
+    }
+    for (x, y) in e[body..].iter().zip(&mut out[body..]) {
+        acc[0] += x * x;
+        *y = alpha * x;
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])).sqrt()
 }
 
 #[cfg(test)]

@@ -2,58 +2,75 @@
 //! min(m, n) ≤ 7), in a workspace sized at construction.
 //!
 //! Fast path (`small_svd`): one Householder QR with column pivoting reduces
-//! the tall J (or Jᵀ when m < n) to its n × n factor R (n ≤ 7), whose SVD comes from
-//! one-sided Jacobi rotations on fixed-size arrays. U = Q W is formed only
-//! when `u()` or `pinv_into` asks for it; `solve` applies Qᵀ to b instead.
+//! the tall J (or Jᵀ when m < n) to its n × n factor R (n ≤ 7). For a tall
+//! J, `decompose` stops there: `solve`, `rank` and `null_projector_into`
+//! first ask the QR for a certificate of the rank under the threshold
+//! (`small_svd::Qr::certify`) and, when it holds (full rank, or a rank
+//! deficiency as clear as the 7-joint arm's structural one), answer from R
+//! by triangular solves without any SVD. The SVD of R (one-sided Jacobi on
+//! fixed-size arrays) is computed only when σ, U, V or A⁺ is asked for or the
+//! certificate fails; U = Q W only when `u()` or `pinv_into` asks for it.
 //! faer's SVD, the original engine, is the reference (`decompose_reference`,
-//! what the tests compare against) and the fallback should the fast path
-//! ever fail on finite input; on 8×6 … 96×6 the fast path is several times
-//! faster (BENCHMARKS.md, "Computation"): faer's generic SVD carries fixed
-//! overhead at these sizes.
+//! what the tests compare against); it is also the fallback for the SVD of R
+//! should the Jacobi sweeps ever fail to converge. On 8×6 … 96×7 the fast
+//! path is several times faster (BENCHMARKS.md, "Computation"): faer's
+//! generic SVD carries fixed overhead at these sizes.
 //!
 //! `notes/faer.md`: the first faer call on a thread allocates a per-thread
 //! matmul buffer, so call `warm_up` on the real-time thread before the loop.
 
-use super::small_svd::{self, LeftFactor, SmallSvdError};
+use super::small_svd::{self, Certificate, Qr, SmallSvdError, MAX_Q};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::svd::{self, ComputeSvdVectors};
 use faer::{ColMut, Mat, MatMut, MatRef, Par};
-use std::cell::{Cell, OnceCell};
+use std::cell::{Cell, OnceCell, RefCell};
 
 /// Default relative threshold on singular values (σ_i < tol · σ_max → 0).
 pub const DEFAULT_RCOND: f64 = 1e-6;
 
+/// σ and V of the last decomposition, and the rotations W that give U = Q W
+/// on the tall fast path.
+#[derive(Default)]
+struct Spectral {
+    /// σ (k_max).
+    s: Vec<f64>,
+    /// V, column-major, column stride `n` (n × k_max).
+    v: Vec<f64>,
+    w: [[f64; MAX_Q]; MAX_Q],
+}
+
 /// SVD of a matrix of at most `max_m` rows and `n` columns: A = U Σ Vᵀ,
 /// thin (k = min(m, n) singular triplets).
 ///
-/// U lives in one preallocated buffer (max_m × k_max, column stride max_m)
-/// that moves between `u_spare` and `u_cell` without allocating: in the
-/// cell once U is valid for the last decomposition (formed lazily by `u()`
-/// on the tall fast path), in the spare otherwise.
+/// σ, V (`Spectral`) and U live in buffers preallocated by `new` that move
+/// between a spare `Cell` and a `OnceCell` without allocating: in the cell
+/// once valid for the last decomposition (formed on first use on the tall
+/// fast path), in the spare otherwise.
 pub struct Svd {
     max_m: usize,
     n: usize,
     /// Shape of the last successful decomposition (0 × 0 when none).
     m: usize,
     cols: usize,
+    /// The last decomposition was the tall fast path: its QR (factors in
+    /// `work`), from which everything else is formed on demand.
+    qr: Option<Qr>,
+    spec_cell: OnceCell<Spectral>,
+    spec_spare: Cell<Spectral>,
+    /// U (max_m × k_max, column stride max_m).
     u_cell: OnceCell<Vec<f64>>,
     u_spare: Cell<Vec<f64>>,
-    /// The last decomposition was the tall fast path: U = `left` formed
-    /// from the QR factors in `work`.
-    lazy_u: bool,
-    left: LeftFactor,
-    /// V, column-major, column stride `n` (n × k_max).
-    v: Vec<f64>,
-    /// σ (k_max).
-    s: Vec<f64>,
     /// A or Aᵀ, overwritten by its QR factors (column stride `ldw`).
     work: Vec<f64>,
     ldw: usize,
-    /// max_m entries for `solve` on the tall fast path (moves in and out).
+    /// max_m entries for Qᵀ b (moves in and out).
     scratch: Cell<Vec<f64>>,
-    /// faer's workspace, for the reference path.
-    mem: MemBuffer,
-    fallbacks: u64,
+    /// faer's workspace, for the reference path and the fallback.
+    mem: RefCell<MemBuffer>,
+    fallbacks: Cell<u64>,
+    /// Tests: skip the Jacobi sweeps, as if they had not converged.
+    #[cfg(test)]
+    no_jacobi: bool,
 }
 
 /// The SVD failed (non-finite input or no convergence); outputs are invalid.
@@ -85,17 +102,22 @@ impl Svd {
             n,
             m: 0,
             cols: 0,
+            qr: None,
+            spec_cell: OnceCell::new(),
+            spec_spare: Cell::new(Spectral {
+                s: vec![0.0; k],
+                v: vec![0.0; n * k],
+                w: [[0.0; MAX_Q]; MAX_Q],
+            }),
             u_cell: OnceCell::new(),
             u_spare: Cell::new(vec![0.0; max_m * k]),
-            lazy_u: false,
-            left: LeftFactor::empty(),
-            v: vec![0.0; n * k],
-            s: vec![0.0; k],
             work: vec![0.0; ldw * k],
             ldw,
             scratch: Cell::new(vec![0.0; max_m]),
-            mem: MemBuffer::new(StackReq::any_of(&reqs)),
-            fallbacks: 0,
+            mem: RefCell::new(MemBuffer::new(StackReq::any_of(&reqs))),
+            fallbacks: Cell::new(0),
+            #[cfg(test)]
+            no_jacobi: false,
         }
     }
 
@@ -112,31 +134,48 @@ impl Svd {
         let _ = self.decompose_reference(a.as_ref());
         let _ = self.decompose(a.as_ref());
         let _ = self.u();
+        // The fallback's faer SVD of an R.
+        let k = self.max_m.min(self.n).min(MAX_Q);
+        let r = Mat::<f64>::from_fn(k, k, |i, j| if i <= j { (i + j + 1) as f64 } else { 0.0 });
+        let mut s = [0.0; MAX_Q];
+        let (mut w, mut y) = ([[0.0; MAX_Q]; MAX_Q], [[0.0; MAX_Q]; MAX_Q]);
+        self.faer_svd_of(r.as_ref(), &mut s, &mut w, &mut y);
     }
 
-    /// Forgets the last decomposition and takes the U buffer back.
-    fn reset(&mut self) -> Vec<f64> {
+    /// Forgets the last decomposition and takes its buffers back.
+    fn reset(&mut self) -> (Spectral, Vec<f64>) {
         self.m = 0;
         self.cols = 0;
-        self.lazy_u = false;
-        self.left = LeftFactor::empty();
-        match self.u_cell.take() {
+        self.qr = None;
+        let spec = match self.spec_cell.take() {
+            Some(s) => s,
+            None => self.spec_spare.take(),
+        };
+        let u = match self.u_cell.take() {
             Some(buf) => buf,
             None => self.u_spare.take(),
-        }
+        };
+        (spec, u)
+    }
+
+    /// Puts the buffers back unused (no valid decomposition).
+    fn give_back(&mut self, spec: Spectral, u: Vec<f64>) {
+        self.spec_spare.set(spec);
+        self.u_spare.set(u);
     }
 
     /// Decomposes `a`. Rejects non-finite input before any arithmetic.
+    /// On a tall `a` (m ≥ n ≤ 7) only the QR is computed now.
     pub fn decompose(&mut self, a: MatRef<'_, f64>) -> Result<(), SvdFailure> {
         let (m, n) = a.shape();
-        let mut u = self.reset();
+        let (mut spec, mut u) = self.reset();
         if m == 0 || m > self.max_m || n == 0 || n > self.n {
-            self.u_spare.set(u);
+            self.give_back(spec, u);
             return Err(SvdFailure);
         }
         let k = m.min(n);
-        if k > small_svd::MAX_Q {
-            self.u_spare.set(u);
+        if k > MAX_Q {
+            self.give_back(spec, u);
             return self.decompose_reference(a);
         }
         // B = A (m ≥ n) or Aᵀ (m < n), p × k with p = max(m, n).
@@ -160,87 +199,160 @@ impl Svd {
                 }
             }
         }
-        let (p, ldv) = (m.max(n), self.n);
-        let out = if tall {
-            // U = left, formed on demand; V = right.
-            small_svd::svd_tall(&mut self.work, ldw, p, k, &mut self.s, &mut self.v, ldv)
-        } else {
-            // Aᵀ = L Σ Rᵀ: V = L (n × m, formed now), U = R (m × m).
-            small_svd::svd_tall(&mut self.work, ldw, p, k, &mut self.s, &mut u, self.max_m)
-                .and_then(|left| {
-                    if left.form(&self.work, ldw, &mut self.v, ldv) {
-                        Ok(left)
-                    } else {
-                        Err(SmallSvdError::Shape)
-                    }
-                })
-        };
-        match out {
-            Ok(left) => {
-                self.m = m;
-                self.cols = n;
-                if tall {
-                    self.left = left;
-                    self.lazy_u = true;
-                    self.u_spare.set(u);
-                } else {
-                    let _ = self.u_cell.set(u);
-                }
-                Ok(())
-            }
+        let qr = match small_svd::qr_tall(&mut self.work, ldw, m.max(n), k) {
+            Ok(qr) => qr,
             Err(SmallSvdError::NonFinite) => {
-                self.u_spare.set(u);
-                Err(SvdFailure)
+                self.give_back(spec, u);
+                return Err(SvdFailure);
             }
             Err(_) => {
-                self.u_spare.set(u);
-                self.fallbacks += 1;
-                self.decompose_reference(a)
+                self.give_back(spec, u);
+                self.fallbacks.set(self.fallbacks.get() + 1);
+                return self.decompose_reference(a);
+            }
+        };
+        self.m = m;
+        self.cols = n;
+        if tall {
+            // σ, V (and U) on demand.
+            self.qr = Some(qr);
+            self.give_back(spec, u);
+        } else {
+            // Aᵀ = L Σ Rᵀ: V = L (n × m, formed now), U = R (m × m).
+            spec.w = self.svd_of_r(&qr, &mut spec.s, &mut u, self.max_m);
+            qr.left(&spec.w).form(&self.work, ldw, &mut spec.v, self.n);
+            let _ = self.spec_cell.set(spec);
+            let _ = self.u_cell.set(u);
+        }
+        Ok(())
+    }
+
+    /// The SVD of the QR's R by Jacobi (faer's SVD of R should the sweeps
+    /// fail): σ into `sigma`, the right factor into `right` (stride `ldr`);
+    /// returns W.
+    fn svd_of_r(
+        &self,
+        qr: &Qr,
+        sigma: &mut [f64],
+        right: &mut [f64],
+        ldr: usize,
+    ) -> [[f64; MAX_Q]; MAX_Q] {
+        #[cfg(test)]
+        let jacobi = !self.no_jacobi;
+        #[cfg(not(test))]
+        let jacobi = true;
+        if jacobi {
+            if let Ok(w) = qr.svd(&self.work, self.ldw, sigma, right, ldr) {
+                return w;
+            }
+        }
+        self.fallbacks.set(self.fallbacks.get() + 1);
+        let q = qr.shape().1;
+        let rows = qr.r_rows(&self.work, self.ldw);
+        let mut r = [0.0; MAX_Q * MAX_Q];
+        for (i, row) in rows.iter().enumerate().take(q) {
+            for (j, &x) in row.iter().enumerate().take(q) {
+                r[j * q + i] = x;
+            }
+        }
+        let mut s = [0.0; MAX_Q];
+        let (mut w, mut y) = ([[0.0; MAX_Q]; MAX_Q], [[0.0; MAX_Q]; MAX_Q]);
+        self.faer_svd_of(
+            MatRef::from_column_major_slice(&r[..q * q], q, q),
+            &mut s,
+            &mut w,
+            &mut y,
+        );
+        qr.install(&s, &w, &y, sigma, right, ldr)
+    }
+
+    /// faer's SVD of a q × q matrix (q ≤ 7): σ, and U and V as columns.
+    /// On failure (R is finite, so never) σ = 0 and U = V = I.
+    fn faer_svd_of(
+        &self,
+        r: MatRef<'_, f64>,
+        s: &mut [f64; MAX_Q],
+        u: &mut [[f64; MAX_Q]; MAX_Q],
+        v: &mut [[f64; MAX_Q]; MAX_Q],
+    ) {
+        let q = r.nrows().min(MAX_Q);
+        let (mut ub, mut vb) = ([0.0; MAX_Q * MAX_Q], [0.0; MAX_Q * MAX_Q]);
+        let ok = self.mem.try_borrow_mut().is_ok_and(|mut mem| {
+            svd::svd(
+                r.submatrix(0, 0, q, q),
+                ColMut::from_slice_mut(&mut s[..q]).as_diagonal_mut(),
+                Some(MatMut::from_column_major_slice_mut(&mut ub[..q * q], q, q)),
+                Some(MatMut::from_column_major_slice_mut(&mut vb[..q * q], q, q)),
+                Par::Seq,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+            .is_ok()
+        });
+        for t in 0..q {
+            for i in 0..q {
+                (u[t][i], v[t][i]) = if ok {
+                    (ub[t * q + i], vb[t * q + i])
+                } else {
+                    let e = if i == t { 1.0 } else { 0.0 };
+                    (e, e)
+                };
+            }
+            if !ok {
+                s[t] = 0.0;
             }
         }
     }
 
     /// Decomposes `a` with faer's plain SVD (allocation-free after `new`
-    /// and `warm_up`): the reference the fast path is tested against, and
-    /// its fallback. Same outputs and accessors as `decompose`.
+    /// and `warm_up`): the reference the fast path is tested against. Same
+    /// outputs and accessors as `decompose`.
     pub fn decompose_reference(&mut self, a: MatRef<'_, f64>) -> Result<(), SvdFailure> {
         let (m, n) = a.shape();
-        let mut u = self.reset();
+        let (mut spec, mut u) = self.reset();
         if m == 0 || m > self.max_m || n == 0 || n > self.n || !super::mat_finite(a) {
-            self.u_spare.set(u);
+            self.give_back(spec, u);
             return Err(SvdFailure);
         }
         let k = m.min(n);
-        let stack = MemStack::new(&mut self.mem);
-        let out = svd::svd(
-            a,
-            ColMut::from_slice_mut(&mut self.s[..k]).as_diagonal_mut(),
-            Some(MatMut::from_column_major_slice_with_stride_mut(
-                &mut u, m, k, self.max_m,
-            )),
-            Some(MatMut::from_column_major_slice_with_stride_mut(
-                &mut self.v,
-                n,
-                k,
-                self.n,
-            )),
-            Par::Seq,
-            stack,
-            Default::default(),
-        );
+        let Ok(mut mem) = self.mem.try_borrow_mut() else {
+            self.give_back(spec, u);
+            return Err(SvdFailure);
+        };
+        let out = {
+            svd::svd(
+                a,
+                ColMut::from_slice_mut(&mut spec.s[..k]).as_diagonal_mut(),
+                Some(MatMut::from_column_major_slice_with_stride_mut(
+                    &mut u, m, k, self.max_m,
+                )),
+                Some(MatMut::from_column_major_slice_with_stride_mut(
+                    &mut spec.v,
+                    n,
+                    k,
+                    self.n,
+                )),
+                Par::Seq,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+        };
+        drop(mem);
         if out.is_err() {
-            self.u_spare.set(u);
+            self.give_back(spec, u);
             return Err(SvdFailure);
         }
         self.m = m;
         self.cols = n;
+        let _ = self.spec_cell.set(spec);
         let _ = self.u_cell.set(u);
         Ok(())
     }
 
-    /// How many decompositions fell back from the fast path to faer's SVD.
+    /// How many SVDs of R fell back from the Jacobi sweeps to faer's SVD
+    /// (and decompositions from the fast path to faer's SVD of A).
     pub fn fallbacks(&self) -> u64 {
-        self.fallbacks
+        self.fallbacks.get()
     }
 
     /// Number of singular triplets k = min(m, n) of the last decomposition.
@@ -248,17 +360,33 @@ impl Svd {
         self.m.min(self.cols)
     }
 
+    /// σ, V and W, formed now if the last decomposition left them implicit.
+    fn spectral(&self) -> &Spectral {
+        self.spec_cell.get_or_init(|| {
+            let mut spec = self.spec_spare.take();
+            if let Some(qr) = &self.qr {
+                let mut s = core::mem::take(&mut spec.s);
+                let mut v = core::mem::take(&mut spec.v);
+                spec.w = self.svd_of_r(qr, &mut s, &mut v, self.n);
+                (spec.s, spec.v) = (s, v);
+            }
+            spec
+        })
+    }
+
     /// Singular values, non-increasing (k).
     pub fn singular_values(&self) -> &[f64] {
-        &self.s[..self.k()]
+        let s = &self.spectral().s;
+        &s[..self.k().min(s.len())]
     }
 
     /// The U buffer, formed now if the last decomposition left it implicit.
     fn u_buf(&self) -> &[f64] {
         self.u_cell.get_or_init(|| {
             let mut buf = self.u_spare.take();
-            if self.lazy_u {
-                self.left.form(&self.work, self.ldw, &mut buf, self.max_m);
+            if let Some(qr) = &self.qr {
+                let w = self.spectral().w;
+                qr.left(&w).form(&self.work, self.ldw, &mut buf, self.max_m);
             }
             buf
         })
@@ -276,16 +404,39 @@ impl Svd {
 
     /// Right singular vectors V (n × k).
     pub fn v(&self) -> MatRef<'_, f64> {
-        MatRef::from_column_major_slice_with_stride(&self.v, self.cols, self.k(), self.n)
+        MatRef::from_column_major_slice_with_stride(&self.spectral().v, self.cols, self.k(), self.n)
     }
 
     /// Column i of V (n entries).
     fn v_col(&self, i: usize) -> &[f64] {
-        &self.v[i * self.n..i * self.n + self.cols]
+        self.spectral()
+            .v
+            .get(i * self.n..i * self.n + self.cols)
+            .unwrap_or(&[])
     }
 
-    /// Numerical rank: singular values above `rcond · σ_max`.
+    /// The rank under `rcond · σ_max` when the QR alone proves it (tall
+    /// fast path only), with what solving in that rank needs.
+    fn certificate(&self, rcond: f64) -> Option<(&Qr, Certificate)> {
+        let qr = self.qr.as_ref()?;
+        Some((qr, qr.certify(&self.work, self.ldw, rcond)?))
+    }
+
+    /// The rank under `rcond · σ_max` if the QR proves it without an SVD
+    /// (`solve`, `rank` and `null_projector_into` then need none).
+    pub fn certified_rank(&self, rcond: f64) -> Option<usize> {
+        self.certificate(rcond).map(|(_, c)| c.rank())
+    }
+
+    /// Numerical rank: singular values above `rcond · σ_max` (from the
+    /// QR's certificate when it holds).
     pub fn rank(&self, rcond: f64) -> usize {
+        self.certified_rank(rcond)
+            .unwrap_or_else(|| self.svd_rank(rcond))
+    }
+
+    /// Singular values above `rcond · σ_max`, counted.
+    fn svd_rank(&self, rcond: f64) -> usize {
         let s = self.singular_values();
         match s.first() {
             Some(&s0) if s0 > 0.0 => s.iter().take_while(|&&x| x > rcond * s0).count(),
@@ -293,43 +444,64 @@ impl Svd {
         }
     }
 
-    /// x = A⁺ b without forming A⁺: V Σ⁺ Uᵀ b over the first `rank` triplets.
-    /// `b` has m entries, `x` has n. Returns the rank used (0, x untouched,
-    /// when `b` or `x` is shorter than that).
+    /// x = A⁺ b without forming A⁺ (A⁺ truncated at `rcond · σ_max`): from
+    /// the QR when it certifies the rank, else V Σ⁺ Uᵀ b. `b` has m entries,
+    /// `x` has n. Returns the rank used (0, x untouched, when `b` or `x` is
+    /// shorter than that).
     pub fn solve(&self, rcond: f64, b: &[f64], x: &mut [f64]) -> usize {
+        if let Some((qr, cert)) = self.certificate(rcond) {
+            let (Some(b), Some(x)) = (b.get(..self.m), x.get_mut(..self.cols)) else {
+                return 0;
+            };
+            let mut z = self.scratch.take();
+            let ok = qr.apply_qt(&self.work, self.ldw, b, &mut z);
+            if ok {
+                cert.solve(qr, &z, x);
+            }
+            self.scratch.set(z);
+            return if ok { cert.rank() } else { 0 };
+        }
+        self.solve_by_svd(rcond, b, x)
+    }
+
+    /// x = A⁺ b as V Σ⁺ Uᵀ b, from the SVD even where the QR would certify
+    /// the rank (what `solve` did before the certificate; for comparisons).
+    pub fn solve_by_svd(&self, rcond: f64, b: &[f64], x: &mut [f64]) -> usize {
         let (Some(b), Some(x)) = (b.get(..self.m), x.get_mut(..self.cols)) else {
             return 0;
         };
-        let r = self.rank(rcond);
+        let spec = self.spectral();
+        let r = self.svd_rank(rcond);
         x.fill(0.0);
         let (m, ld) = (self.m, self.max_m);
-        if r > small_svd::MAX_Q {
-            // Only the faer path (k > 7) gets here.
-            let u = self.u_buf();
-            for (i, &s) in self.s[..r].iter().enumerate() {
-                let ci = small_svd::dot(u.get(i * ld..i * ld + m).unwrap_or(&[]), b) / s;
-                small_svd::axpy(ci, self.v_col(i), x);
+        let mut c = [0.0; MAX_Q];
+        match &self.qr {
+            // c = Uᵀ b as Wᵀ Qᵀ b when U is not formed.
+            Some(qr) if self.u_cell.get().is_none() && r <= MAX_Q => {
+                let mut z = self.scratch.take();
+                let ok = qr.apply_qt(&self.work, self.ldw, b, &mut z);
+                for (ci, wi) in c.iter_mut().zip(&spec.w).take(r) {
+                    *ci = small_svd::dot(&wi[..self.cols], &z[..self.cols]);
+                }
+                self.scratch.set(z);
+                if !ok {
+                    return 0;
+                }
             }
-            return r;
+            _ => {
+                let u = self.u_buf();
+                for (i, &s) in spec.s[..r].iter().enumerate() {
+                    let ci = small_svd::dot(u.get(i * ld..i * ld + m).unwrap_or(&[]), b);
+                    if i < MAX_Q {
+                        c[i] = ci;
+                    } else {
+                        // Only faer's path (k > 7) gets here.
+                        small_svd::axpy(ci / s, self.v_col(i), x);
+                    }
+                }
+            }
         }
-        // c = Uᵀ b: from U if it exists, else as Wᵀ Qᵀ b (U never formed).
-        let mut c = [0.0; small_svd::MAX_Q];
-        if self.lazy_u && self.u_cell.get().is_none() {
-            let mut scratch = self.scratch.take();
-            let ok = self
-                .left
-                .transpose_mul(&self.work, self.ldw, b, &mut scratch, &mut c);
-            self.scratch.set(scratch);
-            if !ok {
-                return 0;
-            }
-        } else {
-            let u = self.u_buf();
-            for (i, ci) in c.iter_mut().enumerate().take(r) {
-                *ci = small_svd::dot(u.get(i * ld..i * ld + m).unwrap_or(&[]), b);
-            }
-        }
-        for (i, (&ci, &s)) in c.iter().zip(&self.s[..r]).enumerate() {
+        for (i, (&ci, &s)) in c.iter().zip(&spec.s[..r]).enumerate() {
             small_svd::axpy(ci / s, self.v_col(i), x);
         }
         r
@@ -342,14 +514,14 @@ impl Svd {
         if out.nrows() < n || out.ncols() < m {
             return 0;
         }
-        let r = self.rank(rcond);
+        let r = self.svd_rank(rcond);
         let (u, ld) = (self.u_buf(), self.max_m);
         for col in 0..m {
             for row in 0..n {
                 out[(row, col)] = 0.0;
             }
         }
-        for (i, &s) in self.s[..r].iter().enumerate() {
+        for (i, &s) in self.spectral().s[..r].iter().enumerate() {
             let v = self.v_col(i);
             for (col, &uc) in u.get(i * ld..i * ld + m).unwrap_or(&[]).iter().enumerate() {
                 let c = uc / s;
@@ -361,14 +533,28 @@ impl Svd {
         r
     }
 
-    /// Writes the null-space projector I − A⁺A = I − V_r V_rᵀ (n × n);
-    /// returns the rank (0, `out` untouched, when `out` is smaller than n × n).
+    /// Writes the null-space projector I − A⁺A (n × n): N Nᵀ over the null
+    /// vectors the QR certifies, else I − V_r V_rᵀ. Returns the rank (0,
+    /// `out` untouched, when `out` is smaller than n × n).
     pub fn null_projector_into(&self, rcond: f64, mut out: MatMut<'_, f64>) -> usize {
         let n = self.cols;
         if out.nrows() < n || out.ncols() < n {
             return 0;
         }
-        let r = self.rank(rcond);
+        if let Some((qr, cert)) = self.certificate(rcond) {
+            let mut basis = [[0.0; MAX_Q]; MAX_Q];
+            let r = cert.rank();
+            for (j, b) in basis.iter_mut().enumerate().take(n).skip(r) {
+                *b = cert.null_vector(qr, j);
+            }
+            for a in 0..n {
+                for b in 0..n {
+                    out[(a, b)] = basis[r..n].iter().map(|x| x[a] * x[b]).sum();
+                }
+            }
+            return r;
+        }
+        let r = self.svd_rank(rcond);
         for a in 0..n {
             for b in 0..n {
                 let mut acc = if a == b { 1.0 } else { 0.0 };
@@ -502,20 +688,24 @@ mod tests {
     }
 
     /// The fast path against `decompose_reference` on `a`: σ to 1e-12 σ_max,
-    /// U and V orthonormal, A = U Σ Vᵀ, same rank, and A⁺ and A⁺ b to 1e-10
-    /// relative (unless a σ_i / σ_max lies in [1e-9, 1e-4], around rcond).
+    /// U and V orthonormal, A = U Σ Vᵀ, same rank, and A⁺, A⁺ b (certified
+    /// or not) and I − A⁺A to 1e-10 relative (unless a σ_i / σ_max lies in
+    /// [1e-9, 1e-4], around rcond). `no_jacobi`: the SVD of R by faer's
+    /// fallback instead of the Jacobi sweeps.
     fn agrees_with_faer(a: MatRef<'_, f64>) -> Result<Agreement, String> {
+        compare_with_faer(a, false)
+    }
+
+    fn compare_with_faer(a: MatRef<'_, f64>, no_jacobi: bool) -> Result<Agreement, String> {
         let (m, n) = a.shape();
         let mut fast = Svd::new(100, 7);
+        fast.no_jacobi = no_jacobi;
         let mut reference = Svd::new(100, 7);
         fast.decompose(a)
             .map_err(|_| format!("fast path failed on {m}×{n}"))?;
         reference
             .decompose_reference(a)
             .map_err(|_| format!("faer failed on {m}×{n}"))?;
-        if fast.fallbacks() != 0 {
-            return Err(format!("{m}×{n} fell back to faer"));
-        }
         let k = m.min(n);
         let (sf, sr) = (fast.singular_values(), reference.singular_values());
         if sf.len() != k || sr.len() != k {
@@ -577,12 +767,28 @@ mod tests {
         if dx > 1e-10 * xs.max(scale * 1e-3) {
             return Err(format!("{m}×{n}: A⁺ b differs by {dx:e}"));
         }
-        Ok(Agreement::Full)
+        let (mut nf, mut nr) = (Mat::zeros(n, n), Mat::zeros(n, n));
+        fast.null_projector_into(DEFAULT_RCOND, nf.as_mut());
+        reference.null_projector_into(DEFAULT_RCOND, nr.as_mut());
+        let dn = max_abs((&nf - &nr).as_ref());
+        if dn > 1e-10 {
+            return Err(format!("{m}×{n}: I − A⁺A differs by {dn:e}"));
+        }
+        match (no_jacobi, fast.fallbacks()) {
+            (false, 0) => Ok(Agreement::Full),
+            (false, f) => Err(format!("{m}×{n} fell back to faer {f} times")),
+            (true, 0) => Err(format!("{m}×{n}: the faer fallback did not run")),
+            (true, _) => Ok(Agreement::Full),
+        }
     }
 
     #[test]
     fn fast_path_agrees_with_faer_on_every_shape_up_to_100_by_7() {
         let (mut full, mut total) = (0, 0);
+        // Matrices whose J⁺e came from the QR alone: full rank, and rank
+        // deficient (the complete orthogonal decomposition).
+        let (mut certified_full, mut certified_cod) = (0, 0);
+        let mut svd = Svd::new(100, 7);
         for m in 1..=100 {
             for n in 1..=7 {
                 for kind in 0..4u8 {
@@ -594,6 +800,12 @@ mod tests {
                         Err(e) => panic!("kind {kind}: {e}"),
                     }
                     total += 1;
+                    svd.decompose(a.as_ref()).expect("decomposes");
+                    match svd.certified_rank(DEFAULT_RCOND) {
+                        Some(r) if r == n => certified_full += 1,
+                        Some(_) => certified_cod += 1,
+                        None => {}
+                    }
                 }
             }
         }
@@ -601,6 +813,106 @@ mod tests {
             full * 10 > total * 9,
             "A⁺ compared on only {full} of {total} matrices"
         );
+        assert!(
+            certified_full > total / 2 && certified_cod > total / 10,
+            "the certificate decided only {certified_full} full-rank and \
+             {certified_cod} rank-deficient cases of {total}"
+        );
+    }
+
+    #[test]
+    fn faer_fallback_for_the_svd_of_r_agrees_with_faer() {
+        for (m, n) in [(8, 6), (96, 6), (8, 7), (96, 7), (7, 7), (3, 6), (1, 1)] {
+            for kind in 0..4u8 {
+                let a = structured(m, n, kind, (m * 7 + n) as u64 + kind as u64);
+                if let Err(e) = compare_with_faer(a.as_ref(), true) {
+                    panic!("kind {kind}: {e}");
+                }
+            }
+        }
+    }
+
+    /// An m × n matrix with orthonormal columns (m ≥ n).
+    fn orthonormal(m: usize, n: usize, seed: u64) -> Mat<f64> {
+        let mut svd = Svd::new(m, n);
+        svd.decompose_reference(sample(m, n, seed).as_ref())
+            .expect("random matrix decomposes");
+        svd.u().to_owned()
+    }
+
+    #[test]
+    fn singular_values_near_the_threshold_give_faers_truncated_pseudo_inverse() {
+        // σ = 1, …, 1e-3 geometric, and the last σ_n = f · rcond · σ_max:
+        // cut for f < 1, kept for f > 1. Near f = 1 the bounds cannot
+        // decide and the SVD does; far from it the certificate does.
+        let mut certified = 0;
+        for (m, n) in [(8, 6), (96, 6), (8, 7), (96, 7), (7, 7), (6, 6)] {
+            for (i, f) in [0.3, 0.7, 0.95, 1.05, 1.5, 3.0, 30.0, 1e3]
+                .into_iter()
+                .enumerate()
+            {
+                let seed = (m * 17 + n + i) as u64;
+                let (u, v) = (orthonormal(m, n, seed), orthonormal(n, n, seed + 99));
+                let sigma = Mat::<f64>::from_fn(n, n, |r, c| match (r == c, r + 1 == n) {
+                    (false, _) => 0.0,
+                    (true, true) => f * DEFAULT_RCOND,
+                    (true, false) => 1e-3f64.powf(r as f64 / (n - 2) as f64),
+                });
+                let a = &u * &sigma * v.transpose();
+                let (mut fast, mut reference) = (Svd::new(m, n), Svd::new(m, n));
+                fast.decompose(a.as_ref()).expect("decomposes");
+                reference.decompose_reference(a.as_ref()).expect("faer");
+                let want = if f < 1.0 { n - 1 } else { n };
+                let b: Vec<f64> = (0..m).map(|k| (k as f64 * 0.3).cos()).collect();
+                let (mut xf, mut xr) = (vec![0.0; n], vec![0.0; n]);
+                let rf = fast.solve(DEFAULT_RCOND, &b, &mut xf);
+                let rr = reference.solve(DEFAULT_RCOND, &b, &mut xr);
+                assert_eq!((rf, rr), (want, want), "{m}×{n}, f = {f}: ranks");
+                certified += usize::from(fast.certified_rank(DEFAULT_RCOND).is_some());
+                let (mut pf, mut pr) = (Mat::zeros(n, m), Mat::zeros(n, m));
+                fast.pinv_into(DEFAULT_RCOND, pf.as_mut());
+                reference.pinv_into(DEFAULT_RCOND, pr.as_mut());
+                let scale = max_abs(pr.as_ref());
+                let dp = max_abs((&pf - &pr).as_ref()) / scale;
+                // A⁺b relative to the bound max|A⁺| ‖b‖₁ of |A⁺b| (at
+                // κ ≈ 1e6 the two engines differ by ε κ ≈ 1e-10 of ‖x‖).
+                let xs = scale * b.iter().map(|x| x.abs()).sum::<f64>();
+                let dx = xf
+                    .iter()
+                    .zip(&xr)
+                    .fold(0.0_f64, |a, (p, q)| a.max((p - q).abs()))
+                    / xs;
+                // Both engines are accurate to about ε κ (κ = σ_max / σ_r of
+                // the kept σ): 1e-10 unless σ_n ≈ 1e-6 σ_max is kept.
+                let kappa = 1.0 / if f < 1.0 { 1e-3 } else { f * DEFAULT_RCOND };
+                let tol = (4.0 * f64::EPSILON * kappa).max(1e-10);
+                assert!(
+                    dp < tol && dx < tol,
+                    "{m}×{n}, f = {f}: A⁺ differs by {dp:e}, A⁺b by {dx:e} relative (tol {tol:e})"
+                );
+            }
+        }
+        assert!(certified > 0, "the far cases must be certified");
+    }
+
+    #[test]
+    fn rank_six_jacobians_of_seven_joints_are_solved_without_an_svd() {
+        // J = L cVe eJe has rank 6 when eJe is 6 × 7: here X (m × 6) Y (6 × 7).
+        for m in [7, 8, 14, 24, 50, 96, 100] {
+            let a = &sample(m, 6, m as u64) * &sample(6, 7, 3 * m as u64);
+            let mut svd = Svd::new(m, 7);
+            svd.decompose(a.as_ref()).expect("decomposes");
+            assert_eq!(
+                svd.certified_rank(DEFAULT_RCOND),
+                Some(6),
+                "{m}×7 of rank 6: the QR proves the rank"
+            );
+            assert!(
+                matches!(agrees_with_faer(a.as_ref()), Ok(Agreement::Full)),
+                "{m}×7: {:?}",
+                agrees_with_faer(a.as_ref()).err()
+            );
+        }
     }
 
     proptest::proptest! {

@@ -230,17 +230,37 @@ pub fn check_input(input: &TickInput, dims: &Dims) -> Result<(), LawError> {
     if !shapes_ok {
         return Err(LawError::Dimensions);
     }
-    let finite = t.e.iter().all(|v| v.is_finite())
-        && mat_finite(t.j)
-        && mat_finite(t.j_desired)
-        && input.robot.q.iter().all(|v| v.is_finite());
+    let finite =
+        all_finite(t.e) && mat_finite(t.j) && mat_finite(t.j_desired) && all_finite(input.robot.q);
     if !finite {
         return Err(LawError::NonFinite);
     }
     Ok(())
 }
 
+/// Every entry is finite: x · 0 is ±0 for finite x and NaN otherwise, and
+/// four branch-free partial sums vectorize (one pass, no early exit).
+pub fn all_finite(v: &[f64]) -> bool {
+    let mut probe = [0.0_f64; 4];
+    let mut chunks = v.chunks_exact(4);
+    for c in &mut chunks {
+        for k in 0..4 {
+            probe[k] += c[k] * 0.0;
+        }
+    }
+    for &x in chunks.remainder() {
+        probe[0] += x * 0.0;
+    }
+    (probe[0] + probe[1]) + (probe[2] + probe[3]) == 0.0
+}
+
 /// Every entry of a matrix is finite.
 pub fn mat_finite(a: MatRef<'_, f64>) -> bool {
-    (0..a.ncols()).all(|j| (0..a.nrows()).all(|i| a[(i, j)].is_finite()))
+    (0..a.ncols()).all(|j| {
+        let c = a.col(j);
+        match c.try_as_col_major() {
+            Some(c) => all_finite(c.as_slice()),
+            None => (0..a.nrows()).all(|i| c[i].is_finite()),
+        }
+    })
 }

@@ -3,13 +3,21 @@
 //!
 //! B (p × q, p ≥ q, q ≤ 7) is reduced to a q × q problem by one Householder
 //! QR with column pivoting, B P = Q R (Golub & Van Loan, Matrix Computations,
-//! Alg. 5.4.1), then Rᵀ is diagonalized by one-sided Jacobi rotations
-//! (Hestenes 1958; on Rᵀ after a pivoted QR, as Drmač & Veselić 2008
-//! recommend, it converges in a few sweeps): Rᵀ W = U' Σ, hence
-//! B = (Q W) Σ (P U')ᵀ. All q × q work is on fixed-size arrays, so the
-//! compiler unrolls it; the only p-sized work is the QR and, when asked
-//! for, forming L = Q W (`LeftFactor::form`) or applying Lᵀ to a vector
-//! (`LeftFactor::transpose_mul`, all that J⁺e needs).
+//! Alg. 5.4.1; `qr_tall`). Then either:
+//!
+//! - `Qr::certify`: bounds from R alone prove the numerical rank r under the
+//!   threshold rcond·σ_max (σ_max ≤ ‖R‖_F, σ_r ≥ 1/‖R11⁻¹‖_F,
+//!   σ_{r+1} ≤ ‖R22‖_F; Golub & Van Loan §5.4.1–5.5), and B⁺y follows from a
+//!   triangular solve, P R⁻¹ Qᵀ y at full rank or, at r < q, the complete
+//!   orthogonal decomposition [R11 R12] = [T 0] Z (LAPACK dtzrzf) with R22
+//!   dropped — no SVD at all; or
+//! - `Qr::svd`: Rᵀ is diagonalized by one-sided Jacobi rotations (Hestenes
+//!   1958; on Rᵀ after a pivoted QR, as Drmač & Veselić 2008 recommend, it
+//!   converges in a few sweeps): Rᵀ W = U' Σ, hence B = (Q W) Σ (P U')ᵀ.
+//!
+//! All q × q work is on fixed-size arrays, so the compiler unrolls it; the
+//! only p-sized work is the QR and, when asked for, forming L = Q W
+//! (`LeftFactor::form`) or applying Qᵀ to a vector (`Qr::apply_qt`).
 //!
 //! Never panics for any input: shapes are checked first, non-finite input and
 //! (never seen) non-convergence are returned as errors. Inputs far from unit
@@ -131,9 +139,9 @@ fn dot_q<const Q: usize>(a: &[f64; Q], b: &[f64; Q]) -> f64 {
     s[0] + s[1]
 }
 
-/// What `svd_tall` keeps of the left factor L = Q [W; 0] (Q from the QR
-/// factors left in `b`, W the accumulated rotations): L is formed only when
-/// asked for, and Lᵀ y is available without it (4pq flops instead of 4pq²).
+/// The left factor L = Q [W; 0] (Q from the QR factors left in `b`, W the
+/// accumulated rotations), formed only when asked for: Lᵀ y = Wᵀ (Qᵀ y)
+/// needs only `Qr::apply_qt` (4pq flops instead of 4pq²).
 #[derive(Debug, Clone, Copy)]
 pub struct LeftFactor {
     p: usize,
@@ -160,7 +168,7 @@ impl LeftFactor {
     }
 
     /// Writes L (p × q, column stride `ldl`) into `left`. `qr` and `ldb`
-    /// are the `b` and `ldb` that `svd_tall` overwrote. False (nothing
+    /// are the `b` and `ldb` that `qr_tall` overwrote. False (nothing
     /// written) when a buffer is too small.
     pub fn form(&self, qr: &[f64], ldb: usize, left: &mut [f64], ldl: usize) -> bool {
         let (p, q) = (self.p, self.q);
@@ -186,40 +194,6 @@ impl LeftFactor {
                 head[0] -= tw;
                 axpy(-tw, v, tail);
             }
-        }
-        true
-    }
-
-    /// c = Lᵀ y = Wᵀ (Qᵀ y)₁..q (q entries of `c`), with `scratch` of at
-    /// least p entries. False (nothing written) when a buffer is too small.
-    pub fn transpose_mul(
-        &self,
-        qr: &[f64],
-        ldb: usize,
-        y: &[f64],
-        scratch: &mut [f64],
-        c: &mut [f64],
-    ) -> bool {
-        let (p, q) = (self.p, self.q);
-        if q == 0 || !fits(qr.len(), ldb, p, q) || y.len() < p || scratch.len() < p || c.len() < q {
-            return false;
-        }
-        let z = &mut scratch[..p];
-        z.copy_from_slice(&y[..p]);
-        // Qᵀ = H_{q−1} ⋯ H_0: the first reflector first.
-        for k in 0..q {
-            let t_k = self.tau[k];
-            if t_k == 0.0 {
-                continue;
-            }
-            let v = &qr[k * ldb + k + 1..k * ldb + p];
-            let (head, tail) = z[k..].split_at_mut(1);
-            let tw = t_k * (head[0] + dot(v, tail));
-            head[0] -= tw;
-            axpy(-tw, v, tail);
-        }
-        for (ct, wt) in c.iter_mut().zip(self.w.iter()).take(q) {
-            *ct = dot(&wt[..q], &z[..q]);
         }
         true
     }
@@ -263,9 +237,360 @@ fn max_abs(b: &[f64], ldb: usize, p: usize, q: usize) -> (f64, bool) {
     (amax, finite)
 }
 
+/// How far a certified singular value must clear the threshold rcond·σ_max
+/// (the bounds are exact in exact arithmetic; the factor absorbs rounding
+/// in them and in the reference SVD's own σ).
+const CERT_MARGIN: f64 = 2.0;
+
+/// Largest ‖R22‖_F / σ_r at which dropping R22 (the complete orthogonal
+/// decomposition) stands for truncating the SVD at rank r < q: the two
+/// rank-r matrices differ by at most 2‖R22‖, so their pseudo-inverses by at
+/// most 2√2 ‖R22‖ / σ_r relative (Wedin 1973): here below 3e-11.
+const COD_TOL: f64 = 1e-11;
+
+/// The pivoted Householder QR of a tall B (p × q, p ≥ q ≤ 7), whose factors
+/// `qr_tall` left in B's buffer: s B P = Q R with s a power of two (1 unless
+/// |B| is far from unit size).
+#[derive(Debug, Clone, Copy)]
+pub struct Qr {
+    p: usize,
+    q: usize,
+    tau: [f64; MAX_Q],
+    /// Column k of B P is column perm[k] of B.
+    perm: [usize; MAX_Q],
+    /// 1 / s: σ(B) = unscale · σ(R).
+    unscale: f64,
+    /// B = 0 (no reflector, R = 0).
+    zero: bool,
+}
+
+/// Householder QR with column pivoting of the p × q matrix B, stored
+/// column-major in `b` with column stride `ldb` and overwritten by the
+/// factors (R on and above the diagonal, the reflectors below it).
+pub fn qr_tall(b: &mut [f64], ldb: usize, p: usize, q: usize) -> Result<Qr, SmallSvdError> {
+    if q == 0 || q > MAX_Q || p < q || !fits(b.len(), ldb, p, q) {
+        return Err(SmallSvdError::Shape);
+    }
+    // Scale by a power of two when |B| is far from 1, so that no square
+    // below over- or underflows.
+    let (amax, finite) = max_abs(b, ldb, p, q);
+    if !finite {
+        return Err(SmallSvdError::NonFinite);
+    }
+    let mut qr = Qr {
+        p,
+        q,
+        tau: [0.0; MAX_Q],
+        perm: core::array::from_fn(|i| i),
+        unscale: 1.0,
+        zero: amax == 0.0,
+    };
+    if qr.zero {
+        return Ok(qr);
+    }
+    if !(2f64.powi(-300)..=2f64.powi(300)).contains(&amax) {
+        let e = amax.log2().floor() as i32;
+        let scale = 2f64.powi(-e);
+        qr.unscale = 2f64.powi(e);
+        for j in 0..q {
+            for x in col_mut(b, ldb, p, j) {
+                *x *= scale;
+            }
+        }
+    }
+    (qr.tau, qr.perm) = householder_qr(b, ldb, p, q);
+    // σ_max ≤ ‖R‖_F: finite here means every σ is.
+    let r = qr.r_rows(b, ldb);
+    let fro2: f64 = r.iter().flatten().map(|x| x * x).sum();
+    if !(fro2.sqrt() * qr.unscale).is_finite() {
+        return Err(SmallSvdError::Overflow);
+    }
+    Ok(qr)
+}
+
+impl Qr {
+    /// Rows p and columns q of B.
+    pub fn shape(&self) -> (usize, usize) {
+        (self.p, self.q)
+    }
+
+    /// The scaled R (q × q, upper triangular) as rows: `r[i][j]`.
+    pub fn r_rows(&self, qr: &[f64], ldb: usize) -> [[f64; MAX_Q]; MAX_Q] {
+        let mut r = [[0.0; MAX_Q]; MAX_Q];
+        if self.zero || !fits(qr.len(), ldb, self.p, self.q) {
+            return r;
+        }
+        for (i, row) in r.iter_mut().enumerate().take(self.q) {
+            for (j, x) in row.iter_mut().enumerate().take(self.q).skip(i) {
+                *x = qr[j * ldb + i];
+            }
+        }
+        r
+    }
+
+    /// L = Q W for the rotations W of an SVD of R.
+    pub fn left(&self, w: &[[f64; MAX_Q]; MAX_Q]) -> LeftFactor {
+        LeftFactor {
+            p: self.p,
+            q: self.q,
+            tau: self.tau,
+            w: *w,
+        }
+    }
+
+    /// z[..p] = Qᵀ y. False (nothing written) when a buffer is too small.
+    pub fn apply_qt(&self, qr: &[f64], ldb: usize, y: &[f64], z: &mut [f64]) -> bool {
+        let (p, q) = (self.p, self.q);
+        if !fits(qr.len(), ldb, p, q) || y.len() < p || z.len() < p {
+            return false;
+        }
+        let z = &mut z[..p];
+        z.copy_from_slice(&y[..p]);
+        // Qᵀ = H_{q−1} ⋯ H_0: the first reflector first.
+        for k in 0..q {
+            let t_k = self.tau[k];
+            if t_k == 0.0 {
+                continue;
+            }
+            let v = &qr[k * ldb + k + 1..k * ldb + p];
+            let (head, tail) = z[k..].split_at_mut(1);
+            let tw = t_k * (head[0] + dot(v, tail));
+            head[0] -= tw;
+            axpy(-tw, v, tail);
+        }
+        true
+    }
+
+    /// SVD of B from the QR: one-sided Jacobi on Rᵀ. Writes σ (non-
+    /// increasing) into `sigma[..q]` and the right factor P U' (q × q,
+    /// column stride `ldr`) into `right`; returns W (columns, in the order
+    /// of σ), with which `left` gives L.
+    pub fn svd(
+        &self,
+        qr: &[f64],
+        ldb: usize,
+        sigma: &mut [f64],
+        right: &mut [f64],
+        ldr: usize,
+    ) -> Result<[[f64; MAX_Q]; MAX_Q], SmallSvdError> {
+        let q = self.q;
+        if !fits(qr.len(), ldb, self.p, q) || !fits(right.len(), ldr, q, q) || sigma.len() < q {
+            return Err(SmallSvdError::Shape);
+        }
+        // Column c of Rᵀ is row c of R.
+        let rt = self.r_rows(qr, ldb);
+        let mut w = [[0.0; MAX_Q]; MAX_Q];
+        let mut u = [[0.0; MAX_Q]; MAX_Q];
+        let mut s = [0.0; MAX_Q];
+        if self.zero {
+            // B = 0: σ = 0, L = first q columns of I_p (no reflector), R = I_q.
+            for t in 0..q {
+                w[t][t] = 1.0;
+                u[t][t] = 1.0;
+            }
+        } else {
+            let ok = match q {
+                1 => jacobi::<1>(&rt, &mut w, &mut u, &mut s),
+                2 => jacobi::<2>(&rt, &mut w, &mut u, &mut s),
+                3 => jacobi::<3>(&rt, &mut w, &mut u, &mut s),
+                4 => jacobi::<4>(&rt, &mut w, &mut u, &mut s),
+                5 => jacobi::<5>(&rt, &mut w, &mut u, &mut s),
+                6 => jacobi::<6>(&rt, &mut w, &mut u, &mut s),
+                _ => jacobi::<7>(&rt, &mut w, &mut u, &mut s),
+            };
+            if !ok {
+                return Err(SmallSvdError::NoConvergence);
+            }
+        }
+        Ok(self.install(&s, &w, &u, sigma, right, ldr))
+    }
+
+    /// The SVD of B from an SVD R = W Σ Yᵀ of the scaled R computed
+    /// elsewhere (`w`, `y`: columns, in the order of σ): writes σ(B) and
+    /// P Y as `svd` does, and returns W.
+    pub fn install(
+        &self,
+        s: &[f64; MAX_Q],
+        w: &[[f64; MAX_Q]; MAX_Q],
+        y: &[[f64; MAX_Q]; MAX_Q],
+        sigma: &mut [f64],
+        right: &mut [f64],
+        ldr: usize,
+    ) -> [[f64; MAX_Q]; MAX_Q] {
+        let q = self.q;
+        if !fits(right.len(), ldr, q, q) || sigma.len() < q {
+            return *w;
+        }
+        for t in 0..q {
+            sigma[t] = s[t] * self.unscale;
+            let rc = col_mut(right, ldr, q, t);
+            for r in 0..q {
+                rc[self.perm[r]] = y[t][r];
+            }
+        }
+        *w
+    }
+
+    /// The numerical rank r of B under the threshold rcond·σ_max when R
+    /// alone proves it (σ_r > 2 rcond ‖R‖_F ≥ rcond σ_max and σ_{r+1} below
+    /// half the threshold), with what B⁺y in that rank needs; `None` when
+    /// the bounds cannot decide (a σ near the threshold, or an R22 too
+    /// large to drop): then the SVD must.
+    pub fn certify(&self, qr: &[f64], ldb: usize, rcond: f64) -> Option<Certificate> {
+        let q = self.q;
+        if self.zero || !fits(qr.len(), ldb, self.p, q) {
+            return None;
+        }
+        let r = self.r_rows(qr, ldb);
+        // tail2[k] = ‖R[k.., k..]‖_F² (σ_{k+1} ≤ its root; tail2[0] ≥ σ_max²).
+        let mut tail2 = [0.0; MAX_Q + 1];
+        for i in (0..q).rev() {
+            tail2[i] = tail2[i + 1] + dot(&r[i][i..q], &r[i][i..q]);
+        }
+        let ub_max = tail2[0].sqrt();
+        // σ_max ≥ the largest column norm |r_00| (pivoted) and ≥ ‖R‖_F / √q.
+        let lb_max = r[0][0].abs().max(ub_max / (q as f64).sqrt());
+        // lead2[k] = ‖R[..k, ..k]⁻¹‖_F² (σ_k ≥ 1/its root), column by
+        // column of R⁻¹; a zero pivot gives inf or NaN, which fails below.
+        let mut lead2 = [0.0; MAX_Q + 1];
+        let mut inv = [0.0; MAX_Q];
+        for j in 0..q {
+            inv[j] = 1.0 / r[j][j];
+            for i in (0..j).rev() {
+                let s: f64 = (i + 1..=j).map(|k| r[i][k] * inv[k]).sum();
+                inv[i] = -s / r[i][i];
+            }
+            lead2[j + 1] = lead2[j] + dot(&inv[..=j], &inv[..=j]);
+        }
+        for rank in (1..=q).rev() {
+            let lb = 1.0 / lead2[rank].sqrt();
+            if !(lb > CERT_MARGIN * rcond * ub_max) {
+                // σ_rank may fall under the threshold: try a lower rank.
+                continue;
+            }
+            // σ_rank is kept, so the rank is `rank` or none the QR proves.
+            let tail = tail2[rank].sqrt();
+            let cut = rank == q || CERT_MARGIN * tail < rcond * lb_max;
+            return (cut && tail <= COD_TOL * lb).then(|| Certificate::new(&r, q, rank));
+        }
+        None
+    }
+}
+
+/// A rank r proved by `Qr::certify`, and [R11 R12] = [T 0] Z with Z =
+/// H_0 ⋯ H_{r−1} (identity when r = q; reflector k acts on coordinates k and
+/// r..q).
+#[derive(Debug, Clone, Copy)]
+pub struct Certificate {
+    rank: usize,
+    q: usize,
+    /// T (r × r, upper triangular) as rows.
+    t: [[f64; MAX_Q]; MAX_Q],
+    /// Reflector k's vector on coordinates r..q (implicit 1 at k).
+    zv: [[f64; MAX_Q]; MAX_Q],
+    ztau: [f64; MAX_Q],
+}
+
+impl Certificate {
+    /// RZ factorization of the leading `rank` rows of R (LAPACK dtzrzf):
+    /// reflector k, from the last row up, zeroes row k's entries r..q.
+    fn new(r: &[[f64; MAX_Q]; MAX_Q], q: usize, rank: usize) -> Self {
+        let mut c = Self {
+            rank,
+            q,
+            t: *r,
+            zv: [[0.0; MAX_Q]; MAX_Q],
+            ztau: [0.0; MAX_Q],
+        };
+        for k in (0..rank).rev() {
+            let alpha = c.t[k][k];
+            let xnorm2 = dot(&c.t[k][rank..q], &c.t[k][rank..q]);
+            if xnorm2 == 0.0 {
+                continue;
+            }
+            let beta = -alpha.signum() * (alpha * alpha + xnorm2).sqrt();
+            let tau = (beta - alpha) / beta;
+            let inv = 1.0 / (alpha - beta);
+            for j in rank..q {
+                c.zv[k][j] = c.t[k][j] * inv;
+                c.t[k][j] = 0.0;
+            }
+            c.t[k][k] = beta;
+            c.ztau[k] = tau;
+            // Rows above: row ← row H_k.
+            for i in 0..k {
+                let s = c.t[i][k] + dot(&c.zv[k][rank..q], &c.t[i][rank..q]);
+                let ts = tau * s;
+                c.t[i][k] -= ts;
+                for j in rank..q {
+                    c.t[i][j] -= ts * c.zv[k][j];
+                }
+            }
+        }
+        c
+    }
+
+    /// The certified rank.
+    pub fn rank(&self) -> usize {
+        self.rank
+    }
+
+    /// y ← H_{r−1} ⋯ H_0 y = Zᵀ y.
+    fn apply_zt(&self, y: &mut [f64; MAX_Q]) {
+        let (r, q) = (self.rank, self.q);
+        for k in 0..r {
+            let tau = self.ztau[k];
+            if tau == 0.0 {
+                continue;
+            }
+            let ts = tau * (y[k] + dot(&self.zv[k][r..q], &y[r..q]));
+            y[k] -= ts;
+            for j in r..q {
+                y[j] -= ts * self.zv[k][j];
+            }
+        }
+    }
+
+    /// x = B⁺ y in the certified rank from c = (Qᵀ y)[..q]: P Zᵀ [T⁻¹ c; 0]
+    /// (the minimum-norm solution; P R⁻¹ c at full rank). `x` has q entries.
+    pub fn solve(&self, qr: &Qr, c: &[f64], x: &mut [f64]) {
+        let (r, q) = (self.rank, self.q);
+        if c.len() < r || x.len() < q || qr.q != q {
+            return;
+        }
+        let mut y = [0.0; MAX_Q];
+        for i in (0..r).rev() {
+            let s = c[i] - dot(&self.t[i][i + 1..r], &y[i + 1..r]);
+            y[i] = s / self.t[i][i];
+        }
+        self.apply_zt(&mut y);
+        // B⁺ = s (sB)⁺, s = 1 / unscale.
+        let s = 1.0 / qr.unscale;
+        for j in 0..q {
+            x[qr.perm[j]] = y[j] * s;
+        }
+    }
+
+    /// Null-space basis vector j − r (j in r..q) of the rank-r matrix, in
+    /// B's column order: P Zᵀ e_j.
+    pub fn null_vector(&self, qr: &Qr, j: usize) -> [f64; MAX_Q] {
+        let mut y = [0.0; MAX_Q];
+        let mut x = [0.0; MAX_Q];
+        if j < self.rank || j >= self.q || qr.q != self.q {
+            return x;
+        }
+        y[j] = 1.0;
+        self.apply_zt(&mut y);
+        for k in 0..self.q {
+            x[qr.perm[k]] = y[k];
+        }
+        x
+    }
+}
+
 /// Thin SVD B = L Σ Rᵀ of the p × q matrix B, stored column-major in `b`
 /// with column stride `ldb` (overwritten by the QR factors, which the
-/// returned `LeftFactor` reads to form L or apply Lᵀ).
+/// returned `LeftFactor` reads to form L): `qr_tall` then `Qr::svd`.
 ///
 /// On success `sigma[..q]` holds σ non-increasing and `right` the q × q
 /// factor R (column stride `ldr`); L and R have orthonormal columns
@@ -279,86 +604,12 @@ pub fn svd_tall(
     right: &mut [f64],
     ldr: usize,
 ) -> Result<LeftFactor, SmallSvdError> {
-    if q == 0
-        || q > MAX_Q
-        || p < q
-        || !fits(b.len(), ldb, p, q)
-        || !fits(right.len(), ldr, q, q)
-        || sigma.len() < q
-    {
+    if !fits(right.len(), ldr, q, q) || sigma.len() < q {
         return Err(SmallSvdError::Shape);
     }
-    let mut left = LeftFactor {
-        p,
-        q,
-        ..LeftFactor::empty()
-    };
-
-    // Scale by a power of two when |B| is far from 1, so that no square
-    // below over- or underflows.
-    let (amax, finite) = max_abs(b, ldb, p, q);
-    if !finite {
-        return Err(SmallSvdError::NonFinite);
-    }
-    if amax == 0.0 {
-        // B = 0: σ = 0, L = first q columns of I_p (no reflector), R = I_q.
-        sigma[..q].fill(0.0);
-        for t in 0..q {
-            left.w[t][t] = 1.0;
-            let rc = col_mut(right, ldr, q, t);
-            rc.fill(0.0);
-            rc[t] = 1.0;
-        }
-        return Ok(left);
-    }
-    let mut unscale = 1.0;
-    if !(2f64.powi(-300)..=2f64.powi(300)).contains(&amax) {
-        let e = amax.log2().floor() as i32;
-        let scale = 2f64.powi(-e);
-        unscale = 2f64.powi(e);
-        for j in 0..q {
-            for x in col_mut(b, ldb, p, j) {
-                *x *= scale;
-            }
-        }
-    }
-
-    let (tau, perm) = householder_qr(b, ldb, p, q);
-    left.tau = tau;
-
-    // Rᵀ as q fixed-size columns: column c of Rᵀ is row c of R.
-    let mut rt = [[0.0; MAX_Q]; MAX_Q];
-    for (c, row) in rt.iter_mut().enumerate().take(q) {
-        for (r, x) in row.iter_mut().enumerate().take(q).skip(c) {
-            *x = b[r * ldb + c];
-        }
-    }
-    let mut u = [[0.0; MAX_Q]; MAX_Q];
-    let mut s = [0.0; MAX_Q];
-    let ok = match q {
-        1 => jacobi::<1>(&rt, &mut left.w, &mut u, &mut s),
-        2 => jacobi::<2>(&rt, &mut left.w, &mut u, &mut s),
-        3 => jacobi::<3>(&rt, &mut left.w, &mut u, &mut s),
-        4 => jacobi::<4>(&rt, &mut left.w, &mut u, &mut s),
-        5 => jacobi::<5>(&rt, &mut left.w, &mut u, &mut s),
-        6 => jacobi::<6>(&rt, &mut left.w, &mut u, &mut s),
-        _ => jacobi::<7>(&rt, &mut left.w, &mut u, &mut s),
-    };
-    if !ok {
-        return Err(SmallSvdError::NoConvergence);
-    }
-    // σ, and the right factor P U'.
-    for t in 0..q {
-        sigma[t] = s[t] * unscale;
-        let rc = col_mut(right, ldr, q, t);
-        for r in 0..q {
-            rc[perm[r]] = u[t][r];
-        }
-    }
-    if !sigma[..q].iter().all(|x| x.is_finite()) {
-        return Err(SmallSvdError::Overflow);
-    }
-    Ok(left)
+    let qr = qr_tall(b, ldb, p, q)?;
+    let w = qr.svd(b, ldb, sigma, right, ldr)?;
+    Ok(qr.left(&w))
 }
 
 /// Householder QR with column pivoting in place (LAPACK dgeqp2/dlaqp2):
