@@ -239,19 +239,19 @@ pub fn check_input(input: &TickInput, dims: &Dims) -> Result<(), LawError> {
 }
 
 /// Every entry is finite: x · 0 is ±0 for finite x and NaN otherwise, and
-/// four branch-free partial sums vectorize (one pass, no early exit).
+/// eight branch-free partial sums vectorize (one pass, no early exit).
 pub fn all_finite(v: &[f64]) -> bool {
-    let mut probe = [0.0_f64; 4];
-    let mut chunks = v.chunks_exact(4);
+    let mut probe = [0.0_f64; 8];
+    let mut chunks = v.chunks_exact(8);
     for c in &mut chunks {
-        for k in 0..4 {
+        for k in 0..8 {
             probe[k] += c[k] * 0.0;
         }
     }
     for &x in chunks.remainder() {
         probe[0] += x * 0.0;
     }
-    (probe[0] + probe[1]) + (probe[2] + probe[3]) == 0.0
+    probe.iter().sum::<f64>() == 0.0
 }
 
 /// Every entry of a matrix is finite.

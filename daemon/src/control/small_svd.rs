@@ -103,18 +103,19 @@ fn col_mut(a: &mut [f64], ld: usize, p: usize, j: usize) -> &mut [f64] {
 /// aᵀ b over the shorter of the two.
 #[inline(always)]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    // Four partial sums: lets the compiler vectorize without reassociating.
+    // Eight partial sums: four independent SSE2 chains hide the add
+    // latency (the QR's inner loops are bound by it with fewer).
     let len = a.len().min(b.len());
     let (a, b) = (&a[..len], &b[..len]);
-    let mut acc = [0.0; 4];
-    let (ca, ra) = a.split_at(len - len % 4);
-    let (cb, rb) = b.split_at(len - len % 4);
-    for (x, y) in ca.chunks_exact(4).zip(cb.chunks_exact(4)) {
-        for k in 0..4 {
+    let mut acc = [0.0; 8];
+    let (ca, ra) = a.split_at(len - len % 8);
+    let (cb, rb) = b.split_at(len - len % 8);
+    for (x, y) in ca.chunks_exact(8).zip(cb.chunks_exact(8)) {
+        for k in 0..8 {
             acc[k] += x[k] * y[k];
         }
     }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
     for (x, y) in ra.iter().zip(rb) {
         s += x * y;
     }
@@ -213,14 +214,14 @@ fn fits(len: usize, ld: usize, p: usize, q: usize) -> bool {
 /// (x · 0 is NaN exactly for infinite or NaN x). Four lanes: vectorizes.
 fn max_abs(b: &[f64], ldb: usize, p: usize, q: usize) -> (f64, bool) {
     let mut lanes = [0.0_f64; 4];
-    let mut probe = [0.0_f64; 4];
+    let mut probe = [0.0_f64; 8];
     for j in 0..q {
         let c = col(b, ldb, p, j);
-        let (body, rest) = c.split_at(p - p % 4);
-        for ch in body.chunks_exact(4) {
-            for k in 0..4 {
+        let (body, rest) = c.split_at(p - p % 8);
+        for ch in body.chunks_exact(8) {
+            for k in 0..8 {
                 let a = ch[k].abs();
-                lanes[k] = if a > lanes[k] { a } else { lanes[k] };
+                lanes[k % 4] = if a > lanes[k % 4] { a } else { lanes[k % 4] };
                 probe[k] += ch[k] * 0.0;
             }
         }
@@ -233,7 +234,7 @@ fn max_abs(b: &[f64], ldb: usize, p: usize, q: usize) -> (f64, bool) {
     let amax = lanes
         .iter()
         .fold(0.0_f64, |m, &x| if x > m { x } else { m });
-    let finite = (probe[0] + probe[1]) + (probe[2] + probe[3]) == 0.0;
+    let finite = probe.iter().sum::<f64>() == 0.0;
     (amax, finite)
 }
 
@@ -464,8 +465,10 @@ impl Qr {
         }
         for rank in (1..=q).rev() {
             let lb = 1.0 / lead2[rank].sqrt();
-            if !(lb > CERT_MARGIN * rcond * ub_max) {
-                // σ_rank may fall under the threshold: try a lower rank.
+            // σ_rank may fall under the threshold (or lb is NaN): try a
+            // lower rank.
+            let kept = lb > CERT_MARGIN * rcond * ub_max;
+            if !kept {
                 continue;
             }
             // σ_rank is kept, so the rank is `rank` or none the QR proves.
@@ -545,9 +548,7 @@ impl Certificate {
             }
             let ts = tau * (y[k] + dot(&self.zv[k][r..q], &y[r..q]));
             y[k] -= ts;
-            for j in r..q {
-                y[j] -= ts * self.zv[k][j];
-            }
+            axpy(-ts, &self.zv[k][r..q], &mut y[r..q]);
         }
     }
 
