@@ -301,8 +301,9 @@ pub fn qr_tall(b: &mut [f64], ldb: usize, p: usize, q: usize) -> Result<Qr, Smal
     }
     (qr.tau, qr.perm) = householder_qr(b, ldb, p, q);
     // σ_max ≤ ‖R‖_F: finite here means every σ is.
-    let r = qr.r_rows(b, ldb);
-    let fro2: f64 = r.iter().flatten().map(|x| x * x).sum();
+    let fro2: f64 = (0..q)
+        .map(|j| dot(&b[j * ldb..j * ldb + j + 1], &b[j * ldb..j * ldb + j + 1]))
+        .sum();
     if !(fro2.sqrt() * qr.unscale).is_finite() {
         return Err(SmallSvdError::Overflow);
     }
@@ -458,7 +459,8 @@ impl Qr {
         for j in 0..q {
             inv[j] = 1.0 / r[j][j];
             for i in (0..j).rev() {
-                let s: f64 = (i + 1..=j).map(|k| r[i][k] * inv[k]).sum();
+                // Exclusive range: RangeInclusive costs a branch per step.
+                let s = dot(&r[i][i + 1..j + 1], &inv[i + 1..j + 1]);
                 inv[i] = -s / r[i][i];
             }
             lead2[j + 1] = lead2[j] + dot(&inv[..=j], &inv[..=j]);
