@@ -4,9 +4,11 @@
 
 use crate::control::registry::Registry;
 use crate::controller::{ControllerConfig, DIMS};
+use crate::record::header::RobotRecord;
+use crate::robot::ConfiguredRobot;
 use crate::task::{TaskConfig, TaskKind};
 use kinematics::twist;
-use kinematics::{Robot, RobotSpec, RobotSpecError};
+use kinematics::{Robot, RobotSpec, RobotSpecError, UrdfRobot};
 use serde::Deserialize;
 use shm_types::RobotCode;
 use std::collections::BTreeMap;
@@ -109,7 +111,8 @@ impl core::fmt::Display for ConfigProblem {
 }
 
 /// Reads and parses a file; syntax errors and unknown keys come back as
-/// problems that name the key (serde's message does).
+/// problems that name the key (serde's message does). A relative `urdf:`
+/// path in the file is taken from the file's directory.
 pub fn load(path: &std::path::Path) -> Result<DaemonConfig, Vec<ConfigProblem>> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         vec![ConfigProblem {
@@ -117,7 +120,12 @@ pub fn load(path: &std::path::Path) -> Result<DaemonConfig, Vec<ConfigProblem>> 
             message: e.to_string(),
         }]
     })?;
-    parse(&text)
+    let mut cfg = parse(&text)?;
+    // A `urdf:` path in the file is taken from the file's directory.
+    if let (Some(robot), Some(dir)) = (&mut cfg.robot, path.parent()) {
+        *robot = kinematics::spec::relative_to_file(robot, dir);
+    }
+    Ok(cfg)
 }
 
 pub fn parse(text: &str) -> Result<DaemonConfig, Vec<ConfigProblem>> {
@@ -163,20 +171,53 @@ pub struct RobotChoice {
 }
 
 impl RobotChoice {
-    /// Reads the model (a URDF file is parsed here: call at start-up) and
-    /// the wire code its plant publishes.
-    pub fn load(&self) -> Result<(RobotCode, Box<dyn Robot>), RobotSpecError> {
-        let robot = self
-            .spec
-            .load(self.base_link.as_deref(), self.tip_link.as_deref())?;
-        let code = match &self.spec {
+    /// The wire code the plant of this robot publishes.
+    pub fn code(&self) -> RobotCode {
+        match &self.spec {
             RobotSpec::Urdf(_) => RobotCode::Urdf,
             RobotSpec::Builtin("gantry6") => RobotCode::Gantry6,
             RobotSpec::Builtin("cartesian2d") => RobotCode::Cartesian2d,
             RobotSpec::Builtin("panda_dh") => RobotCode::PandaDh,
             RobotSpec::Builtin(_) => RobotCode::ViperS850,
+        }
+    }
+
+    /// Reads the model (a URDF file is read and parsed here, once: call at
+    /// start-up), with the wire code its plant publishes and what a
+    /// recording stores of it (the URDF document itself included).
+    pub fn load(&self) -> Result<ConfiguredRobot, RobotSpecError> {
+        let (base, tip) = (self.base_link.as_deref(), self.tip_link.as_deref());
+        let (model, urdf): (Box<dyn Robot>, _) = match &self.spec {
+            RobotSpec::Urdf(path) => {
+                let spec = self.spec.to_string();
+                let urdf_error = |source| RobotSpecError::Urdf {
+                    spec: spec.clone(),
+                    source,
+                };
+                let text = std::fs::read_to_string(path).map_err(|source| {
+                    urdf_error(kinematics::UrdfError::Io {
+                        path: path.clone(),
+                        source,
+                    })
+                })?;
+                let missing = |role| RobotSpecError::MissingLink {
+                    spec: spec.clone(),
+                    role,
+                };
+                let base = base.ok_or_else(|| missing("base"))?;
+                let tip = tip.ok_or_else(|| missing("tip"))?;
+                let robot = UrdfRobot::from_str(&text, base, tip).map_err(urdf_error)?;
+                (Box::new(robot), Some(text))
+            }
+            RobotSpec::Builtin(_) => (self.spec.load(base, tip)?, None),
         };
-        Ok((code, robot))
+        let code = self.code();
+        let record = RobotRecord::of(&self.spec, code, (base, tip), urdf, model.as_ref());
+        Ok(ConfiguredRobot {
+            code,
+            model,
+            record,
+        })
     }
 }
 
@@ -583,13 +624,26 @@ mod tests {
             "robot = \"urdf:{path}\"\nbase_link = \"panda_link0\"\ntip_link = \"panda_link8\"\n"
         );
         let r = parse(&text).expect("parses").resolve().expect("valid");
-        let (code, robot) = r.robot.expect("configured").load().expect("loads");
+        let loaded = r.robot.clone().expect("configured").load().expect("loads");
         assert_eq!(
-            code,
+            loaded.code,
             RobotCode::Urdf,
             "a URDF plant publishes RobotCode::Urdf"
         );
-        assert_eq!(robot.dof(), 7, "the Panda has seven joints");
+        assert_eq!(loaded.model.dof(), 7, "the Panda has seven joints");
+        let record = &loaded.record;
+        let file = std::fs::read_to_string(path).expect("the shipped URDF");
+        assert_eq!(
+            record.urdf.as_deref(),
+            Some(file.as_str()),
+            "the record keeps the URDF document"
+        );
+        assert_eq!(
+            record.urdf_sha256.as_deref().map(str::len),
+            Some(64),
+            "and its SHA-256 in hex"
+        );
+        assert_eq!(record.q_max.len(), 7, "and the seven joints' limits");
         let bad = RobotChoice {
             tip_link: Some("panda_hand_typo".into()),
             ..r_choice(path)
@@ -599,6 +653,29 @@ mod tests {
         };
         let err = err.to_string();
         assert!(err.contains("panda_hand_typo"), "names the link: {err}");
+    }
+
+    #[test]
+    fn the_shipped_panda_file_names_its_urdf_from_its_own_directory() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join("robots/panda/servod.toml");
+        let r = load(&path)
+            .expect("robots/panda/servod.toml parses")
+            .resolve()
+            .expect("and is valid");
+        let loaded = r
+            .robot
+            .expect("it names the Panda")
+            .load()
+            .expect("its relative urdf: path is read from the file's directory");
+        assert_eq!(loaded.model.dof(), 7, "the Panda's seven joints");
+        let t = r.task.e_m_c.translation.vector;
+        assert_eq!(
+            [t.x, t.y, t.z],
+            [0.0, 0.07, 0.03],
+            "the shipped camera mount eMc"
+        );
     }
 
     fn r_choice(path: &str) -> RobotChoice {

@@ -101,8 +101,12 @@ pub struct Sim {
 
 impl Sim {
     pub fn new(cfg: SimConfig) -> anyhow::Result<Self> {
-        let model = sim_plant::RobotModel::by_name(&cfg.plant.robot)
-            .map_err(|e| anyhow::anyhow!("plant: {e}"))?;
+        // The plant's model (a built-in name or a URDF file), read once.
+        let model = cfg
+            .plant
+            .joints()
+            .map_err(|e| anyhow::anyhow!("plant: {e}"))?
+            .model;
         let mut plant = Plant::new(cfg.plant).map_err(|e| anyhow::anyhow!("plant: {e}"))?;
         plant.set_lockstep(true);
         let ccfg = ControllerConfig {

@@ -3,7 +3,7 @@
 //! tip links given beside it, as `--base` and `--tip`).
 
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use crate::robot::{by_name, Robot, ROBOT_NAMES};
@@ -18,7 +18,8 @@ pub const URDF_PREFIX: &str = "urdf:";
 pub enum RobotSpec {
     /// One of `ROBOT_NAMES`.
     Builtin(&'static str),
-    /// A URDF file (relative paths are taken from the working directory).
+    /// A URDF file (a relative path is taken from the working directory;
+    /// in a configuration file, from the file's directory: `relative_to_file`).
     Urdf(PathBuf),
 }
 
@@ -100,5 +101,47 @@ impl RobotSpec {
                 Ok(Box::new(robot))
             }
         }
+    }
+}
+
+/// A robot spec read from a configuration file in `dir`: a relative
+/// `urdf:` path is taken from that directory (as a file names its
+/// neighbours), so the file works from any working directory. Built-in
+/// names and absolute paths are returned unchanged.
+pub fn relative_to_file(spec: &str, dir: &Path) -> String {
+    match spec.strip_prefix(URDF_PREFIX) {
+        Some(path) if !path.is_empty() && Path::new(path).is_relative() => {
+            format!("{URDF_PREFIX}{}", dir.join(path).display())
+        }
+        _ => spec.to_owned(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_relative_urdf_path_in_a_file_is_taken_from_the_files_directory() {
+        let dir = Path::new("/etc/servod");
+        assert_eq!(
+            relative_to_file("urdf:arm.urdf", dir),
+            "urdf:/etc/servod/arm.urdf"
+        );
+        assert_eq!(
+            relative_to_file("urdf:/opt/arm.urdf", dir),
+            "urdf:/opt/arm.urdf",
+            "absolute paths stay"
+        );
+        assert_eq!(
+            relative_to_file("viper850", dir),
+            "viper850",
+            "built-in names stay"
+        );
+        assert_eq!(
+            relative_to_file("urdf:", dir),
+            "urdf:",
+            "an empty path stays an error"
+        );
     }
 }

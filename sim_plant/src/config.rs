@@ -592,13 +592,20 @@ impl PlantConfig {
         Ok(cfg)
     }
 
-    /// Reads and validates a TOML file.
+    /// Reads and validates a TOML file (a relative `urdf:` path in it is
+    /// taken from the file's directory).
     pub fn load(path: &std::path::Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read {
             path: path.display().to_string(),
             error,
         })?;
-        Self::from_toml_str(&text)
+        let mut cfg: Self = toml::from_str(&text).map_err(ConfigError::Parse)?;
+        // A `urdf:` path in the file is taken from the file's directory.
+        if let Some(dir) = path.parent() {
+            cfg.robot = kinematics::spec::relative_to_file(&cfg.robot, dir);
+        }
+        cfg.validate()?;
+        Ok(cfg)
     }
 
     /// The configuration as TOML (for `--print-config` and tests).

@@ -16,6 +16,7 @@ pub mod kermorgant2011;
 pub mod kermorgant2014;
 pub mod mansard2005;
 pub mod marchand1996;
+pub mod panda;
 pub mod rig;
 pub mod sweep;
 pub mod trace;
@@ -83,6 +84,7 @@ impl Scenario {
 const MARCHAND: &str = "E. Marchand, F. Chaumette, A. Rizzo, \"Using the task function approach to avoid robot joint limits and kinematic singularities in visual servoing\", IROS 1996";
 const MANSARD: &str = "N. Mansard, F. Chaumette, \"Directional redundancy: a new approach of the redundancy formalism\", CDC-ECC 2005";
 const KERMORGANT11: &str = "O. Kermorgant, F. Chaumette, \"Avoiding joint limits with a low-level fusion scheme\", IROS 2011";
+const PANDA: &str = "the redundancy schemes of Marchand 1996, Mansard 2005 and Kermorgant 2014 on a 7-joint arm (issue 15; no paper has this experiment)";
 const KERMORGANT14: &str = "O. Kermorgant, F. Chaumette, \"Dealing with constraints in sensor-based robot control\", IEEE T-RO 30(1), 2014";
 
 static SCENARIOS: &[Scenario] = &[
@@ -157,6 +159,14 @@ static SCENARIOS: &[Scenario] = &[
         paper: KERMORGANT14,
         summary: "PBVS + eye-in-hand / eye-to-hand visibility + joints (96 features) over 100 × 99 pose pairs",
         run: kermorgant2014::sweep_scenario,
+    },
+    Scenario {
+        name: panda::JOINT_LIMITS,
+        version: 1,
+        title: "Franka Panda (7 joints, URDF): 4-point IBVS from a start near a joint limit",
+        paper: PANDA,
+        summary: "Panda from its URDF, 6-DOF task and one redundant DOF, q7 near its limit: classic hits it, gpm, directional and weighted avoid it",
+        run: panda::joint_limits_scenario,
     },
 ];
 
