@@ -5,6 +5,7 @@
 //! - `controller`: one tick and the client requests, without I/O or clock.
 //! - `rt`: the periodic loop, clocks and real-time options.
 //! - `io`: iceoryx2 ports.
+//! - `robot`: the configured robot, loaded, and what a recording keeps of it.
 
 pub mod config;
 pub mod control;
@@ -13,6 +14,7 @@ pub mod instance;
 pub mod io;
 pub mod plausible;
 pub mod record;
+pub mod robot;
 pub mod rt;
 pub mod security;
 pub mod shutdown;

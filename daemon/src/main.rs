@@ -13,15 +13,13 @@ use clap::{Parser, Subcommand};
 use daemon::config::{self, DaemonConfig, Resolved};
 use daemon::controller::Controller;
 use daemon::record;
+use daemon::robot::ConfiguredRobot;
 use daemon::rt::clock::WaitStrategy;
 use daemon::rt::options::describe;
 use daemon::rt::{run_recording, LoopConfig};
 use daemon::shutdown::Shutdown;
 use shm_types::ServiceNames;
 use std::path::PathBuf;
-
-/// The configured robot, loaded: its wire code and model.
-type ConfiguredRobot = (shm_types::RobotCode, Box<dyn kinematics::Robot>);
 
 /// Real-time visual-servoing daemon for the Viper s850 (and the papers' robots).
 #[derive(Debug, Parser)]
@@ -272,6 +270,9 @@ fn print_replay(file: &std::path::Path, r: &record::ReplayReport) {
         r.scheme,
         r.requests_applied
     );
+    if let Some(robot) = &r.robot {
+        println!("robot: {robot} (rebuilt from the header)");
+    }
     if r.recorded_git_revision != r.replay_git_revision {
         println!(
             "note: recorded by git {}, replayed by git {}: a code change may change commands",
@@ -360,7 +361,8 @@ fn run_daemon(
                 .iter()
                 .map(|(s, n, v)| record::header::Param::from_config(s, n, v))
                 .collect();
-            let header = record::Header::new(r.controller.clone(), r.task.clone(), params);
+            let header = record::Header::new(r.controller.clone(), r.task.clone(), params)
+                .with_robot(robot.as_ref().map(|c| c.record.clone()));
             let (recorder, writer) = record::start(path, &header)?;
             tracing::info!(file = %path.display(), "recording");
             Some((recorder, writer))
@@ -439,8 +441,8 @@ fn loop_thread(
 ) -> Result<daemon::rt::LoopSummary> {
     daemon::io::quiet_iceoryx_logs();
     let mut ctl = Controller::new(r.controller.clone(), r.task.clone())?;
-    if let Some((code, robot)) = robot {
-        ctl.set_robot(code, robot);
+    if let Some(robot) = robot {
+        ctl.set_robot(robot.code, robot.model);
     }
     for (scheme, name, value) in &r.params {
         ctl.apply_param(scheme, name, value)

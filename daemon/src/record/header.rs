@@ -1,20 +1,32 @@
 //! The recording's header: everything needed to rebuild the controller
-//! (`ControllerConfig`, `TaskConfig`, the start-up parameters), plus the
-//! scheme, git revision and formats, stored as the MCAP metadata record
-//! `servod` (string keys; structured values as JSON). Floats are written by
-//! serde_json with `float_roundtrip`, so they parse back bit for bit.
+//! (`ControllerConfig`, `TaskConfig` with eMc, the start-up parameters, the
+//! configured robot), plus the scheme, git revision and formats, stored as
+//! the MCAP metadata record `servod` (string keys; structured values as
+//! JSON). Floats are written by serde_json with `float_roundtrip`, so they
+//! parse back bit for bit.
+//!
+//! `servod-record/3` added the key `robot` (absent: no configured robot,
+//! servod followed the model each sample names); `servod-record/2` files,
+//! which have no such key, still replay.
 
 use crate::config::ParamValue;
 use crate::controller::ControllerConfig;
+use crate::robot::Limited;
 use crate::task::{TaskConfig, TaskKind};
 use kinematics::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use kinematics::{Robot, RobotSpec, UrdfRobot, MAX_DOF};
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use shm_types::RobotCode;
 use std::collections::BTreeMap;
 
 /// Name of the header metadata record.
 pub const METADATA_NAME: &str = "servod";
 /// Version of the recording layout (channels, tick stamps, header keys).
-pub const RECORD_FORMAT: &str = "servod-record/2";
+pub const RECORD_FORMAT: &str = "servod-record/3";
+/// Older layouts this servod still replays (the same channels and tick
+/// stamps; their headers lack the keys added since).
+pub const READABLE_RECORD_FORMATS: &[&str] = &["servod-record/2"];
 /// The git revision servod was built from (build.rs), or "unknown".
 pub const GIT_REVISION: &str = env!("SERVOD_GIT_REVISION");
 
@@ -29,6 +41,8 @@ pub mod key {
     pub const MODE: &str = "mode";
     pub const CONTROLLER: &str = "controller";
     pub const TASK: &str = "task";
+    /// The configured robot (`RobotRecord` as JSON); absent: none.
+    pub const ROBOT: &str = "robot";
 }
 
 /// A start-up parameter `schemes.<scheme>.<name>`.
@@ -93,12 +107,127 @@ pub struct TaskSettings {
     pub eye_to_hand_constraints: bool,
 }
 
+/// The configured robot as stored: enough to rebuild the very model servod
+/// servoed, without the file it was read from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotRecord {
+    /// The spec as configured (`viper850`, `urdf:/path/arm.urdf`).
+    pub spec: String,
+    /// The wire code the plant's samples carry (`shm_types::RobotCode`).
+    pub code: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base_link: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tip_link: Option<String>,
+    /// The URDF document of a `urdf:` robot, as read at start-up.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub urdf: Option<String>,
+    /// SHA-256 of `urdf` (hex): which file it was, and a check on the text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub urdf_sha256: Option<String>,
+    pub dof: usize,
+    /// The model's limits as servoed (rad or m, rad/s or m/s; `dof` each).
+    pub q_min: Vec<f64>,
+    pub q_max: Vec<f64>,
+    pub dq_max: Vec<f64>,
+}
+
+/// SHA-256 of a text, lower-case hex.
+pub fn sha256_hex(text: &str) -> String {
+    Sha256::digest(text.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+impl RobotRecord {
+    /// The record of a loaded model (`urdf`: the document of a URDF robot).
+    pub fn of(
+        spec: &RobotSpec,
+        code: RobotCode,
+        links: (Option<&str>, Option<&str>),
+        urdf: Option<String>,
+        robot: &dyn Robot,
+    ) -> Self {
+        let n = robot.dof();
+        Self {
+            spec: spec.to_string(),
+            code: code.code(),
+            base_link: links.0.map(str::to_owned),
+            tip_link: links.1.map(str::to_owned),
+            urdf_sha256: urdf.as_deref().map(sha256_hex),
+            urdf,
+            dof: n,
+            q_min: robot.q_min()[..n].to_vec(),
+            q_max: robot.q_max()[..n].to_vec(),
+            dq_max: robot.dq_max()[..n].to_vec(),
+        }
+    }
+
+    /// The model again: the stored URDF document (checked against its
+    /// hash) or the built-in model, with the stored limits.
+    pub fn rebuild(&self) -> Result<(RobotCode, Box<dyn Robot>), HeaderError> {
+        let bad = |message: String| HeaderError::Invalid {
+            key: key::ROBOT,
+            message,
+        };
+        let code = RobotCode::try_from(self.code).map_err(|e| bad(e.to_string()))?;
+        let spec: RobotSpec = self.spec.parse().map_err(|e| bad(format!("{e}")))?;
+        let model: Box<dyn Robot> = match &spec {
+            RobotSpec::Urdf(_) => {
+                let text = self
+                    .urdf
+                    .as_deref()
+                    .ok_or_else(|| bad(format!("{} without its URDF document", self.spec)))?;
+                let sum = sha256_hex(text);
+                if self.urdf_sha256.as_deref() != Some(sum.as_str()) {
+                    return Err(bad(format!(
+                        "the stored URDF has SHA-256 {sum}, the header says {:?}",
+                        self.urdf_sha256
+                    )));
+                }
+                let link = |l: &Option<String>, role: &str| {
+                    l.clone().ok_or_else(|| bad(format!("no {role} link")))
+                };
+                let (base, tip) = (link(&self.base_link, "base")?, link(&self.tip_link, "tip")?);
+                let robot = UrdfRobot::from_str(text, &base, &tip)
+                    .map_err(|e| bad(format!("{}: {e}", self.spec)))?;
+                Box::new(robot)
+            }
+            RobotSpec::Builtin(_) => spec.load(None, None).map_err(|e| bad(format!("{e}")))?,
+        };
+        let n = model.dof();
+        let limits = |v: &[f64], what: &str| -> Result<[f64; MAX_DOF], HeaderError> {
+            if v.len() != n || self.dof != n {
+                return Err(bad(format!(
+                    "{what} has {} values, the model {n} joints",
+                    v.len()
+                )));
+            }
+            let mut out = [0.0; MAX_DOF];
+            out[..n].copy_from_slice(v);
+            Ok(out)
+        };
+        let (lo, hi, dq) = (
+            limits(&self.q_min, "q_min")?,
+            limits(&self.q_max, "q_max")?,
+            limits(&self.dq_max, "dq_max")?,
+        );
+        if (lo, hi, dq) == (model.q_min(), model.q_max(), model.dq_max()) {
+            return Ok((code, model));
+        }
+        Ok((code, Box::new(Limited::new(model, lo, hi, dq))))
+    }
+}
+
 /// Everything the header holds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Header {
     pub controller: ControllerConfig,
     pub task: TaskConfig,
     pub params: Vec<Param>,
+    /// The configured robot (`None`: the model each sample names).
+    pub robot: Option<RobotRecord>,
     pub git_revision: String,
     pub servod_version: String,
 }
@@ -151,9 +280,16 @@ impl Header {
             controller,
             task,
             params,
+            robot: None,
             git_revision: GIT_REVISION.into(),
             servod_version: env!("CARGO_PKG_VERSION").into(),
         }
+    }
+
+    /// The header of a run servoing a configured robot.
+    pub fn with_robot(mut self, robot: Option<RobotRecord>) -> Self {
+        self.robot = robot;
+        self
     }
 
     /// The metadata map written into the file.
@@ -188,6 +324,7 @@ impl Header {
             (key::TASK, json(&task)),
         ]
         .into_iter()
+        .chain(self.robot.as_ref().map(|r| (key::ROBOT, json(r))))
         .map(|(k, v)| (k.to_string(), v))
         .collect()
     }
@@ -206,7 +343,14 @@ impl Header {
             }
             Ok(())
         };
-        version(key::RECORD_FORMAT, RECORD_FORMAT.into())?;
+        let format = get(key::RECORD_FORMAT)?;
+        if format != RECORD_FORMAT && !READABLE_RECORD_FORMATS.contains(&format.as_str()) {
+            return Err(HeaderError::Version {
+                what: key::RECORD_FORMAT,
+                found: format.clone(),
+                expected: RECORD_FORMAT.into(),
+            });
+        }
         version(key::PAYLOAD_FORMAT, shm_types::FORMAT_VERSION.to_string())?;
         fn parse<T: serde::de::DeserializeOwned>(
             k: &'static str,
@@ -220,6 +364,10 @@ impl Header {
         let c: ControllerSettings = parse(key::CONTROLLER, get(key::CONTROLLER)?)?;
         let t: TaskSettings = parse(key::TASK, get(key::TASK)?)?;
         let params: Vec<Param> = parse(key::PARAMETERS, get(key::PARAMETERS)?)?;
+        let robot: Option<RobotRecord> = m
+            .get(key::ROBOT)
+            .map(|text| parse(key::ROBOT, text))
+            .transpose()?;
         let kind = TaskKind::parse(&t.kind).ok_or_else(|| HeaderError::Invalid {
             key: key::TASK,
             message: format!("task kind {:?} is not one of {:?}", t.kind, TaskKind::NAMES),
@@ -241,6 +389,7 @@ impl Header {
                 eye_to_hand_constraints: t.eye_to_hand_constraints,
             },
             params,
+            robot,
             git_revision: get(key::GIT_REVISION)?.clone(),
             servod_version: get(key::SERVOD_VERSION)?.clone(),
         })
@@ -293,6 +442,71 @@ mod tests {
             h.controller.blend_s.to_bits(),
             "blend_s round-trips bit for bit"
         );
+    }
+
+    fn panda_record() -> RobotRecord {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/panda/panda.urdf");
+        let choice = crate::config::RobotChoice {
+            spec: format!("urdf:{path}").parse().expect("spec"),
+            base_link: Some("panda_link0".into()),
+            tip_link: Some("panda_link8".into()),
+        };
+        choice.load().expect("the shipped Panda loads").record
+    }
+
+    #[test]
+    fn a_urdf_robot_round_trips_and_rebuilds_from_the_header_alone() {
+        let record = panda_record();
+        let h = Header::new(ControllerConfig::default(), TaskConfig::default(), vec![])
+            .with_robot(Some(record.clone()));
+        let back = Header::from_metadata(&h.to_metadata()).expect("reads back");
+        assert_eq!(back.robot.as_ref(), Some(&record), "the robot survives");
+        let (code, model) = back.robot.expect("robot").rebuild().expect("rebuilds");
+        assert_eq!(code, RobotCode::Urdf, "the URDF wire code");
+        assert_eq!(model.dof(), 7, "the Panda's joints");
+        let q = [0.1, -0.7, 0.2, -2.2, 0.1, 1.6, 0.7];
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/panda/panda.urdf");
+        let file = UrdfRobot::from_file(path, "panda_link0", "panda_link8").expect("file");
+        assert_eq!(
+            model.e_j_e(&q),
+            file.e_j_e(&q),
+            "the rebuilt model is the file's, bit for bit"
+        );
+        assert_eq!(model.q_max(), file.q_max(), "with the file's limits");
+    }
+
+    #[test]
+    fn a_stored_urdf_that_does_not_match_its_hash_is_refused() {
+        let mut record = panda_record();
+        record.urdf = record.urdf.map(|t| t.replacen("0.333", "0.334", 1));
+        let Err(err) = record.rebuild() else {
+            panic!("an edited URDF must not rebuild");
+        };
+        assert!(
+            err.to_string().contains("SHA-256"),
+            "names the check: {err}"
+        );
+    }
+
+    #[test]
+    fn stored_limits_other_than_the_models_are_the_rebuilt_models() {
+        let mut record = panda_record();
+        record.q_max[6] = 2.0;
+        let (_, model) = record.rebuild().expect("rebuilds");
+        assert_eq!(model.q_max()[6], 2.0, "the recorded limit, not the file's");
+    }
+
+    #[test]
+    fn a_servod_record_2_header_without_a_robot_still_reads() {
+        let h = Header::new(ControllerConfig::default(), TaskConfig::default(), vec![]);
+        let mut m = h.to_metadata();
+        assert!(!m.contains_key(key::ROBOT), "no robot, no key");
+        m.insert(key::RECORD_FORMAT.into(), "servod-record/2".into());
+        let back = Header::from_metadata(&m).expect("an old recording reads");
+        assert_eq!(back.robot, None, "no configured robot");
+        m.insert(key::RECORD_FORMAT.into(), "servod-record/1".into());
+        let err = Header::from_metadata(&m).expect_err("too old").to_string();
+        assert!(err.contains("servod-record/1"), "names the version: {err}");
     }
 
     #[test]

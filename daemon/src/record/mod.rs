@@ -8,7 +8,7 @@
 //! recorded inputs and requests in order, and compares each command with the
 //! recorded one bit for bit.
 //!
-//! # File layout (`servod-record/2`)
+//! # File layout (`servod-record/3`)
 //!
 //! | topic                    | schema (encoding)                          | message                  |
 //! |--------------------------|--------------------------------------------|--------------------------|
@@ -37,7 +37,10 @@
 //! Metadata record `servod` (first in the file): `record_format`,
 //! `payload_format_version`, `scheme`, `parameters` (JSON), `git_revision`,
 //! `servod_version`, `mode`, `controller` and `task` (JSON of
-//! `ControllerConfig` and `TaskConfig`). Metadata record `servod.summary`
+//! `ControllerConfig` and `TaskConfig`), and `robot` when servod was
+//! configured with one (JSON of `header::RobotRecord`: spec, wire code,
+//! links, the URDF document and its SHA-256, limits; new in
+//! `servod-record/3`, whose replay still reads `servod-record/2` files). Metadata record `servod.summary`
 //! (last): `ticks`, `requests`, `records_dropped` (and `recovered_from`
 //! when written by `servod recover`).
 

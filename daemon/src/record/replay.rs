@@ -78,6 +78,9 @@ pub struct ReplayReport {
     pub mode: String,
     pub recorded_git_revision: String,
     pub replay_git_revision: String,
+    /// The configured robot of the recording (spec, and the SHA-256 of a
+    /// URDF document), `None` when servod followed the samples' model.
+    pub robot: Option<String>,
     pub ticks: u64,
     pub requests_applied: u64,
     pub commands_compared: u64,
@@ -268,6 +271,11 @@ impl Replayer {
         let h = Header::from_metadata(metadata)?;
         let mut ctl = Controller::new(h.controller.clone(), h.task.clone())
             .map_err(|e| ReplayError::Controller(e.to_string()))?;
+        // The robot as servoed: from the stored URDF document, not the file.
+        if let Some(robot) = &h.robot {
+            let (code, model) = robot.rebuild()?;
+            ctl.set_robot(code, model);
+        }
         for p in &h.params {
             let value = p.to_config().ok_or_else(|| {
                 ReplayError::Controller(format!("parameter {}.{} has no value", p.scheme, p.name))
@@ -286,6 +294,15 @@ impl Replayer {
             .into(),
             recorded_git_revision: h.git_revision.clone(),
             replay_git_revision: super::header::GIT_REVISION.into(),
+            robot: h.robot.as_ref().map(|r| match &r.urdf_sha256 {
+                Some(sum) => format!(
+                    "{} ({} → {}, SHA-256 {sum})",
+                    r.spec,
+                    r.base_link.as_deref().unwrap_or("?"),
+                    r.tip_link.as_deref().unwrap_or("?")
+                ),
+                None => r.spec.clone(),
+            }),
             ticks: 0,
             requests_applied: 0,
             commands_compared: 0,
