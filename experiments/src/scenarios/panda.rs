@@ -340,7 +340,7 @@ fn figures(
     )
     .hline(1.0)
     .hline(0.8)
-    .y_range(-0.2, 1.05);
+    .y_range(0.5, 1.05);
     let mut b = Panel::new("(b) image error", "t (s)", "px");
     let mut c = Panel::new("(c) closest joint to a limit", "t (s)", "% of range");
     for (color, s) in runs.runs.iter().enumerate() {
