@@ -162,9 +162,11 @@ pub struct DemoArgs {
     pub target: Option<Vec<f64>>,
     /// Arm to servo: viper850 (built in), panda (the shipped
     /// robots/panda/panda.urdf, base panda_link0, tip panda_link8, from its
-    /// ready pose; the file is looked up in the source tree servoctl was
-    /// built from, then in robots/ next to the servoctl binary), or
-    /// urdf:FILE with --base and --tip. Both servod and viper-sim get it.
+    /// ready pose, with the camera mount of robots/panda/servod.toml as
+    /// both processes' --config unless --config / --plant-config is given;
+    /// the files are looked up in the source tree servoctl was built from,
+    /// then in robots/ next to the servoctl binary), or urdf:FILE with
+    /// --base and --tip. Both servod and viper-sim get it.
     #[arg(long, default_value = "viper850", value_name = "ROBOT")]
     pub robot: String,
     /// Base link of a urdf:FILE robot.

@@ -454,26 +454,29 @@ pub const MAX_SETTLE_MS: f64 = 60_000.0;
 pub const PANDA_URDF: &str = "robots/panda/panda.urdf";
 pub const PANDA_BASE: &str = "panda_link0";
 pub const PANDA_TIP: &str = "panda_link8";
+/// The Panda's shipped camera mount (eMc) and links, read by servod and
+/// viper-sim alike, so that both carry the same camera.
+pub const PANDA_MOUNT: &str = "robots/panda/servod.toml";
 /// The Panda's "ready" pose, rad: the camera on the flange looks down at
 /// the target in front of the arm, every joint well inside its limits.
 pub const PANDA_READY_Q0: &str = "0,-0.785,0,-2.356,0,1.571,0.785";
 
-/// The shipped Panda URDF: in the source tree servoctl was built from, else
-/// in `robots/` next to the servoctl binary.
-pub fn panda_urdf() -> Result<PathBuf> {
+/// A shipped file (`robots/…`): in the source tree servoctl was built
+/// from, else beside the servoctl binary.
+pub fn shipped_file(relative: &str) -> Result<PathBuf> {
     let built = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
-        .join(PANDA_URDF);
+        .join(relative);
     let beside = std::env::current_exe()
         .ok()
-        .and_then(|exe| exe.parent().map(|d| d.join(PANDA_URDF)));
+        .and_then(|exe| exe.parent().map(|d| d.join(relative)));
     [Some(built.clone()), beside.clone()]
         .into_iter()
         .flatten()
         .find(|p| p.is_file())
         .ok_or_else(|| {
             Refused::local(format!(
-                "--robot panda: {PANDA_URDF} is neither at {} nor at {}: give --robot urdf:FILE --base {PANDA_BASE} --tip {PANDA_TIP}",
+                "--robot panda: {relative} is neither at {} nor at {}: give --robot urdf:FILE --base {PANDA_BASE} --tip {PANDA_TIP}",
                 built.display(),
                 beside.map_or_else(|| "(no executable path)".into(), |p| p.display().to_string()),
             ))
@@ -481,12 +484,25 @@ pub fn panda_urdf() -> Result<PathBuf> {
         })
 }
 
-/// `--robot`, `--base`, `--tip` → (arguments for both, plant-only arguments).
-pub fn robot_args(
-    robot: &str,
-    base: Option<&str>,
-    tip: Option<&str>,
-) -> Result<(Vec<String>, Vec<String>)> {
+/// The shipped Panda URDF.
+pub fn panda_urdf() -> Result<PathBuf> {
+    shipped_file(PANDA_URDF)
+}
+
+/// What `--robot`, `--base`, `--tip` give the two processes.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct RobotArgs {
+    /// Arguments for both servod and viper-sim.
+    pub both: Vec<String>,
+    /// Arguments for viper-sim only (the start pose).
+    pub plant: Vec<String>,
+    /// A configuration file both read (the shipped camera mount), unless
+    /// the user gives their own (`--config`, `--plant-config`).
+    pub mount: Option<PathBuf>,
+}
+
+/// `--robot`, `--base`, `--tip` → the arguments of both processes.
+pub fn robot_args(robot: &str, base: Option<&str>, tip: Option<&str>) -> Result<RobotArgs> {
     let no_links = |name: &str| -> Result<()> {
         if base.is_some() || tip.is_some() {
             return Err(Refused::local(format!(
@@ -502,15 +518,21 @@ pub fn robot_args(
             .to_vec()
     };
     match robot {
-        "viper850" => no_links(robot).map(|()| (Vec::new(), Vec::new())),
+        "viper850" => no_links(robot).map(|()| RobotArgs::default()),
         "panda" => {
             no_links(robot)?;
             let spec = format!("urdf:{}", panda_urdf()?.display());
-            let q0 = vec!["--q0".to_string(), PANDA_READY_Q0.to_string()];
-            Ok((urdf(spec, PANDA_BASE, PANDA_TIP), q0))
+            Ok(RobotArgs {
+                both: urdf(spec, PANDA_BASE, PANDA_TIP),
+                plant: vec!["--q0".to_string(), PANDA_READY_Q0.to_string()],
+                mount: Some(shipped_file(PANDA_MOUNT)?),
+            })
         }
         spec if spec.starts_with("urdf:") && spec.len() > "urdf:".len() => match (base, tip) {
-            (Some(b), Some(t)) => Ok((urdf(spec.to_string(), b, t), Vec::new())),
+            (Some(b), Some(t)) => Ok(RobotArgs {
+                both: urdf(spec.to_string(), b, t),
+                ..RobotArgs::default()
+            }),
             _ => Err(
                 Refused::local(format!("--robot {spec} needs --base LINK and --tip LINK")).into(),
             ),
@@ -563,8 +585,7 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
         Some(v) => crate::pose_from_user(&v[..3], &v[3..], "--target")?,
     };
     crate::check_scheme(&args.scheme, "--scheme")?;
-    let (robot_args, plant_extra) =
-        robot_args(&args.robot, args.base.as_deref(), args.tip.as_deref())?;
+    let robot = robot_args(&args.robot, args.base.as_deref(), args.tip.as_deref())?;
     for (file, flag) in [
         (&args.config, "--config"),
         (&args.plant_config, "--plant-config"),
@@ -585,14 +606,15 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
         scheme: args.scheme.clone(),
         servod,
         viper_sim,
-        config: args.config.clone(),
-        plant_config: args.plant_config.clone(),
+        // The shipped mount where the user gives no file of their own.
+        config: args.config.clone().or_else(|| robot.mount.clone()),
+        plant_config: args.plant_config.clone().or_else(|| robot.mount.clone()),
         target,
         timeout: Duration::from_secs_f64(timeout_s),
         threshold_px,
         settle: Duration::from_secs_f64(args.settle_ms * 1e-3),
-        robot_args,
-        plant_extra,
+        robot_args: robot.both,
+        plant_extra: robot.plant,
         log_dir,
         log_dir_is_temporary,
     })
@@ -642,16 +664,33 @@ mod tests {
 
     #[test]
     fn demo_robots_become_the_same_robot_flags_for_both_processes() {
-        let (both, plant) = robot_args("panda", None, None).expect("the Panda is shipped");
+        let panda = robot_args("panda", None, None).expect("the Panda is shipped");
+        let both = &panda.both;
         assert_eq!(both[0], "--robot");
         assert!(
             both[1].starts_with("urdf:") && both[1].ends_with(PANDA_URDF),
             "{both:?}"
         );
         assert_eq!(both[2..], ["--base", PANDA_BASE, "--tip", PANDA_TIP]);
-        assert_eq!(plant, ["--q0", PANDA_READY_Q0], "the Panda starts ready");
-        let (both, _) = robot_args("viper850", None, None).expect("built in");
-        assert!(both.is_empty(), "the Viper is the processes' default");
+        assert_eq!(
+            panda.plant,
+            ["--q0", PANDA_READY_Q0],
+            "the Panda starts ready"
+        );
+        assert!(
+            panda
+                .mount
+                .as_ref()
+                .is_some_and(|m| m.ends_with(PANDA_MOUNT)),
+            "both processes read the shipped camera mount: {:?}",
+            panda.mount
+        );
+        let viper = robot_args("viper850", None, None).expect("built in");
+        assert_eq!(
+            viper,
+            RobotArgs::default(),
+            "the Viper is the processes' default"
+        );
         assert!(
             robot_args("urdf:arm.urdf", Some("base"), None).is_err(),
             "needs --tip"
@@ -661,6 +700,26 @@ mod tests {
             "links are built in"
         );
         assert!(robot_args("kuka", None, None).is_err(), "unknown robot");
+    }
+
+    #[test]
+    fn the_shipped_panda_mount_is_the_mujoco_plants_and_both_processes_read_it() {
+        let mount = shipped_file(PANDA_MOUNT).expect("shipped");
+        let servod = daemon::config::load(&mount).expect("servod reads it");
+        let plant = sim_plant::PlantConfig::load(&mount).expect("viper-sim reads it");
+        let e_t = servod.camera.e_t_c_m.expect("a camera translation");
+        let e_tu = servod.camera.e_thetau_c_rad.expect("a camera rotation");
+        assert_eq!(plant.camera.e_t_c_m, e_t, "viper-sim mounts the same eMc");
+        assert_eq!(plant.camera.e_thetau_c_rad, e_tu, "and the same rotation");
+        assert_eq!(plant.tip_link.as_deref(), Some(PANDA_TIP), "on the flange");
+        let mujoco =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../plants/mujoco/servod-panda.toml");
+        let m = daemon::config::load(&mujoco).expect("the MuJoCo plant's servod config");
+        assert_eq!(
+            (m.camera.e_t_c_m, m.camera.e_thetau_c_rad),
+            (Some(e_t), Some(e_tu)),
+            "the MuJoCo plant's camera mount is the same"
+        );
     }
 
     #[test]
