@@ -142,3 +142,93 @@ fn a_missing_urdf_file_ends_servod_and_viper_sim_with_exit_2_naming_the_file() {
         );
     }
 }
+
+/// Stops the daemon with SIGINT; it must exit 0 (zero velocity, file finished).
+fn stop_daemon(rig: &mut Rig) {
+    let d = rig.daemon.as_mut().expect("daemon started");
+    d.signal(libc::SIGINT);
+    let status = d.wait_exit(Duration::from_secs(20));
+    assert_eq!(
+        status.and_then(|s| s.code()),
+        Some(0),
+        "servod stops cleanly: {}",
+        d.stderr()
+    );
+}
+
+#[test]
+fn a_recording_of_the_urdf_panda_replays_bit_for_bit_without_its_file() {
+    let shipped = format!("{}/../robots/panda/panda.urdf", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&shipped).expect("the shipped URDF");
+    // A copy that is gone by the time of the replay: the header must hold it.
+    let copy = temp_file("replay-panda.urdf", &text);
+    let spec = format!("urdf:{}", copy.display());
+    let rec = temp_file("urdf-panda.mcap", "");
+    let rec_s = rec.to_str().expect("utf-8").to_string();
+    let urdf = [
+        "--robot",
+        spec.as_str(),
+        "--base",
+        "panda_link0",
+        "--tip",
+        "panda_link8",
+    ];
+    let mut rig = Rig::new("urdf-replay");
+    let mut plant = urdf.to_vec();
+    plant.extend(["--lockstep", "--sim-duration-s", "1.5", "--q0", PANDA_READY]);
+    rig.start_plant(&plant);
+    let mut daemon = urdf.to_vec();
+    daemon.extend(["--lockstep", "--scheme", "classic", "--record", &rec_s]);
+    rig.start_daemon(&daemon);
+    let status = rig
+        .plant
+        .as_mut()
+        .expect("plant")
+        .wait_exit(Duration::from_secs(120));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "viper-sim ends after 1.5 s of simulated time"
+    );
+    stop_daemon(&mut rig);
+    std::fs::remove_file(&copy).expect("remove the URDF copy");
+
+    let commands = daemon::record::replay::read_commands(&rec).expect("read the recording");
+    let servoing = commands
+        .iter()
+        .filter(|c| c.fault == 0 && c.dq[..7].iter().any(|v| *v != 0.0))
+        .count();
+    assert!(
+        servoing > 1000,
+        "the recording holds the Panda servoed on seven joints ({servoing} of {} commands)",
+        commands.len()
+    );
+    let out = std::process::Command::new(tests::bin("servod"))
+        .args(["replay", "--json"])
+        .arg(&rec)
+        .output()
+        .expect("run servod replay");
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "servod replay printed no JSON ({e}): {}",
+            String::from_utf8_lossy(&out.stderr)
+        )
+    });
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "the URDF recording replays exactly with its file gone: {report}"
+    );
+    assert_eq!(report["matched"], true, "every command matches: {report}");
+    assert_eq!(
+        report["commands_compared"].as_u64(),
+        Some(commands.len() as u64),
+        "every command compared: {report}"
+    );
+    let sum = daemon::record::header::sha256_hex(&text);
+    let robot = report["robot"].as_str().unwrap_or_default();
+    assert!(
+        robot.contains(&sum) && robot.contains("panda_link8"),
+        "the report names the URDF by its SHA-256 and links: {report}"
+    );
+    let _ = std::fs::remove_file(&rec);
+}
