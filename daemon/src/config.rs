@@ -5,7 +5,7 @@
 use crate::control::registry::Registry;
 use crate::controller::{ControllerConfig, DIMS};
 use crate::record::header::RobotRecord;
-use crate::robot::ConfiguredRobot;
+use crate::robot::{with_limits, ConfiguredRobot, LimitsConfig, RobotError};
 use crate::task::{TaskConfig, TaskKind};
 use kinematics::twist;
 use kinematics::{Robot, RobotSpec, RobotSpecError, UrdfRobot};
@@ -41,6 +41,9 @@ pub struct DaemonConfig {
     /// Base and tip links of a `urdf:FILE` robot.
     pub base_link: Option<String>,
     pub tip_link: Option<String>,
+    /// Narrower limits of the configured robot (the plant's `[limits]` keys).
+    #[serde(default)]
+    pub limits: LimitsConfig,
     #[serde(default)]
     pub rt: RtConfig,
     #[serde(default)]
@@ -163,11 +166,13 @@ pub struct Resolved {
 }
 
 /// A robot named by the configuration, parsed but not yet read.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RobotChoice {
     pub spec: RobotSpec,
     pub base_link: Option<String>,
     pub tip_link: Option<String>,
+    /// Overrides of the model's limits (checked against it when loaded).
+    pub limits: LimitsConfig,
 }
 
 impl RobotChoice {
@@ -183,9 +188,10 @@ impl RobotChoice {
     }
 
     /// Reads the model (a URDF file is read and parsed here, once: call at
-    /// start-up), with the wire code its plant publishes and what a
-    /// recording stores of it (the URDF document itself included).
-    pub fn load(&self) -> Result<ConfiguredRobot, RobotSpecError> {
+    /// start-up) with the configured limits, the wire code its plant
+    /// publishes, and what a recording stores of it (the URDF document
+    /// itself included).
+    pub fn load(&self) -> Result<ConfiguredRobot, RobotError> {
         let (base, tip) = (self.base_link.as_deref(), self.tip_link.as_deref());
         let (model, urdf): (Box<dyn Robot>, _) = match &self.spec {
             RobotSpec::Urdf(path) => {
@@ -211,6 +217,10 @@ impl RobotChoice {
             }
             RobotSpec::Builtin(_) => (self.spec.load(base, tip)?, None),
         };
+        let model = with_limits(model, &self.limits).map_err(|source| RobotError::Limits {
+            spec: self.spec.to_string(),
+            source,
+        })?;
         let code = self.code();
         let record = RobotRecord::of(&self.spec, code, (base, tip), urdf, model.as_ref());
         Ok(ConfiguredRobot {
@@ -370,6 +380,13 @@ impl DaemonConfig {
                     bad(key, "applies to a `robot = \"urdf:FILE\"` only".into());
                 }
             }
+            if !self.limits.is_empty() {
+                bad(
+                    "limits",
+                    "applies to a configured robot: set `robot` (the limits narrow its model's)"
+                        .into(),
+                );
+            }
             return None;
         };
         let spec = match text.parse::<RobotSpec>() {
@@ -394,6 +411,7 @@ impl DaemonConfig {
             spec,
             base_link: self.base_link.clone(),
             tip_link: self.tip_link.clone(),
+            limits: self.limits.clone(),
         })
     }
 }
@@ -678,11 +696,46 @@ mod tests {
         );
     }
 
+    #[test]
+    fn limit_overrides_narrow_the_configured_robot_and_need_one() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/panda/panda.urdf");
+        let text = format!(
+            "robot = \"urdf:{path}\"\nbase_link = \"panda_link0\"\ntip_link = \"panda_link8\"\n\
+             [limits]\nq_max = [2.0, 1.7, 2.8, -0.1, 2.8, 3.7, 2.5]\n"
+        );
+        let r = parse(&text).expect("parses").resolve().expect("valid");
+        let loaded = r.robot.expect("configured").load().expect("narrower loads");
+        assert_eq!(loaded.model.q_max()[6], 2.5, "the narrowed q7");
+        assert_eq!(loaded.record.q_max[6], 2.5, "recorded as servoed");
+        let wide = text.replace("2.5]", "3.5]");
+        let Err(err) = parse(&wide)
+            .expect("parses")
+            .resolve()
+            .expect("valid")
+            .robot
+            .expect("robot")
+            .load()
+        else {
+            panic!("a wider limit must be refused");
+        };
+        let err = err.to_string();
+        assert!(
+            err.contains("limits.q_max") && err.contains("joint 7"),
+            "{err}"
+        );
+        let problems = parse("[limits]\nq_min = [0.0]\n")
+            .expect("parses")
+            .resolve()
+            .expect_err("limits without a robot");
+        assert_eq!(problems[0].key, "limits", "{problems:?}");
+    }
+
     fn r_choice(path: &str) -> RobotChoice {
         RobotChoice {
             spec: format!("urdf:{path}").parse().expect("spec"),
             base_link: Some("panda_link0".into()),
             tip_link: Some("panda_link8".into()),
+            limits: Default::default(),
         }
     }
 

@@ -89,12 +89,18 @@ fn assert_every_key_set(rel: &str, cfg: &DaemonConfig) {
         robot,
         base_link,
         tip_link,
+        limits,
         rt,
         camera,
         target,
         constraints,
         schemes,
     } = cfg;
+    let daemon::robot::LimitsConfig {
+        q_min,
+        q_max,
+        dq_max,
+    } = limits;
     let RtConfig {
         priority,
         cpu,
@@ -129,6 +135,9 @@ fn assert_every_key_set(rel: &str, cfg: &DaemonConfig) {
         ("robot", robot.is_some()),
         ("base_link", base_link.is_some()),
         ("tip_link", tip_link.is_some()),
+        ("limits.q_min", q_min.is_some()),
+        ("limits.q_max", q_max.is_some()),
+        ("limits.dq_max", dq_max.is_some()),
         ("rt.priority", priority.is_some()),
         ("rt.cpu", cpu.is_some()),
         ("rt.lock_memory", lock_memory.is_some()),

@@ -1,7 +1,8 @@
 //! `Sim`: one plant, one controller, one tick at a time.
 
-use daemon::config::ParamValue;
+use daemon::config::{ParamValue, RobotChoice};
 use daemon::controller::{Controller, ControllerConfig};
+use daemon::robot::LimitsConfig;
 use daemon::task::TaskConfig;
 use shm_types::{
     fault, plant_flag, ControlRequest, ControlResponse, FixedText, RequestCode, ResponseCode,
@@ -101,12 +102,24 @@ pub struct Sim {
 
 impl Sim {
     pub fn new(cfg: SimConfig) -> anyhow::Result<Self> {
-        // The plant's model (a built-in name or a URDF file), read once.
-        let model = cfg
-            .plant
-            .joints()
-            .map_err(|e| anyhow::anyhow!("plant: {e}"))?
-            .model;
+        // servod configured as the plant: the same robot, with the plant's
+        // limits as `[limits]` overrides (the papers narrow the Viper's and
+        // widen their own models'), loaded and checked by servod's code.
+        let choice = RobotChoice {
+            spec: cfg
+                .plant
+                .robot
+                .parse()
+                .map_err(|e| anyhow::anyhow!("robot: {e}"))?,
+            base_link: cfg.plant.base_link.clone(),
+            tip_link: cfg.plant.tip_link.clone(),
+            limits: LimitsConfig {
+                q_min: cfg.plant.limits.q_min.clone(),
+                q_max: cfg.plant.limits.q_max.clone(),
+                dq_max: cfg.plant.limits.dq_max.clone(),
+            },
+        };
+        let robot = choice.load().map_err(|e| anyhow::anyhow!("servod: {e}"))?;
         let mut plant = Plant::new(cfg.plant).map_err(|e| anyhow::anyhow!("plant: {e}"))?;
         plant.set_lockstep(true);
         let ccfg = ControllerConfig {
@@ -118,19 +131,7 @@ impl Sim {
             ..ControllerConfig::default()
         };
         let mut ctl = Controller::new(ccfg, cfg.task)?;
-        // servod servoes the model it is configured with; here that is the
-        // plant's model with the limits the experiment gave the plant (the
-        // papers narrow and widen them), so that the plausibility check
-        // (limits no wider than the model's) holds the experiment's limits.
-        let code = model.code();
-        let limits = *plant.limits();
-        ctl.set_robot(
-            code,
-            Box::new(PlantModel {
-                inner: model,
-                limits,
-            }),
-        );
+        ctl.set_robot(robot.code, robot.model);
         for (scheme, name, value) in &cfg.params {
             ctl.apply_param(scheme, name, value)
                 .map_err(|e| anyhow::anyhow!("{scheme}.{name}: {e:?}"))?;
@@ -268,41 +269,5 @@ impl Sim {
             }
         }
         o
-    }
-}
-
-/// A built-in model with a plant's configured limits.
-struct PlantModel {
-    inner: sim_plant::RobotModel,
-    limits: sim_plant::JointLimits,
-}
-
-impl kinematics::Robot for PlantModel {
-    fn name(&self) -> &'static str {
-        self.inner.robot().name()
-    }
-    fn dof(&self) -> usize {
-        self.inner.robot().dof()
-    }
-    fn joint_kind(&self, i: usize) -> kinematics::JointKind {
-        self.inner.robot().joint_kind(i)
-    }
-    fn q_min(&self) -> [f64; kinematics::MAX_DOF] {
-        self.limits.q_min
-    }
-    fn q_max(&self) -> [f64; kinematics::MAX_DOF] {
-        self.limits.q_max
-    }
-    fn dq_max(&self) -> [f64; kinematics::MAX_DOF] {
-        self.limits.dq_max
-    }
-    fn f_m_e(&self, q: &[f64; kinematics::MAX_DOF]) -> kinematics::nalgebra::Isometry3<f64> {
-        self.inner.robot().f_m_e(q)
-    }
-    fn f_j_e(&self, q: &[f64; kinematics::MAX_DOF]) -> kinematics::Jacobian {
-        self.inner.robot().f_j_e(q)
-    }
-    fn e_j_e(&self, q: &[f64; kinematics::MAX_DOF]) -> kinematics::Jacobian {
-        self.inner.robot().e_j_e(q)
     }
 }

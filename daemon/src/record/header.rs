@@ -450,6 +450,7 @@ mod tests {
             spec: format!("urdf:{path}").parse().expect("spec"),
             base_link: Some("panda_link0".into()),
             tip_link: Some("panda_link8".into()),
+            limits: Default::default(),
         };
         choice.load().expect("the shipped Panda loads").record
     }
