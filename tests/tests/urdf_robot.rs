@@ -46,16 +46,7 @@ fn servod_and_viper_sim_servo_the_urdf_panda_to_convergence_in_lockstep() {
     daemon.extend(["--lockstep", "--config", cfg]);
     rig.start_daemon(&daemon);
     let telemetry = watch_telemetry(&rig.ns);
-    let status = rig
-        .plant
-        .as_mut()
-        .expect("plant")
-        .wait_exit(Duration::from_secs(120));
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "viper-sim ends after {SIM_S} s of simulated time: {}",
-        rig.plant.as_mut().expect("plant").stderr()
-    );
+    wait_for_plant(&mut rig, SIM_S);
     std::thread::sleep(Duration::from_millis(200));
     let seen = telemetry.snapshot();
     let first = seen
@@ -73,6 +64,17 @@ fn servod_and_viper_sim_servo_the_urdf_panda_to_convergence_in_lockstep() {
         last.error_px.is_finite() && last.error_px < 1.0,
         "classic IBVS on the URDF Panda converges: final error {} px",
         last.error_px
+    );
+}
+
+/// Waits for a lockstep viper-sim to end its `sim_s` of simulated time.
+fn wait_for_plant(rig: &mut Rig, sim_s: f64) {
+    let plant = rig.plant.as_mut().expect("plant");
+    let status = plant.wait_exit(Duration::from_secs(120));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "viper-sim ends after {sim_s} s of simulated time: {}",
+        plant.stderr()
     );
 }
 
@@ -180,15 +182,7 @@ fn a_recording_of_the_urdf_panda_replays_bit_for_bit_without_its_file() {
     let mut daemon = urdf.to_vec();
     daemon.extend(["--lockstep", "--scheme", "classic", "--record", &rec_s]);
     rig.start_daemon(&daemon);
-    let status = rig
-        .plant
-        .as_mut()
-        .expect("plant")
-        .wait_exit(Duration::from_secs(120));
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "viper-sim ends after 1.5 s of simulated time"
-    );
+    wait_for_plant(&mut rig, 1.5);
     stop_daemon(&mut rig);
     std::fs::remove_file(&copy).expect("remove the URDF copy");
 
