@@ -226,3 +226,53 @@ fn a_recording_of_the_urdf_panda_replays_bit_for_bit_without_its_file() {
     );
     let _ = std::fs::remove_file(&rec);
 }
+
+/// The last telemetry of a lockstep run of 0.5 s: servod with `daemon`,
+/// viper-sim with `plant` (both beside the Panda's robot flags).
+fn last_telemetry(label: &str, daemon: &[&str], plant: &[&str]) -> shm_types::Telemetry {
+    let mut rig = Rig::new(label);
+    let mut p = vec!["--lockstep", "--sim-duration-s", "0.5", "--q0", PANDA_READY];
+    p.extend(plant);
+    rig.start_plant(&p);
+    let mut d = vec!["--lockstep", "--scheme", "classic"];
+    d.extend(daemon);
+    rig.start_daemon(&d);
+    let telemetry = watch_telemetry(&rig.ns);
+    wait_for_plant(&mut rig, 0.5);
+    std::thread::sleep(Duration::from_millis(200));
+    telemetry.latest().expect("servod published telemetry")
+}
+
+#[test]
+fn one_file_with_narrowed_limits_serves_servod_and_viper_sim_and_a_wider_plant_is_a_mismatch() {
+    let shipped = format!("{}/../robots/panda", env!("CARGO_MANIFEST_DIR"));
+    let text = format!(
+        "robot = \"urdf:{shipped}/panda.urdf\"\nbase_link = \"panda_link0\"\ntip_link = \"panda_link8\"\n\
+         [limits]\nq_max = [2.8, 1.7, 2.8, -0.1, 2.8, 3.7, 2.5]\n"
+    );
+    let file = temp_file("panda-narrow.toml", &text);
+    let file = file.to_str().expect("utf-8");
+    let both = last_telemetry("limits-both", &["--config", file], &["--config", file]);
+    assert_eq!(
+        both.fault,
+        0,
+        "servod and viper-sim read the same narrowed limits: no fault ({})",
+        shm_types::fault::describe(both.fault)
+    );
+    let spec = format!("urdf:{shipped}/panda.urdf");
+    let links = [
+        "--robot",
+        &spec,
+        "--base",
+        "panda_link0",
+        "--tip",
+        "panda_link8",
+    ];
+    let wider = last_telemetry("limits-wider", &["--config", file], &links);
+    assert_ne!(
+        wider.fault & shm_types::fault::MODEL_MISMATCH,
+        0,
+        "a plant publishing the URDF's wider q7 limit is a model-mismatch for the narrowed servod ({})",
+        shm_types::fault::describe(wider.fault)
+    );
+}
