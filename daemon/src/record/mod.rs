@@ -40,9 +40,9 @@
 //! `ControllerConfig` and `TaskConfig`), and `robot` when servod was
 //! configured with one (JSON of `header::RobotRecord`: spec, wire code,
 //! links, the URDF document and its SHA-256, limits; new in
-//! `servod-record/3`, whose replay still reads `servod-record/2` files). Metadata record `servod.summary`
-//! (last): `ticks`, `requests`, `records_dropped` (and `recovered_from`
-//! when written by `servod recover`).
+//! `servod-record/3`, whose replay still reads `servod-record/2` files).
+//! Metadata record `servod.summary` (last): `ticks`, `requests`,
+//! `records_dropped` (and `recovered_from` when written by `servod recover`).
 
 pub mod header;
 pub mod raw;
