@@ -183,7 +183,7 @@ fn check_config(file: &std::path::Path) -> i32 {
     match config::load(file).and_then(|c| c.resolve()) {
         Ok(r) => {
             if let Some(Err(e)) = r.robot.as_ref().map(|c| c.load()) {
-                eprintln!("{}: robot: {e}", file.display());
+                eprintln!("{}: {e}", file.display());
                 return 1;
             }
             println!("{}: valid", file.display());
