@@ -53,8 +53,10 @@ struct Args {
     /// deadline as fallback) or clock (own deadlines only) [default: locked].
     #[arg(long, value_name = "MODE")]
     timing: Option<String>,
-    /// Locked timing: wait for the samples on the plant's event, or spin
-    /// (busy-poll the subscriber; burns a core) [default: event].
+    /// Locked timing: wait for the samples on the plant's event, spin
+    /// (busy-poll the subscriber; burns a core), or hybrid[:US] (the event,
+    /// and a spin from US before the next sample is due to US after it;
+    /// default 50) [default: hybrid].
     #[arg(long, value_name = "HOW")]
     sample_wait: Option<String>,
     /// Locked timing: fallback deadline this long after the next sample is
@@ -363,7 +365,10 @@ fn run_daemon(
                 .collect();
             let header = record::Header::new(r.controller.clone(), r.task.clone(), params)
                 .with_robot(robot.as_ref().map(|c| c.record.clone()));
-            let (recorder, writer) = record::start(path, &header)?;
+            // The file's 3D view draws the arm servod runs: a second copy of it.
+            let arm = r.robot.as_ref().map(|c| c.load_arm()).transpose()?;
+            let arm = servod_schemas::scene::RobotModels::new(arm);
+            let (recorder, writer) = record::writer::start_drawing(path, &header, arm)?;
             tracing::info!(file = %path.display(), "recording");
             Some((recorder, writer))
         }

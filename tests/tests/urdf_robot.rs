@@ -46,15 +46,7 @@ fn servod_and_viper_sim_servo_the_urdf_panda_to_convergence_in_lockstep() {
     daemon.extend(["--lockstep", "--config", cfg]);
     rig.start_daemon(&daemon);
     let telemetry = watch_telemetry(&rig.ns);
-    wait_for_plant(&mut rig, SIM_S);
-    std::thread::sleep(Duration::from_millis(200));
-    let seen = telemetry.snapshot();
-    let first = seen
-        .iter()
-        .map(|t| t.value.error_px)
-        .find(|e| e.is_finite())
-        .expect("servod published an image error");
-    let last = telemetry.latest().expect("servod published telemetry");
+    let (first, last) = rig.finish_lockstep_run(&telemetry, Duration::from_secs(120));
     assert!(first > 10.0, "the start is away from the goal: {first} px");
     assert_eq!(
         last.fault, 0,
@@ -64,17 +56,6 @@ fn servod_and_viper_sim_servo_the_urdf_panda_to_convergence_in_lockstep() {
         last.error_px.is_finite() && last.error_px < 1.0,
         "classic IBVS on the URDF Panda converges: final error {} px",
         last.error_px
-    );
-}
-
-/// Waits for a lockstep viper-sim to end its `sim_s` of simulated time.
-fn wait_for_plant(rig: &mut Rig, sim_s: f64) {
-    let plant = rig.plant.as_mut().expect("plant");
-    let status = plant.wait_exit(Duration::from_secs(120));
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "viper-sim ends after {sim_s} s of simulated time: {}",
-        plant.stderr()
     );
 }
 
@@ -182,7 +163,8 @@ fn a_recording_of_the_urdf_panda_replays_bit_for_bit_without_its_file() {
     let mut daemon = urdf.to_vec();
     daemon.extend(["--lockstep", "--scheme", "classic", "--record", &rec_s]);
     rig.start_daemon(&daemon);
-    wait_for_plant(&mut rig, 1.5);
+    let telemetry = watch_telemetry(&rig.ns);
+    rig.finish_lockstep_run(&telemetry, Duration::from_secs(120));
     stop_daemon(&mut rig);
     std::fs::remove_file(&copy).expect("remove the URDF copy");
 
@@ -238,7 +220,14 @@ fn last_telemetry(label: &str, daemon: &[&str], plant: &[&str]) -> shm_types::Te
     d.extend(daemon);
     rig.start_daemon(&d);
     let telemetry = watch_telemetry(&rig.ns);
-    wait_for_plant(&mut rig, 0.5);
+    // Not `finish_lockstep_run`: a faulted run publishes no image error.
+    let plant = rig.plant.as_mut().expect("plant");
+    let status = plant.wait_exit(Duration::from_secs(60));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "viper-sim ends its 0.5 s: {}",
+        plant.stderr()
+    );
     std::thread::sleep(Duration::from_millis(200));
     telemetry.latest().expect("servod published telemetry")
 }
