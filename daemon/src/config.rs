@@ -4,9 +4,11 @@
 
 use crate::control::registry::Registry;
 use crate::controller::{ControllerConfig, DIMS};
+use crate::record::header::RobotRecord;
+use crate::robot::{with_limits, ConfiguredRobot, LimitsConfig, RobotError};
 use crate::task::{TaskConfig, TaskKind};
 use kinematics::twist;
-use kinematics::{Robot, RobotSpec, RobotSpecError};
+use kinematics::{Robot, RobotSpec, RobotSpecError, UrdfRobot};
 use serde::Deserialize;
 use shm_types::RobotCode;
 use std::collections::BTreeMap;
@@ -41,6 +43,9 @@ pub struct DaemonConfig {
     /// Base and tip links of a `urdf:FILE` robot.
     pub base_link: Option<String>,
     pub tip_link: Option<String>,
+    /// Narrower limits of the configured robot (the plant's `[limits]` keys).
+    #[serde(default)]
+    pub limits: LimitsConfig,
     #[serde(default)]
     pub rt: RtConfig,
     #[serde(default)]
@@ -111,7 +116,8 @@ impl core::fmt::Display for ConfigProblem {
 }
 
 /// Reads and parses a file; syntax errors and unknown keys come back as
-/// problems that name the key (serde's message does).
+/// problems that name the key (serde's message does). A relative `urdf:`
+/// path in the file is taken from the file's directory.
 pub fn load(path: &std::path::Path) -> Result<DaemonConfig, Vec<ConfigProblem>> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         vec![ConfigProblem {
@@ -119,7 +125,12 @@ pub fn load(path: &std::path::Path) -> Result<DaemonConfig, Vec<ConfigProblem>> 
             message: e.to_string(),
         }]
     })?;
-    parse(&text)
+    let mut cfg = parse(&text)?;
+    // A `urdf:` path in the file is taken from the file's directory.
+    if let (Some(robot), Some(dir)) = (&mut cfg.robot, path.parent()) {
+        *robot = kinematics::spec::relative_to_file(robot, dir);
+    }
+    Ok(cfg)
 }
 
 pub fn parse(text: &str) -> Result<DaemonConfig, Vec<ConfigProblem>> {
@@ -157,37 +168,77 @@ pub struct Resolved {
 }
 
 /// A robot named by the configuration, parsed but not yet read.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RobotChoice {
     pub spec: RobotSpec,
     pub base_link: Option<String>,
     pub tip_link: Option<String>,
+    /// Overrides of the model's limits (checked against it when loaded).
+    pub limits: LimitsConfig,
 }
 
 impl RobotChoice {
-    /// Reads the model (a URDF file is parsed here: call at start-up) and
-    /// the wire code its plant publishes.
-    pub fn load(&self) -> Result<(RobotCode, Box<dyn Robot>), RobotSpecError> {
-        let robot = self
-            .spec
-            .load(self.base_link.as_deref(), self.tip_link.as_deref())?;
-        let code = match &self.spec {
+    /// The wire code the plant of this robot publishes.
+    pub fn code(&self) -> RobotCode {
+        match &self.spec {
             RobotSpec::Urdf(_) => RobotCode::Urdf,
             RobotSpec::Builtin("gantry6") => RobotCode::Gantry6,
             RobotSpec::Builtin("cartesian2d") => RobotCode::Cartesian2d,
             RobotSpec::Builtin("panda_dh") => RobotCode::PandaDh,
             RobotSpec::Builtin(_) => RobotCode::ViperS850,
+        }
+    }
+
+    /// Reads the model (a URDF file is read and parsed here, once: call at
+    /// start-up) with the configured limits, the wire code its plant
+    /// publishes, and what a recording stores of it (the URDF document
+    /// itself included).
+    pub fn load(&self) -> Result<ConfiguredRobot, RobotError> {
+        let (base, tip) = (self.base_link.as_deref(), self.tip_link.as_deref());
+        let (model, urdf): (Box<dyn Robot>, _) = match &self.spec {
+            RobotSpec::Urdf(path) => {
+                let spec = self.spec.to_string();
+                let urdf_error = |source| RobotSpecError::Urdf {
+                    spec: spec.clone(),
+                    source,
+                };
+                let text = std::fs::read_to_string(path).map_err(|source| {
+                    urdf_error(kinematics::UrdfError::Io {
+                        path: path.clone(),
+                        source,
+                    })
+                })?;
+                let missing = |role| RobotSpecError::MissingLink {
+                    spec: spec.clone(),
+                    role,
+                };
+                let base = base.ok_or_else(|| missing("base"))?;
+                let tip = tip.ok_or_else(|| missing("tip"))?;
+                let robot = UrdfRobot::from_str(&text, base, tip).map_err(urdf_error)?;
+                (Box::new(robot), Some(text))
+            }
+            RobotSpec::Builtin(_) => (self.spec.load(base, tip)?, None),
         };
-        Ok((code, robot))
+        let model = with_limits(model, &self.limits).map_err(|source| RobotError::Limits {
+            spec: self.spec.to_string(),
+            source,
+        })?;
+        let code = self.code();
+        let record = RobotRecord::of(&self.spec, code, (base, tip), urdf, model.as_ref());
+        Ok(ConfiguredRobot {
+            code,
+            model,
+            record,
+        })
     }
 
     /// The model again, for a 3D view of the arm (the recorder's, the
     /// bridge's): read once more at start-up, labelled as the flags name it.
-    pub fn load_arm(&self) -> Result<servod_schemas::scene::ConfiguredArm, RobotSpecError> {
-        let (code, robot) = self.load()?;
+    pub fn load_arm(&self) -> Result<servod_schemas::scene::ConfiguredArm, RobotError> {
+        let loaded = self.load()?;
         Ok(servod_schemas::scene::ConfiguredArm::new(
-            code,
-            robot,
+            loaded.code,
+            loaded.model,
             &self.spec.to_string(),
             self.base_link.as_deref(),
             self.tip_link.as_deref(),
@@ -344,6 +395,13 @@ impl DaemonConfig {
                     bad(key, "applies to a `robot = \"urdf:FILE\"` only".into());
                 }
             }
+            if !self.limits.is_empty() {
+                bad(
+                    "limits",
+                    "applies to a configured robot: set `robot` (the limits narrow its model's)"
+                        .into(),
+                );
+            }
             return None;
         };
         let spec = match text.parse::<RobotSpec>() {
@@ -368,6 +426,7 @@ impl DaemonConfig {
             spec,
             base_link: self.base_link.clone(),
             tip_link: self.tip_link.clone(),
+            limits: self.limits.clone(),
         })
     }
 }
@@ -614,13 +673,26 @@ mod tests {
             "robot = \"urdf:{path}\"\nbase_link = \"panda_link0\"\ntip_link = \"panda_link8\"\n"
         );
         let r = parse(&text).expect("parses").resolve().expect("valid");
-        let (code, robot) = r.robot.expect("configured").load().expect("loads");
+        let loaded = r.robot.clone().expect("configured").load().expect("loads");
         assert_eq!(
-            code,
+            loaded.code,
             RobotCode::Urdf,
             "a URDF plant publishes RobotCode::Urdf"
         );
-        assert_eq!(robot.dof(), 7, "the Panda has seven joints");
+        assert_eq!(loaded.model.dof(), 7, "the Panda has seven joints");
+        let record = &loaded.record;
+        let file = std::fs::read_to_string(path).expect("the shipped URDF");
+        assert_eq!(
+            record.urdf.as_deref(),
+            Some(file.as_str()),
+            "the record keeps the URDF document"
+        );
+        assert_eq!(
+            record.urdf_sha256.as_deref().map(str::len),
+            Some(64),
+            "and its SHA-256 in hex"
+        );
+        assert_eq!(record.q_max.len(), 7, "and the seven joints' limits");
         let bad = RobotChoice {
             tip_link: Some("panda_hand_typo".into()),
             ..r_choice(path)
@@ -632,11 +704,69 @@ mod tests {
         assert!(err.contains("panda_hand_typo"), "names the link: {err}");
     }
 
+    #[test]
+    fn the_shipped_panda_file_names_its_urdf_from_its_own_directory() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join("robots/panda/servod.toml");
+        let r = load(&path)
+            .expect("robots/panda/servod.toml parses")
+            .resolve()
+            .expect("and is valid");
+        let loaded = r
+            .robot
+            .expect("it names the Panda")
+            .load()
+            .expect("its relative urdf: path is read from the file's directory");
+        assert_eq!(loaded.model.dof(), 7, "the Panda's seven joints");
+        let t = r.task.e_m_c.translation.vector;
+        assert_eq!(
+            [t.x, t.y, t.z],
+            [0.0, 0.07, 0.03],
+            "the shipped camera mount eMc"
+        );
+    }
+
+    #[test]
+    fn limit_overrides_narrow_the_configured_robot_and_need_one() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/panda/panda.urdf");
+        let text = format!(
+            "robot = \"urdf:{path}\"\nbase_link = \"panda_link0\"\ntip_link = \"panda_link8\"\n\
+             [limits]\nq_max = [2.0, 1.7, 2.8, -0.1, 2.8, 3.7, 2.5]\n"
+        );
+        let r = parse(&text).expect("parses").resolve().expect("valid");
+        let loaded = r.robot.expect("configured").load().expect("narrower loads");
+        assert_eq!(loaded.model.q_max()[6], 2.5, "the narrowed q7");
+        assert_eq!(loaded.record.q_max[6], 2.5, "recorded as servoed");
+        let wide = text.replace("2.5]", "3.5]");
+        let Err(err) = parse(&wide)
+            .expect("parses")
+            .resolve()
+            .expect("valid")
+            .robot
+            .expect("robot")
+            .load()
+        else {
+            panic!("a wider limit must be refused");
+        };
+        let err = err.to_string();
+        assert!(
+            err.contains("limits.q_max") && err.contains("joint 7"),
+            "{err}"
+        );
+        let problems = parse("[limits]\nq_min = [0.0]\n")
+            .expect("parses")
+            .resolve()
+            .expect_err("limits without a robot");
+        assert_eq!(problems[0].key, "limits", "{problems:?}");
+    }
+
     fn r_choice(path: &str) -> RobotChoice {
         RobotChoice {
             spec: format!("urdf:{path}").parse().expect("spec"),
             base_link: Some("panda_link0".into()),
             tip_link: Some("panda_link8".into()),
+            limits: Default::default(),
         }
     }
 

@@ -28,6 +28,7 @@ fn panda_choice() -> RobotChoice {
         spec: format!("urdf:{}", panda_path()).parse().expect("spec"),
         base_link: Some("panda_link0".into()),
         tip_link: Some("panda_link8".into()),
+        limits: Default::default(),
     }
 }
 
@@ -45,8 +46,8 @@ fn record_panda(path: &Path, arm: RobotModels) {
     };
     let header = Header::new(config.clone(), TaskConfig::default(), Vec::new());
     let mut ctl = Controller::new(config, TaskConfig::default()).expect("controller");
-    let (code, model) = panda_choice().load().expect("the Panda URDF");
-    ctl.set_robot(code, model);
+    let panda = panda_choice().load().expect("the Panda URDF");
+    ctl.set_robot(panda.code, panda.model);
     let (mut rec, writer) =
         record::writer::start_drawing(path, &header, arm).expect("start recording");
     let mut plant = Plant::new(PlantConfig {
@@ -119,7 +120,7 @@ fn a_recorded_urdf_panda_is_drawn_with_its_own_links_and_f_m_e() {
         .iter()
         .map(|(t, v)| (*t, v))
         .collect();
-    let (_, panda) = panda_choice().load().expect("the Panda URDF");
+    let panda = panda_choice().load().expect("the Panda URDF").model;
     for (log_time, m) in tf {
         let transforms = m["transforms"].as_array().expect("transforms");
         let children: Vec<&str> = transforms
