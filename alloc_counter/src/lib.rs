@@ -5,7 +5,7 @@
 //! thread beside the tick) allocate while the measured code runs, and those
 //! are not its allocations. A test binary installs it with
 //!
-//! ```ignore
+//! ```text
 //! #[global_allocator]
 //! static GLOBAL: alloc_counter::Counting = alloc_counter::Counting;
 //! ```
