@@ -54,15 +54,7 @@ impl Robot for Limited {
     fn joint_kind(&self, i: usize) -> JointKind {
         self.inner.joint_kind(i)
     }
-    fn q_min(&self) -> [f64; MAX_DOF] {
-        self.q_min
-    }
-    fn q_max(&self) -> [f64; MAX_DOF] {
-        self.q_max
-    }
-    fn dq_max(&self) -> [f64; MAX_DOF] {
-        self.dq_max
-    }
+    kinematics::limits_from_fields!();
     fn f_m_e(&self, q: &[f64; MAX_DOF]) -> Isometry3<f64> {
         self.inner.f_m_e(q)
     }

@@ -7,7 +7,7 @@
 //! limits, ±10 m on both joints, never bind there; default speed 1 m/s.
 //! Entries 2.. of q are ignored; of the limits, zero.
 
-use crate::robot::{limits_from_fields, Jacobian, JointKind, Robot, MAX_DOF};
+use crate::robot::{Jacobian, JointKind, Robot, MAX_DOF};
 use nalgebra::Isometry3;
 
 /// Default joint range: [−10, 10] m on q1 and q2.
@@ -46,7 +46,7 @@ impl Robot for Cartesian2d {
     fn joint_kind(&self, _i: usize) -> JointKind {
         JointKind::Prismatic
     }
-    limits_from_fields!();
+    crate::limits_from_fields!();
     fn f_m_e(&self, q: &[f64; MAX_DOF]) -> Isometry3<f64> {
         Isometry3::translation(q[0], q[1], 0.0)
     }

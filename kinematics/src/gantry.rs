@@ -19,7 +19,7 @@
 //! q3 ∈ [−496, 500] mm, q4 ∈ [−171°, 162°], q5 ∈ [−5°, 141°], q6 ∈ [−90°, 90°].
 //! Default speeds: ViSP's vpRobot defaults, 0.2 m/s and 0.7 rad/s.
 
-use crate::robot::{e_j_e_from_f_j_e, limits_from_fields, Jacobian, JointKind, Robot, MAX_DOF};
+use crate::robot::{e_j_e_from_f_j_e, Jacobian, JointKind, Robot, MAX_DOF};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use std::f64::consts::PI;
 
@@ -91,7 +91,7 @@ impl Robot for Gantry6 {
             JointKind::Revolute
         }
     }
-    limits_from_fields!();
+    crate::limits_from_fields!();
     fn f_m_e(&self, q: &[f64; MAX_DOF]) -> Isometry3<f64> {
         Isometry3::from_parts(
             Translation3::new(q[0], q[1], q[2]),

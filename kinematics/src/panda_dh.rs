@@ -19,9 +19,7 @@
 //! geometric ones of the flange origin. Limits and speeds from Franka's
 //! datasheet ("Robot and interface specifications", FCI documentation).
 
-use crate::robot::{
-    e_j_e_from_f_j_e, limits_from_fields, revolute_f_j_e, Jacobian, JointKind, Robot, MAX_DOF,
-};
+use crate::robot::{e_j_e_from_f_j_e, revolute_f_j_e, Jacobian, JointKind, Robot, MAX_DOF};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 /// Number of joints.
@@ -132,7 +130,7 @@ impl Robot for PandaDh {
     fn joint_kind(&self, _i: usize) -> JointKind {
         JointKind::Revolute
     }
-    limits_from_fields!();
+    crate::limits_from_fields!();
     fn f_m_e(&self, q: &[f64; MAX_DOF]) -> Isometry3<f64> {
         let c = chain(q);
         Isometry3::from_parts(

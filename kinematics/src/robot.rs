@@ -70,22 +70,22 @@ pub trait Robot: Send + Sync {
 pub const ROBOT_NAMES: [&str; 4] = ["viper850", "gantry6", "cartesian2d", "panda_dh"];
 
 /// The `Robot` limit accessors of a model that keeps its limits in the
-/// fields `q_min`, `q_max` and `dq_max` (every built-in model: they are
-/// configurable, the defaults being the datasheet's).
+/// fields `q_min`, `q_max` and `dq_max` (every built-in model, the URDF
+/// chain, and servod's configured limits).
+#[macro_export]
 macro_rules! limits_from_fields {
     () => {
-        fn q_min(&self) -> [f64; MAX_DOF] {
+        fn q_min(&self) -> [f64; $crate::MAX_DOF] {
             self.q_min
         }
-        fn q_max(&self) -> [f64; MAX_DOF] {
+        fn q_max(&self) -> [f64; $crate::MAX_DOF] {
             self.q_max
         }
-        fn dq_max(&self) -> [f64; MAX_DOF] {
+        fn dq_max(&self) -> [f64; $crate::MAX_DOF] {
             self.dq_max
         }
     };
 }
-pub(crate) use limits_from_fields;
 
 /// The model a configuration names ("viper850", "gantry6", "cartesian2d"),
 /// with its default limits; `None` for any other name (list them from

@@ -18,8 +18,7 @@
 //! ones of the flange origin (vpViper::get_fJe / get_eJe).
 
 use crate::robot::{
-    e_j_e_from_f_j_e, limits_from_fields, revolute_f_j_e, Jacobian, JointKind, Robot, MAX_DOF,
-    MAX_LINK_FRAMES,
+    e_j_e_from_f_j_e, revolute_f_j_e, Jacobian, JointKind, Robot, MAX_DOF, MAX_LINK_FRAMES,
 };
 use crate::twist::rxyz;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -201,7 +200,7 @@ impl Robot for Viper850 {
     fn joint_kind(&self, _i: usize) -> JointKind {
         JointKind::Revolute
     }
-    limits_from_fields!();
+    crate::limits_from_fields!();
     fn f_m_e(&self, q: &[f64; MAX_DOF]) -> Isometry3<f64> {
         let c = chain(q);
         isometry(&c.f_r_e, &c.f_t_e)

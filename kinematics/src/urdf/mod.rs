@@ -36,7 +36,7 @@ use std::path::Path;
 
 use nalgebra::Isometry3;
 
-use crate::robot::{limits_from_fields, Jacobian, JointKind, Robot};
+use crate::robot::{Jacobian, JointKind, Robot};
 use crate::MAX_DOF;
 use chain::Chain;
 pub use error::UrdfError;
@@ -149,7 +149,7 @@ impl Robot for UrdfRobot {
     fn joint_kind(&self, i: usize) -> JointKind {
         self.chain.joints[i.min(MAX_DOF - 1)].kind
     }
-    limits_from_fields!();
+    crate::limits_from_fields!();
     /// Pose of the tip link in the base link. Allocation-free.
     fn f_m_e(&self, q: &[f64; MAX_DOF]) -> Isometry3<f64> {
         self.chain.frames(q).f_m_e
