@@ -276,7 +276,12 @@ fn wait_for_tick(
             // The event follows both samples of an instant; polling may see
             // the joint sample alone: wait for its camera sample, up to the
             // deadline.
-            let woken = s == Step::Block(deadline_ns);
+            // Woken by the event (it follows the whole instant), not by the
+            // end of a block before a spin window: take the sample as it is.
+            let woken = match s {
+                Step::Block(until) => until == deadline_ns || read < until,
+                Step::Poll => false,
+            };
             if woken || pair_complete(st) || read >= deadline_ns {
                 return (Cause::Sample(stamp), read);
             }
