@@ -273,11 +273,10 @@ fn wait_for_tick(
         }
         let read = drain_samples(ports, st);
         if let Some(stamp) = is_new(st.latest.joint.as_ref(), answered_stamp_ns) {
-            // The event follows both samples of an instant; polling may see
-            // the joint sample alone: wait for its camera sample, up to the
-            // deadline.
-            // Woken by the event (it follows the whole instant), not by the
-            // end of a block before a spin window: take the sample as it is.
+            // The event follows both samples of an instant: woken by it (not
+            // by the end of a block before a spin window), take the sample
+            // as it is. Polling may see the joint sample alone: wait for its
+            // camera sample, up to the deadline.
             let woken = match s {
                 Step::Block(until) => until == deadline_ns || read < until,
                 Step::Poll => false,
