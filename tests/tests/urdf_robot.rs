@@ -15,6 +15,19 @@ fn panda_spec() -> String {
     )
 }
 
+/// The robot flags of servod and viper-sim for the Panda URDF at `spec`,
+/// panda_link0 → panda_link8.
+fn panda_flags(spec: &str) -> [&str; 6] {
+    [
+        "--robot",
+        spec,
+        "--base",
+        "panda_link0",
+        "--tip",
+        "panda_link8",
+    ]
+}
+
 /// Joint positions of the Panda's "ready" pose, rad.
 const PANDA_READY: &str = "0,-0.785,0,-2.356,0,1.571,0.785";
 
@@ -24,14 +37,7 @@ const SIM_S: f64 = 4.0;
 #[test]
 fn servod_and_viper_sim_servo_the_urdf_panda_to_convergence_in_lockstep() {
     let spec = panda_spec();
-    let urdf = [
-        "--robot",
-        spec.as_str(),
-        "--base",
-        "panda_link0",
-        "--tip",
-        "panda_link8",
-    ];
+    let urdf = panda_flags(&spec);
     let mut rig = Rig::new("urdf-panda");
     let sim = SIM_S.to_string();
     let mut plant = urdf.to_vec();
@@ -148,14 +154,7 @@ fn a_recording_of_the_urdf_panda_replays_bit_for_bit_without_its_file() {
     let spec = format!("urdf:{}", copy.display());
     let rec = temp_file("urdf-panda.mcap", "");
     let rec_s = rec.to_str().expect("utf-8").to_string();
-    let urdf = [
-        "--robot",
-        spec.as_str(),
-        "--base",
-        "panda_link0",
-        "--tip",
-        "panda_link8",
-    ];
+    let urdf = panda_flags(&spec);
     let mut rig = Rig::new("urdf-replay");
     let mut plant = urdf.to_vec();
     plant.extend(["--lockstep", "--sim-duration-s", "1.5", "--q0", PANDA_READY]);
@@ -249,14 +248,7 @@ fn one_file_with_narrowed_limits_serves_servod_and_viper_sim_and_a_wider_plant_i
         shm_types::fault::describe(both.fault)
     );
     let spec = format!("urdf:{shipped}/panda.urdf");
-    let links = [
-        "--robot",
-        &spec,
-        "--base",
-        "panda_link0",
-        "--tip",
-        "panda_link8",
-    ];
+    let links = panda_flags(&spec);
     let wider = last_telemetry("limits-wider", &["--config", file], &links);
     assert_ne!(
         wider.fault & shm_types::fault::MODEL_MISMATCH,
