@@ -32,7 +32,7 @@ impl Default for ViewModel {
     fn default() -> Self {
         Self {
             robots: RobotModels::default(),
-            e_m_c: daemon::task::TaskConfig::default().e_m_c,
+            e_m_c: servo::task::TaskConfig::default().e_m_c,
         }
     }
 }

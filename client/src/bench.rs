@@ -45,13 +45,13 @@ use clap::Args;
 use collect::{Collector, Sub};
 use daemon::rt::clock::{now_ns, WaitStrategy};
 use daemon::rt::options::RtOptions;
-use daemon::task::TaskKind;
 use machine::{Machine, RtState};
 use report::{
     round3, Baselines, BenchConfig, BenchReport, FloorReport, MachineReport, PlantFigures,
     RateReport, SampleReport, TelemetryReport, WarningInputs, SCHEMA,
 };
 use rig::RtArgs;
+use servo::task::TaskKind;
 use shm_types::{
     ControlRequest, FixedText, JointState, JointVelocityCommand, RequestCode, SensorSample,
     Telemetry, MAX_POINTS,

@@ -89,7 +89,7 @@ pub fn check_name(name: &str, capacity: usize, what: &str) -> Result<(), Refused
 /// A scheme name servod knows (checked here, before anything is started).
 pub fn check_scheme(name: &str, flag: &str) -> Result<(), Refused> {
     check_name(name, 48, flag)?;
-    let registry = daemon::control::registry::Registry::new(daemon::controller::DIMS);
+    let registry = servo::registry::Registry::new(daemon::controller::DIMS);
     if registry.index_of(name).is_none() {
         return Err(Refused::local(format!(
             "{flag} {}: unknown scheme; available: {}",

@@ -12,10 +12,10 @@
 mod common;
 
 use common::{FaerPinv, Scene, DIMS, SIZES};
-use daemon::control::linalg::{Svd, DEFAULT_RCOND};
-use daemon::control::registry::Registry;
 use divan::{black_box, Bencher};
 use faer::Mat;
+use servo::linalg::{Svd, DEFAULT_RCOND};
+use servo::registry::Registry;
 
 fn main() {
     divan::main();

@@ -11,10 +11,10 @@
 mod common;
 
 use common::{FaerPinv, Scene, DIMS, SCHEMES, SIZES};
-use daemon::control::linalg::{Svd, DEFAULT_RCOND};
-use daemon::control::registry::Registry;
-use daemon::control::small_svd;
 use faer::Mat;
+use servo::linalg::{Svd, DEFAULT_RCOND};
+use servo::registry::Registry;
+use servo::small_svd;
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -103,7 +103,7 @@ fn main() {
         let mut dq = [0.0; kinematics::MAX_DOF];
         let mut step = |svd: &mut Svd, engine: u8| {
             let input = black_box(&input);
-            let _ = daemon::control::check_input(input, &DIMS);
+            let _ = servo::check_input(input, &DIMS);
             let j = input.task.j;
             let _ = if engine == 2 {
                 svd.decompose_reference(j)

@@ -2,14 +2,14 @@
 //! parameter, one typed tree with `deny_unknown_fields`, validated once.
 //! Command-line flags override the file; the file overrides the defaults.
 
-use crate::control::registry::Registry;
 use crate::controller::{ControllerConfig, DIMS};
 use crate::record::header::RobotRecord;
 use crate::robot::{with_limits, ConfiguredRobot, LimitsConfig, RobotError};
-use crate::task::{TaskConfig, TaskKind};
 use kinematics::twist;
 use kinematics::{Robot, RobotSpec, RobotSpecError, UrdfRobot};
 use serde::Deserialize;
+use servo::registry::Registry;
+use servo::task::{TaskConfig, TaskKind};
 use shm_types::RobotCode;
 use std::collections::BTreeMap;
 

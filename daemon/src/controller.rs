@@ -3,11 +3,12 @@
 //! requests at tick boundaries. No I/O and no clock: the loop (`rt`), the
 //! tests and the offline replay drive it alike, so a run is reproducible.
 
-use crate::control::registry::Registry;
-use crate::control::{norm, ControlLaw, Dims, LawError, TickReport, MAX_DOF};
 use crate::plausible::Plausibility;
-use crate::task::{TaskBuilder, TaskConfig, MAX_CONSTRAINTS, MAX_TASK};
+use crate::wire_task::WireTask;
 use core::fmt::Write;
+use servo::registry::Registry;
+use servo::task::{TaskBuilder, TaskConfig, MAX_CONSTRAINTS, MAX_TASK};
+use servo::{norm, ControlLaw, Dims, LawError, TickReport, MAX_DOF};
 use shm_types::{
     fault, ControlRequest, ControlResponse, FixedText, JointState, JointVelocityCommand,
     MalformedSample, ParamInfo, PlantState, RequestCode, ResponseCode, RobotCode, SensorSample,
@@ -60,7 +61,7 @@ pub struct Controller {
     pub config: ControllerConfig,
     registry: Registry,
     active: usize,
-    builder: TaskBuilder,
+    task: WireTask,
     /// Command at the start of the current blend, and its start tick.
     blend_from: [f64; MAX_DOF],
     blend_start: u64,
@@ -118,7 +119,7 @@ impl Controller {
             config,
             registry,
             active,
-            builder: TaskBuilder::new(task),
+            task: WireTask::new(task),
             blend_from: [0.0; MAX_DOF],
             blend_start: 0,
             blend_from_name: FixedText::default(),
@@ -143,7 +144,7 @@ impl Controller {
     /// Runs every law once on a synthetic input so per-thread buffers
     /// (faer's matmul arena) are allocated now, on the calling thread.
     pub fn warm_up(&mut self) {
-        crate::control::linalg::Svd::new(MAX_TASK + MAX_CONSTRAINTS, MAX_DOF).warm_up();
+        servo::linalg::Svd::new(MAX_TASK + MAX_CONSTRAINTS, MAX_DOF).warm_up();
     }
 
     pub fn scheme(&self) -> &'static str {
@@ -160,11 +161,11 @@ impl Controller {
 
     /// Servo the configured robot only (see `TaskBuilder::set_robot`).
     pub fn set_robot(&mut self, code: RobotCode, robot: Box<dyn kinematics::Robot>) {
-        self.builder.set_robot(code, robot);
+        self.task.set_robot(code, robot);
     }
 
     pub fn builder(&self) -> &TaskBuilder {
-        &self.builder
+        &self.task.builder
     }
 
     /// One control tick. `now_ns` is the monotonic time of the tick (used
@@ -186,7 +187,7 @@ impl Controller {
         };
         if fault == 0 {
             self.blend(&mut dq);
-            if saturate(&mut dq, self.builder.dq_max()) {
+            if saturate(&mut dq, self.task.builder.dq_max()) {
                 self.counters.saturated_ticks += 1;
             }
         } else {
@@ -275,7 +276,7 @@ impl Controller {
             return fault::MALFORMED;
         };
         let last_sent = (self.tick > 0).then_some(self.command.seq);
-        let robot = match self.builder.model(code) {
+        let robot = match self.task.model(code) {
             Ok(robot) => robot,
             Err(bits) => return bits,
         };
@@ -284,17 +285,17 @@ impl Controller {
 
     /// Builds the task and runs the active law into `dq_law`.
     fn compute(&mut self, joint: &JointState, sensor: &SensorSample) -> u32 {
-        if let Err(bits) = self.builder.build(joint, sensor) {
+        if let Err(bits) = self.task.build(joint, sensor) {
             return bits;
         }
-        let n = self.builder.dof();
+        let n = self.task.builder.dof();
         let time_s = if self.config.lockstep {
             joint.sim_time_ns as f64 * 1e-9
         } else {
             self.tick as f64 * self.config.period_ns as f64 * 1e-9
         };
         let dt_s = self.config.period_ns as f64 * 1e-9;
-        let input = self.builder.input(time_s, dt_s);
+        let input = self.task.builder.input(time_s, dt_s);
         let law: &mut dyn ControlLaw = self.registry.get_mut(self.active);
         self.dq_law = [0.0; MAX_DOF];
         match law.compute(&input, &mut self.dq_law[..n]) {
@@ -368,20 +369,20 @@ impl Controller {
             FixedText::default()
         };
         t.dq = *dq;
-        let n = self.builder.dof();
-        let (q_min, q_max) = self.builder.q_limits();
+        let n = self.task.builder.dof();
+        let (q_min, q_max) = self.task.builder.q_limits();
         t.q = [0.0; MAX_DOF];
         t.joint_limit_distance = [0.0; MAX_DOF];
         for i in 0..n {
-            let q = self.builder.q()[i];
+            let q = self.task.builder.q()[i];
             t.q[i] = q;
             let range = q_max[i] - q_min[i];
             t.joint_limit_distance[i] = ((q - q_min[i]).min(q_max[i] - q)) / range;
         }
-        t.n_points = self.builder.n_points as u32;
-        t.points_px = self.builder.points_px;
-        t.desired_px = self.builder.desired_px;
-        t.error_px = self.builder.error_px;
+        t.n_points = self.task.builder.n_points as u32;
+        t.points_px = self.task.builder.points_px;
+        t.desired_px = self.task.builder.desired_px;
+        t.error_px = self.task.builder.error_px;
         t.missed_deadlines = self.counters.missed_deadlines;
         t.worst_compute_ns = self.counters.worst_compute_ns;
         t.lambda = law.params().value_of("lambda").unwrap_or(f64::NAN);
@@ -544,7 +545,7 @@ impl Controller {
                 );
             }
             Err(e) => {
-                use crate::control::ParamError;
+                use servo::ParamError;
                 let code = match e {
                     ParamError::Unknown | ParamError::UnknownChoice { .. } => {
                         ResponseCode::UnknownParameter
@@ -628,7 +629,7 @@ impl Controller {
                 ),
             );
         }
-        self.builder.config.cd_m_o =
+        self.task.builder.config.cd_m_o =
             kinematics::twist::pose([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
         reply(
             resp,
@@ -640,7 +641,7 @@ impl Controller {
     /// The state `servoctl status` shows.
     pub fn status(&self) -> StatusSnapshot {
         let law = self.registry.get(self.active);
-        let cd = &self.builder.config.cd_m_o;
+        let cd = &self.task.builder.config.cd_m_o;
         let tu = kinematics::twist::thetau(&cd.rotation.to_rotation_matrix());
         let t = cd.translation.vector;
         StatusSnapshot {
@@ -676,12 +677,12 @@ impl Controller {
         scheme: &str,
         name: &str,
         value: &crate::config::ParamValue,
-    ) -> Result<(), crate::control::ParamError> {
+    ) -> Result<(), servo::ParamError> {
         use crate::config::ParamValue;
         let i = self
             .registry
             .index_of(scheme)
-            .ok_or(crate::control::ParamError::Unknown)?;
+            .ok_or(servo::ParamError::Unknown)?;
         let params = self.registry.get_mut(i).params_mut();
         match value {
             ParamValue::Number(v) => params.set(name, *v),

@@ -6,8 +6,8 @@
 //! one binary on parallel threads.
 
 use daemon::controller::{Controller, ControllerConfig};
-use daemon::task::{TaskConfig, TaskKind};
 use kinematics::Robot;
+use servo::task::{TaskConfig, TaskKind};
 use shm_types::{ControlRequest, ControlResponse, RequestCode};
 use sim_plant::{Plant, PlantConfig, Stamp, TargetLayout};
 

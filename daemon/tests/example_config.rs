@@ -5,8 +5,8 @@
 //! values are the daemon's real defaults.
 
 use daemon::config::{self, ConstraintConfig, DaemonConfig, DesiredPose, ParamValue, RtConfig};
-use daemon::control::registry::Registry;
 use daemon::controller::DIMS;
+use servo::registry::Registry;
 use std::path::PathBuf;
 
 const EXAMPLE: &str = "servod.example.toml";

@@ -3,7 +3,7 @@
 //! zero velocity, and servoing resumes with a ramp once the cause is gone.
 
 use daemon::controller::{Controller, ControllerConfig};
-use daemon::task::TaskConfig;
+use servo::task::TaskConfig;
 use shm_types::{fault, plant_flag, JointState, SensorSample};
 use sim_plant::{Plant, PlantConfig, Stamp};
 

@@ -9,7 +9,7 @@
 use alloc_counter::counted;
 use daemon::controller::{Controller, ControllerConfig};
 use daemon::record::{self, Header};
-use daemon::task::TaskConfig;
+use servo::task::TaskConfig;
 use shm_types::{ControlRequest, ControlResponse, RequestCode};
 use sim_plant::{Plant, PlantConfig, Stamp};
 

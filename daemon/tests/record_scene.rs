@@ -7,10 +7,10 @@
 use daemon::config::RobotChoice;
 use daemon::controller::{Controller, ControllerConfig};
 use daemon::record::{self, Header};
-use daemon::task::TaskConfig;
 use kinematics::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use kinematics::MAX_DOF;
 use serde_json::Value;
+use servo::task::TaskConfig;
 use servod_schemas::scene::RobotModels;
 use shm_types::{JointState, SensorSample};
 use sim_plant::{Plant, PlantConfig, Stamp};

@@ -6,7 +6,7 @@
 
 use daemon::controller::{Controller, ControllerConfig};
 use daemon::record::{self, header::Param, raw, Header};
-use daemon::task::TaskConfig;
+use servo::task::TaskConfig;
 use shm_types::{
     ControlRequest, ControlResponse, FixedText, JointState, JointVelocityCommand, RequestCode,
     SensorSample,

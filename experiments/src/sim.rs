@@ -3,7 +3,7 @@
 use daemon::config::{ParamValue, RobotChoice};
 use daemon::controller::{Controller, ControllerConfig};
 use daemon::robot::LimitsConfig;
-use daemon::task::TaskConfig;
+use servo::task::TaskConfig;
 use shm_types::{
     fault, plant_flag, ControlRequest, ControlResponse, FixedText, RequestCode, ResponseCode,
     MAX_JOINTS, MAX_POINTS,

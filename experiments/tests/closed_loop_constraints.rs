@@ -11,8 +11,8 @@
 //!   `weighted` with the eye-in-hand visibility constraints (ρ = 5 %) keeps
 //!   all four in view (case 1, §V-B).
 
-use daemon::task::TaskKind;
 use experiments::{Outcome, Sim, SimConfig, StepRow};
+use servo::task::TaskKind;
 
 /// Narrow joint limits around the default start q0 = (0, −1.2, 2.7, 0, 1, 0)
 /// rad: joint 2 starts 0.02 rad (6 % of its range) above its lower limit,

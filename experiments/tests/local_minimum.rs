@@ -21,10 +21,10 @@
 //! out of a local minimum at about that speed, and at 0.1 mm/s a
 //! metre-scale scene would take hours.
 
-use daemon::control::weights::Zones;
 use experiments::scenarios::kermorgant2011;
 use experiments::scenarios::kermorgant2014::{wall_run, Wall, WallSetup};
 use experiments::{Sim, StepRow};
+use servo::weights::Zones;
 
 /// The daemon's period, s.
 const PERIOD_S: f64 = 1e-3;

@@ -142,7 +142,7 @@ fn kermorgant2011_rotation_avoids_one_and_two_limits_that_ibvs_alone_reaches() {
         );
     }
     let two = &r.two_limits;
-    let z = daemon::control::weights::Zones::new(two.q_min[1], two.q_max[1], 0.1, 0.05);
+    let z = servo::weights::Zones::new(two.q_min[1], two.q_max[1], 0.1, 0.05);
     let (lo, hi) = two.joint_extremes(1);
     assert!(
         lo < z.safe_lower || hi > z.safe_upper,

@@ -17,9 +17,9 @@
 //! `SOAK_RUNS=10000 cargo test -p experiments --test soak -- --nocapture`.
 //! A failing run prints its seed; `SOAK_SEED` replays it alone.
 
-use daemon::task::TaskKind;
 use experiments::{Sim, SimConfig};
 use kinematics::{twist, Robot, MAX_DOF};
+use servo::task::TaskKind;
 use shm_types::{fault, PlantFault};
 use sim_plant::{PlantConfig, TargetLayout};
 use std::panic::{catch_unwind, AssertUnwindSafe};

@@ -11,14 +11,15 @@
 
 use super::stats::{histogram, ratio, Distribution};
 use anyhow::{anyhow, Result};
-use daemon::control::classic::{ClassicLaw, InteractionSource};
-use daemon::control::{check_input, ControlLaw, LawError, TickInput};
 use daemon::controller::DIMS;
 use daemon::rt::clock::now_ns;
-use daemon::task::{TaskBuilder, TaskConfig, TaskKind};
+use daemon::wire_task::WireTask;
 use hdrhistogram::Histogram;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
+use servo::classic::{ClassicLaw, InteractionSource};
+use servo::task::{TaskConfig, TaskKind};
+use servo::{check_input, ControlLaw, LawError, TickInput};
 use shm_types::{JointState, SensorSample};
 
 /// Timed calls per recorded input and law.
@@ -125,7 +126,7 @@ impl SvdComparison {
 
 /// Times both laws on every recorded pair that makes a valid task.
 pub fn compare(pairs: &[(JointState, SensorSample)], kind: TaskKind) -> Result<SvdComparison> {
-    let mut builder = TaskBuilder::new(TaskConfig {
+    let mut task = WireTask::new(TaskConfig {
         kind,
         ..TaskConfig::default()
     });
@@ -141,10 +142,10 @@ pub fn compare(pairs: &[(JointState, SensorSample)], kind: TaskKind) -> Result<S
     };
     let (mut dq_f, mut dq_n) = ([0.0; 6], [0.0; 6]);
     for (joint, sensor) in pairs {
-        if builder.build(joint, sensor).is_err() {
+        if task.build(joint, sensor).is_err() {
             continue;
         }
-        let input = builder.input(0.0, 1e-3);
+        let input = task.builder.input(0.0, 1e-3);
         let n = input.robot.q.len();
         if law.compute(&input, &mut dq_f[..n]).is_err()
             || nalgebra_classic(&input, &params, &mut dq_n[..n]).is_err()
@@ -244,9 +245,9 @@ mod tests {
     fn non_finite_input_is_refused_before_nalgebra_sees_it() {
         let (j, mut s) = pairs()[0];
         s.points[0].x = f64::NAN;
-        let mut builder = TaskBuilder::new(TaskConfig::default());
-        builder.build(&j, &s).expect("the builder copies the NaN");
-        let input = builder.input(0.0, 1e-3);
+        let mut task = WireTask::new(TaskConfig::default());
+        task.build(&j, &s).expect("the builder copies the NaN");
+        let input = task.builder.input(0.0, 1e-3);
         let law = ClassicLaw::new(DIMS);
         let mut dq = [0.0; 6];
         assert_eq!(

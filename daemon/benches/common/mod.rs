@@ -1,18 +1,16 @@
 //! Realistic synthetic control inputs for the benchmarks: an IBVS task of
 //! m/2 image points on a planar target seen by the Viper s850's eye-in-hand
-//! camera, built the way `daemon::task::TaskBuilder` builds them
+//! camera, built the way `servo::task::TaskBuilder` builds them
 //! (J = L_s cVe eJe, Chaumette & Hutchinson 2006 eq. 11), with the joint and
 //! eye-in-hand visibility constraints and an occluder. `TaskBuilder` itself
 //! is capped at 16 points (32 rows), so the 96-row task is built here.
 
 #![allow(dead_code)]
 
-use daemon::control::{
-    ConstraintKind, Constraints, Dims, OccluderView, RobotState, Task, TickInput,
-};
 use faer::Mat;
 use kinematics::nalgebra::Point3;
 use kinematics::{interaction, twist, Camera, Robot, Viper850, MAX_DOF};
+use servo::{ConstraintKind, Constraints, Dims, OccluderView, RobotState, Task, TickInput};
 
 /// Main-task sizes (rows of J) every benchmark runs at.
 pub const SIZES: [usize; 4] = [8, 14, 24, 96];
@@ -222,7 +220,7 @@ impl Scene {
 }
 
 /// faer's plain low-level SVD and pseudo-inverse, allocation-free after
-/// `new` (the engine `daemon::control::linalg` started from), as reference.
+/// `new` (the engine `servo::linalg` started from), as reference.
 pub struct FaerPinv {
     u: Mat<f64>,
     v: Mat<f64>,

@@ -12,10 +12,10 @@
 use crate::config::ParamValue;
 use crate::controller::ControllerConfig;
 use crate::robot::Limited;
-use crate::task::{TaskConfig, TaskKind};
 use kinematics::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use kinematics::{Robot, RobotSpec, UrdfRobot, MAX_DOF};
 use serde::{Deserialize, Serialize};
+use servo::task::{TaskConfig, TaskKind};
 use sha2::{Digest, Sha256};
 use shm_types::RobotCode;
 use std::collections::BTreeMap;

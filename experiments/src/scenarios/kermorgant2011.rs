@@ -315,7 +315,7 @@ pub(crate) fn rotation_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Re
     let two = &runs.two_limits;
     let (q2_lo, q2_hi) = two.joint_extremes(1);
     let zone = |q: f64| {
-        let z = daemon::control::weights::Zones::new(two.q_min[1], two.q_max[1], 0.1, 0.05);
+        let z = servo::weights::Zones::new(two.q_min[1], two.q_max[1], 0.1, 0.05);
         q < z.safe_lower || q > z.safe_upper
     };
     r.compare(Comparison::new(
@@ -757,7 +757,7 @@ pub const VIPER_E_1: f64 = 0.1;
 pub fn unsafe_joints(q: &[f64], q_min: &[f64; MAX_DOF], q_max: &[f64; MAX_DOF]) -> Vec<usize> {
     (0..q.len().min(6))
         .filter(|&i| {
-            let z = daemon::control::weights::Zones::new(q_min[i], q_max[i], 0.1, 0.05);
+            let z = servo::weights::Zones::new(q_min[i], q_max[i], 0.1, 0.05);
             q[i] < z.safe_lower || q[i] > z.safe_upper
         })
         .map(|i| i + 1)

@@ -21,11 +21,11 @@ use super::{deg, gantry_plant, with_period, RunOptions};
 use crate::figures::{save_into, Panel, Series};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use crate::sim::{Sim, SimConfig};
-use daemon::control::weighted::WeightedLaw;
-use daemon::control::{ConstraintKind, Constraints, ControlLaw, Dims, RobotState, Task, TickInput};
-use daemon::task::{TaskConfig, TaskKind};
 use faer::Mat;
 use kinematics::{twist, Cartesian2d, Gantry6, Robot, MAX_DOF};
+use servo::task::{TaskConfig, TaskKind};
+use servo::weighted::WeightedLaw;
+use servo::{ConstraintKind, Constraints, ControlLaw, Dims, RobotState, Task, TickInput};
 use sim_plant::{PlantConfig, TargetLayout};
 
 pub const WALL: &str = "kermorgant2014-wall";

@@ -24,13 +24,13 @@ use super::{converged_text, ibvs_task, RunOptions};
 use crate::figures::{save_into, Panel, Series};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use crate::sim::SimConfig;
-use daemon::control::directional::DirectionalLaw;
-use daemon::control::linalg::Svd;
-use daemon::control::ControlLaw;
 use daemon::controller::DIMS;
-use daemon::task::TaskBuilder;
+use daemon::wire_task::WireTask;
 use faer::Mat;
 use kinematics::{twist, Robot, Viper850, MAX_DOF};
+use servo::directional::DirectionalLaw;
+use servo::linalg::Svd;
+use servo::ControlLaw;
 use sim_plant::{PlantConfig, TargetLayout};
 
 pub const FULL_RANK: &str = "mansard2005-full-rank";
@@ -333,7 +333,7 @@ pub fn occlusion_run(
     max_time_s: f64,
 ) -> anyhow::Result<OcclusionRun> {
     let mut rig = Rig::new(occlusion_plant(period_s))?;
-    let mut builder = TaskBuilder::new(ibvs_task(Viper850::e_m_c_default(), 0.55));
+    let mut task = WireTask::new(ibvs_task(Viper850::e_m_c_default(), 0.55));
     let mut law = DirectionalLaw::new(DIMS);
     {
         let p = law.params_mut();
@@ -392,11 +392,11 @@ pub fn occlusion_run(
             run.occluded_at_s = rig.time_s();
             break;
         }
-        if builder.build(&joint, &sensor).is_err() {
+        if task.build(&joint, &sensor).is_err() {
             break;
         }
-        let n = builder.dof();
-        let input = builder.input(rig.time_s(), rig.plant.period_s());
+        let n = task.builder.dof();
+        let input = task.builder.input(rig.time_s(), rig.plant.period_s());
         let mut dq = [0.0; MAX_DOF];
         let report = law
             .compute(&input, &mut dq[..n])
@@ -425,7 +425,7 @@ pub fn occlusion_run(
         q[..n].copy_from_slice(&joint.q[..n]);
         let c_j = c_v_e * viper.e_j_e(&q);
         let vz = |v: &[f64]| (0..n).map(|k| c_j[(2, k)] * v[k]).sum::<f64>();
-        let err = builder.error_px;
+        let err = task.builder.error_px;
         if tick % 10 == 0 {
             let mut row = vec![rig.time_s()];
             row.extend_from_slice(&joint.q[..6]);

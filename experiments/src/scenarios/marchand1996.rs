@@ -21,13 +21,13 @@ use super::rig::{normalized_position, Rig};
 use super::trace::{joint_columns, numbered};
 use super::{converged_text, deg, gantry_plant, RunOptions};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
-use daemon::control::classic::ClassicLaw;
-use daemon::control::gpm::GpmLaw;
-use daemon::control::{
-    ConstraintKind, Constraints, ControlLaw, Dims, RobotState, Task, TickInput, TickReport,
-};
 use faer::{Mat, MatRef};
 use kinematics::{interaction, Gantry6, Robot, MAX_DOF};
+use servo::classic::ClassicLaw;
+use servo::gpm::GpmLaw;
+use servo::{
+    ConstraintKind, Constraints, ControlLaw, Dims, RobotState, Task, TickInput, TickReport,
+};
 use sim_plant::{PlantConfig, TargetLayout};
 use std::path::Path;
 use std::sync::Arc;

@@ -22,9 +22,9 @@ pub mod sweep;
 pub mod trace;
 
 use crate::report::Report;
-use daemon::task::{TaskConfig, TaskKind};
 use kinematics::nalgebra::Isometry3;
 use kinematics::twist;
+use servo::task::{TaskConfig, TaskKind};
 use sim_plant::PlantConfig;
 use std::path::PathBuf;
 use std::time::Instant;

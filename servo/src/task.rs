@@ -1,5 +1,6 @@
-//! The task builder: turns the latest joint and sensor samples into the
-//! inputs of a control law (`control::TickInput`), in preallocated buffers.
+//! The task builder: turns the joints and what the cameras see
+//! (`observation`) into the inputs of a control law (`TickInput`), in
+//! preallocated buffers.
 //!
 //! - IBVS: s = normalized image points (x, y), J = L_s cVe eJe, L_s* at the
 //!   desired features projected from the desired pose c*Mo (so `target`
@@ -8,13 +9,11 @@
 //! - Constraints (for the fusion/weighted schemes): joints first, then u, v of
 //!   every eye-in-hand point, then u, v of every eye-to-hand marker.
 
-use crate::control::{ConstraintKind, Constraints, OccluderView, RobotState, Task, TickInput};
+use crate::observation::{Joints, Observation, TaskError, MAX_MARKERS, MAX_POINTS};
+use crate::{ConstraintKind, Constraints, OccluderView, RobotState, Task, TickInput};
 use faer::Mat;
 use kinematics::nalgebra::{Isometry3, Matrix3, Point3, SMatrix, Vector3};
-use kinematics::{
-    interaction, twist, Camera, Cartesian2d, Gantry6, Jacobian, PandaDh, Robot, Viper850, MAX_DOF,
-};
-use shm_types::{fault, JointState, RobotCode, SensorSample, MAX_MARKERS, MAX_POINTS};
+use kinematics::{interaction, twist, Camera, Jacobian, Robot, Viper850, MAX_DOF};
 
 /// The main task's features.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,42 +69,9 @@ impl Default for TaskConfig {
     }
 }
 
-/// The built-in robot models a plant may report, built once, and the
-/// robot the configuration names (`--robot`), loaded once at start-up.
-struct Robots {
-    viper: Viper850,
-    gantry: Gantry6,
-    planar: Cartesian2d,
-    panda: PandaDh,
-    configured: Option<(RobotCode, Box<dyn Robot>)>,
-}
-
-impl Robots {
-    /// The model for a sample naming `code`: the configured robot when there
-    /// is one (another code is a `model-mismatch`), else the built-in model
-    /// of that code (a URDF code without a configured URDF is a mismatch).
-    fn get(&self, code: RobotCode) -> Result<&dyn Robot, u32> {
-        if let Some((want, robot)) = &self.configured {
-            return if *want == code {
-                Ok(robot.as_ref())
-            } else {
-                Err(fault::MODEL_MISMATCH)
-            };
-        }
-        match code {
-            RobotCode::ViperS850 => Ok(&self.viper),
-            RobotCode::Gantry6 => Ok(&self.gantry),
-            RobotCode::Cartesian2d => Ok(&self.planar),
-            RobotCode::PandaDh => Ok(&self.panda),
-            RobotCode::Urdf => Err(fault::MODEL_MISMATCH),
-        }
-    }
-}
-
 /// Builds `TickInput`s without allocating.
 pub struct TaskBuilder {
     pub config: TaskConfig,
-    robots: Robots,
     n: usize,
     m: usize,
     p: usize,
@@ -140,13 +106,6 @@ impl TaskBuilder {
     pub fn new(config: TaskConfig) -> Self {
         Self {
             config,
-            robots: Robots {
-                viper: Viper850::default(),
-                gantry: Gantry6::default(),
-                planar: Cartesian2d::default(),
-                panda: PandaDh::default(),
-                configured: None,
-            },
             n: 0,
             m: 0,
             p: 0,
@@ -175,17 +134,6 @@ impl TaskBuilder {
         }
     }
 
-    /// Servo this robot only: a sample naming another code is a
-    /// `model-mismatch`. Without it, the model follows the sample's code.
-    pub fn set_robot(&mut self, code: RobotCode, robot: Box<dyn Robot>) {
-        self.robots.configured = Some((code, robot));
-    }
-
-    /// The robot model for a sample naming `code` (`Err`: fault bits).
-    pub fn model(&self, code: RobotCode) -> Result<&dyn Robot, u32> {
-        self.robots.get(code)
-    }
-
     /// Number of joints and main-task rows of the last build.
     pub fn dof(&self) -> usize {
         self.n
@@ -210,26 +158,24 @@ impl TaskBuilder {
         &self.dq_max[..self.n]
     }
 
-    /// Fills every buffer from validated samples. Returns fault bits when the
-    /// samples cannot make a task (then nothing may be computed).
-    pub fn build(&mut self, joint: &JointState, sensor: &SensorSample) -> Result<(), u32> {
-        let code = RobotCode::try_from(joint.robot).map_err(|_| fault::MALFORMED)?;
-        // Finite is checked by `validate`; a projection also needs positive
-        // focal lengths and image sizes.
-        let usable = |c: &shm_types::CameraIntrinsics| {
-            c.px > 0.0 && c.py > 0.0 && c.width_px > 0.0 && c.height_px > 0.0
-        };
-        if !usable(&sensor.camera) || (sensor.n_markers > 0 && !usable(&sensor.fixed_camera)) {
-            return Err(fault::MALFORMED);
-        }
-        self.n = (joint.n_joints as usize).min(MAX_DOF);
+    /// Fills every buffer from the joints and the observation of `robot`.
+    /// Finite values are the caller's check (the laws refuse non-finite
+    /// inputs); an `Err` means the samples make no task (then nothing may be
+    /// computed).
+    pub fn build(
+        &mut self,
+        robot: &dyn Robot,
+        joint: &Joints,
+        sensor: &Observation,
+    ) -> Result<(), TaskError> {
+        check_shapes(joint, sensor)?;
+        self.n = joint.q.len();
         self.q = [0.0; MAX_DOF];
-        self.q[..self.n].copy_from_slice(&joint.q[..self.n]);
-        self.q_min[..self.n].copy_from_slice(&joint.q_min[..self.n]);
-        self.q_max[..self.n].copy_from_slice(&joint.q_max[..self.n]);
-        let robot = self.robots.get(code)?;
+        self.q[..self.n].copy_from_slice(joint.q);
+        self.q_min[..self.n].copy_from_slice(joint.q_min);
+        self.q_max[..self.n].copy_from_slice(joint.q_max);
         if robot.dof() != self.n {
-            return Err(fault::MODEL_MISMATCH);
+            return Err(TaskError::ModelMismatch);
         }
         self.dq_max = [0.0; MAX_DOF];
         self.dq_max[..self.n].copy_from_slice(&robot.dq_max()[..self.n]);
@@ -250,26 +196,26 @@ impl TaskBuilder {
         Ok(())
     }
 
-    fn build_ibvs(&mut self, sensor: &SensorSample, c_j_e: &Jacobian) -> Result<(), u32> {
-        let points = sensor.points();
+    fn build_ibvs(&mut self, sensor: &Observation, c_j_e: &Jacobian) -> Result<(), TaskError> {
+        let points = sensor.points;
         let needed = match self.config.min_visible_points {
             0 => points.len(),
             k => k.min(points.len()),
         };
         if points.is_empty() || sensor.visible_points() < needed {
-            return Err(fault::NOT_ENOUGH_POINTS);
+            return Err(TaskError::NotEnoughPoints);
         }
-        let cam = camera_of(sensor);
+        let cam = sensor.camera;
         self.m = 2 * points.len();
         for (i, p) in points.iter().enumerate() {
             let o_p = sensor.o_p_points_m[i];
             let d = cam.project_from(&self.config.cd_m_o, &Point3::new(o_p[0], o_p[1], o_p[2]));
             // NaN compares false: a NaN depth is refused too.
             if d.z.is_nan() || d.z <= 0.0 {
-                return Err(fault::DESIRED_POSE_INVALID);
+                return Err(TaskError::DesiredPoseInvalid);
             }
             if p.z_m.is_nan() || p.z_m <= 0.0 {
-                return Err(fault::NOT_ENOUGH_POINTS);
+                return Err(TaskError::NotEnoughPoints);
             }
             self.e[2 * i] = p.x - d.x;
             self.e[2 * i + 1] = p.y - d.y;
@@ -283,7 +229,7 @@ impl TaskBuilder {
         Ok(())
     }
 
-    fn build_pbvs(&mut self, sensor: &SensorSample, c_j_e: &Jacobian) -> Result<(), u32> {
+    fn build_pbvs(&mut self, sensor: &Observation, c_j_e: &Jacobian) -> Result<(), TaskError> {
         let c_m_o = twist::pose(sensor.c_t_o_m, sensor.c_thetau_o_rad);
         let (t, tu) = interaction::pbvs_feature(&c_m_o, &self.config.cd_m_o);
         let cd_m_c = self.config.cd_m_o * c_m_o.inverse();
@@ -299,10 +245,10 @@ impl TaskBuilder {
     }
 
     /// Current/desired pixels for telemetry, and the RMS pixel error.
-    fn fill_image_px(&mut self, sensor: &SensorSample) {
-        let points = sensor.points();
+    fn fill_image_px(&mut self, sensor: &Observation) {
+        let points = sensor.points;
         self.n_points = points.len();
-        let cam = camera_of(sensor);
+        let cam = sensor.camera;
         let mut sq = 0.0;
         for (i, p) in points.iter().enumerate() {
             self.points_px[i] = [p.u_px, p.v_px];
@@ -326,7 +272,7 @@ impl TaskBuilder {
 
     fn build_constraints(
         &mut self,
-        sensor: &SensorSample,
+        sensor: &Observation,
         c_j_e: &Jacobian,
         f_m_e: &Isometry3<f64>,
         f_j_e: &Jacobian,
@@ -344,8 +290,8 @@ impl TaskBuilder {
             p += 1;
         }
         if self.config.visibility_constraints {
-            let cam = camera_of(sensor);
-            for pt in sensor.points() {
+            let cam = sensor.camera;
+            for pt in sensor.points {
                 let l = interaction::point_uv(cam.px, cam.py, pt.x, pt.y, pt.z_m) * c_j_e;
                 p = self.push_uv(
                     p,
@@ -356,7 +302,7 @@ impl TaskBuilder {
                 );
             }
         }
-        if self.config.eye_to_hand_constraints && sensor.n_markers > 0 {
+        if self.config.eye_to_hand_constraints && !sensor.markers.is_empty() {
             p = self.push_markers(p, sensor, f_m_e, f_j_e);
         }
         self.p = p;
@@ -387,15 +333,13 @@ impl TaskBuilder {
     fn push_markers(
         &mut self,
         mut p: usize,
-        sensor: &SensorSample,
+        sensor: &Observation,
         f_m_e: &Isometry3<f64>,
         f_j_e: &Jacobian,
     ) -> usize {
-        let cam = intrinsics(&sensor.fixed_camera);
-        let m = &sensor.f_m_fc;
-        let f_r_fc = Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]);
-        let fc_r_f = f_r_fc.transpose();
-        for (k, mk) in sensor.markers().iter().enumerate() {
+        let cam = sensor.fixed_camera;
+        let fc_r_f = sensor.f_r_fc.transpose();
+        for (k, mk) in sensor.markers.iter().enumerate() {
             let e_p = sensor.e_p_markers_m[k];
             let f_p = f_m_e.rotation * Vector3::new(e_p[0], e_p[1], e_p[2]);
             // [I  −[fRe e_p]×] maps (v_e, ω_e) to the marker's velocity.
@@ -427,16 +371,14 @@ impl TaskBuilder {
         p
     }
 
-    fn build_occluder(&mut self, sensor: &SensorSample, c_j_e: &Jacobian) {
-        let o = &sensor.occluder;
+    fn build_occluder(&mut self, sensor: &Observation, c_j_e: &Jacobian) {
         self.occluder = None;
-        if o.present != 1 || o.centre.z_m <= 0.0 {
+        let Some(c) = sensor.occluder.filter(|c| c.z_m > 0.0) else {
             return;
-        }
-        let c = &o.centre;
+        };
         let l_o = interaction::point_xy(c.x, c.y, c.z_m) * c_j_e;
         copy_block(&l_o, 2, self.n, &mut self.j_o, 0);
-        for (i, pt) in sensor.points().iter().enumerate() {
+        for (i, pt) in sensor.points.iter().enumerate() {
             self.points_xy[2 * i] = pt.x;
             self.points_xy[2 * i + 1] = pt.y;
             let l = interaction::point_xy(pt.x, pt.y, pt.z_m.max(1e-6)) * c_j_e;
@@ -481,19 +423,25 @@ impl TaskBuilder {
     }
 }
 
-fn intrinsics(c: &shm_types::CameraIntrinsics) -> Camera {
-    Camera {
-        px: c.px,
-        py: c.py,
-        u0: c.u0,
-        v0: c.v0,
-        width: c.width_px,
-        height: c.height_px,
+/// Lengths within capacity and equal where they pair up, and cameras that
+/// project (positive focal lengths and image sizes).
+fn check_shapes(joint: &Joints, sensor: &Observation) -> Result<(), TaskError> {
+    let n = joint.q.len();
+    let usable = |c: &Camera| c.px > 0.0 && c.py > 0.0 && c.width > 0.0 && c.height > 0.0;
+    let ok = n <= MAX_DOF
+        && joint.q_min.len() == n
+        && joint.q_max.len() == n
+        && sensor.points.len() <= MAX_POINTS
+        && sensor.o_p_points_m.len() == sensor.points.len()
+        && sensor.markers.len() <= MAX_MARKERS
+        && sensor.e_p_markers_m.len() == sensor.markers.len()
+        && usable(&sensor.camera)
+        && (sensor.markers.is_empty() || usable(&sensor.fixed_camera));
+    if ok {
+        Ok(())
+    } else {
+        Err(TaskError::Malformed)
     }
-}
-
-fn camera_of(sensor: &SensorSample) -> Camera {
-    intrinsics(&sensor.camera)
 }
 
 /// Copies the first `n` columns of a `rows × MAX_DOF` block into `out` at `row0`.

@@ -613,7 +613,7 @@ impl ControlLaw for WeightedLaw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::test_input::{close, per_tick, OwnedInput, DIMS};
+    use crate::test_input::{close, per_tick, OwnedInput, DIMS};
 
     /// The 2-D Cartesian robot of 2014 §III-C4: J_x = I₂, one constraint d
     /// with J_d = [1 0] on [0, 8] (middle d* = 4), robot at x0 = (0, 4).

@@ -585,7 +585,7 @@ impl StackedSolver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::linalg::DEFAULT_RCOND;
+    use crate::linalg::DEFAULT_RCOND;
     use proptest::prelude::*;
 
     fn zones() -> Zones {

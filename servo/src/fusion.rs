@@ -476,7 +476,7 @@ impl ControlLaw for FusionLaw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::test_input::{close, per_tick, OwnedInput, DIMS};
+    use crate::test_input::{close, per_tick, OwnedInput, DIMS};
 
     /// Two joints with limits [−1, 1], J_s = I₂ (m = n = 2), joint features as
     /// constraints, eJe = I₂.

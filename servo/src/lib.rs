@@ -1,8 +1,10 @@
-//! The control core: pure functions of (task, robot state, parameters,
-//! preallocated workspace) → joint velocities. One module per scheme.
+//! servo: servod's visual-servoing control laws as a library.
 //!
-//! No I/O, no clock, no allocation, no panics in `ControlLaw::compute`.
-//! Every buffer is sized at construction from `Dims`.
+//! Pure functions of (task, robot state, parameters, preallocated
+//! workspace) → joint velocities, one module per scheme, and the task
+//! builder (`task`) that turns joints and image points (`observation`) into
+//! the laws' inputs. No I/O, no clock, no allocation, no panics in
+//! `ControlLaw::compute`. Every buffer is sized at construction from `Dims`.
 
 /// The accessors every law writes alike, for a law with a `params:
 /// ParamTable` field and a `NAME` constant in its module.
@@ -29,9 +31,11 @@ pub mod fusion;
 pub mod gpm;
 pub mod hold;
 pub mod linalg;
+pub mod observation;
 pub mod params;
 pub mod registry;
 pub mod small_svd;
+pub mod task;
 #[cfg(test)]
 pub(crate) mod test_input;
 pub mod weighted;
