@@ -3,6 +3,7 @@
 //! Command-line flags override the file; the file overrides the defaults.
 
 use crate::controller::{ControllerConfig, DIMS};
+pub use crate::param_value::ParamValue;
 use crate::record::header::RobotRecord;
 use crate::robot::{with_limits, ConfiguredRobot, LimitsConfig, RobotError};
 use kinematics::twist;
@@ -92,14 +93,6 @@ pub struct ConstraintConfig {
     pub visibility: Option<bool>,
     pub eye_to_hand: Option<bool>,
     pub min_visible_points: Option<usize>,
-}
-
-/// A scheme parameter's value in the file.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(untagged)]
-pub enum ParamValue {
-    Number(f64),
-    Choice(String),
 }
 
 /// One problem found in a file, with the key it is about.

@@ -676,9 +676,9 @@ impl Controller {
         &mut self,
         scheme: &str,
         name: &str,
-        value: &crate::config::ParamValue,
+        value: &crate::param_value::ParamValue,
     ) -> Result<(), servo::ParamError> {
-        use crate::config::ParamValue;
+        use crate::param_value::ParamValue;
         let i = self
             .registry
             .index_of(scheme)
@@ -728,7 +728,7 @@ fn reply(resp: &mut ControlResponse, code: ResponseCode, msg: core::fmt::Argumen
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::ParamValue;
+    use crate::param_value::ParamValue;
     use sim_plant::{Plant, PlantConfig, Stamp};
 
     const NOW_NS: u64 = 5_000_000_000;

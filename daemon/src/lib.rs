@@ -11,6 +11,8 @@ pub mod config;
 pub mod controller;
 pub mod instance;
 pub mod io;
+pub mod limited;
+pub mod param_value;
 pub mod plausible;
 pub mod record;
 pub mod robot;

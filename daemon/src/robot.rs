@@ -4,9 +4,9 @@
 //! URDF document itself and its SHA-256, the limits), so that `servod
 //! replay` rebuilds the same model without the file.
 
+pub use crate::limited::Limited;
 use crate::record::header::RobotRecord;
-use kinematics::nalgebra::Isometry3;
-use kinematics::{Jacobian, JointKind, Robot, MAX_DOF, MAX_LINK_FRAMES};
+use kinematics::{Robot, MAX_DOF};
 use shm_types::RobotCode;
 
 /// The configured robot, loaded.
@@ -17,60 +17,6 @@ pub struct ConfiguredRobot {
     pub model: Box<dyn Robot>,
     /// What a recording stores of it.
     pub record: RobotRecord,
-}
-
-/// A model with other limits than its own: a recording's, or (narrower)
-/// a configuration's. Everything else is the model's.
-pub struct Limited {
-    inner: Box<dyn Robot>,
-    q_min: [f64; MAX_DOF],
-    q_max: [f64; MAX_DOF],
-    dq_max: [f64; MAX_DOF],
-}
-
-impl Limited {
-    pub fn new(
-        inner: Box<dyn Robot>,
-        q_min: [f64; MAX_DOF],
-        q_max: [f64; MAX_DOF],
-        dq_max: [f64; MAX_DOF],
-    ) -> Self {
-        Self {
-            inner,
-            q_min,
-            q_max,
-            dq_max,
-        }
-    }
-}
-
-impl Robot for Limited {
-    fn name(&self) -> &'static str {
-        self.inner.name()
-    }
-    fn dof(&self) -> usize {
-        self.inner.dof()
-    }
-    fn joint_kind(&self, i: usize) -> JointKind {
-        self.inner.joint_kind(i)
-    }
-    kinematics::limits_from_fields!();
-    fn f_m_e(&self, q: &[f64; MAX_DOF]) -> Isometry3<f64> {
-        self.inner.f_m_e(q)
-    }
-    fn f_j_e(&self, q: &[f64; MAX_DOF]) -> Jacobian {
-        self.inner.f_j_e(q)
-    }
-    fn e_j_e(&self, q: &[f64; MAX_DOF]) -> Jacobian {
-        self.inner.e_j_e(q)
-    }
-    fn link_frames(
-        &self,
-        q: &[f64; MAX_DOF],
-        out: &mut [Isometry3<f64>; MAX_LINK_FRAMES],
-    ) -> usize {
-        self.inner.link_frames(q, out)
-    }
 }
 
 /// Overrides of the configured model's limits (`[limits]`, the keys and

@@ -10,7 +10,6 @@
 
 use crate::plot::range;
 use crate::report::{Report, Table};
-use crate::scenarios::marchand1996::Run as MarchandRun;
 use anyhow::Context;
 use plotters::prelude::*;
 use std::path::Path;
@@ -269,51 +268,5 @@ pub fn save_into(
 ) -> anyhow::Result<()> {
     save(&dir.join(file), panels, cols, 480, 280)?;
     report.figure(file, caption);
-    Ok(())
-}
-
-/// Marchand 1996, Fig. 3–7: per run, (a) the image error components in
-/// pixels, (b) the secondary cost h_s, (c) the distance of each joint to the
-/// middle of its range, (q − q_end)/(q_max − q_end).
-pub fn marchand_runs(report: &mut Report, dir: &Path, runs: &[MarchandRun]) -> anyhow::Result<()> {
-    for run in runs {
-        let t = &run.trace;
-        let name = run.strategy.name();
-        let a = series_of(t, "t_s", &[("e_u_px", "u − u*"), ("e_v_px", "v − v*")])
-            .into_iter()
-            .fold(Panel::new("(a) error P − P_d", "t (s)", "px"), Panel::with);
-        let b = Panel {
-            legend: false,
-            ..series_of(t, "t_s", &[("h_s", "h_s")]).into_iter().fold(
-                Panel::new("(b) secondary cost h_s", "t (s)", "h_s"),
-                Panel::with,
-            )
-        };
-        let joints: Vec<(String, String)> = (1..=6)
-            .map(|i| (format!("distance{i}"), format!("q{i}")))
-            .collect();
-        let refs: Vec<(&str, &str)> = joints
-            .iter()
-            .map(|(a, b)| (a.as_str(), b.as_str()))
-            .collect();
-        let c = series_of(t, "t_s", &refs).into_iter().fold(
-            Panel::new("(c) (q − q_end)/(q_max − q_end)", "t (s)", "")
-                .hline(0.8)
-                .hline(-0.8)
-                .y_range(-1.05, 1.05),
-            Panel::with,
-        );
-        let file = format!("{name}.png");
-        save_into(
-            report,
-            dir,
-            &file,
-            &format!(
-                "{name}: (a) image error, (b) secondary cost, (c) distance to the joint limits (±0.8: activation thresholds)"
-            ),
-            &[a, b, c],
-            3,
-        )?;
-    }
     Ok(())
 }

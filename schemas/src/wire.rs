@@ -461,7 +461,6 @@ pub enum HelperLine {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::telemetry::TelemetryRecord;
     use shm_types::{fault, Telemetry};
 
     fn sample_request() -> ControlRequest {
@@ -616,7 +615,7 @@ mod tests {
         }
         assert_eq!(b, a, "every field read back");
         assert_eq!(
-            serde_json::to_string(&TelemetryRecord::from(&back)).expect("json"),
+            String::from_utf8(telemetry_to_json(&back)).expect("utf-8"),
             String::from_utf8(json).expect("utf-8"),
             "re-rendering prints the same line"
         );

@@ -1,10 +1,29 @@
 //! servo: servod's visual-servoing control laws as a library.
 //!
+//! A 4-point IBVS task for the Franka Panda, read from its URDF, and one
+//! `gpm` command (`examples/panda_ibvs.rs`, run by `cargo test -p servo`):
+//!
+#![doc = concat!("```\n", include_str!("../examples/panda_ibvs.rs"), "```")]
+//!
+//! The pieces, bottom-up:
+//! - `observation`: what a tick reads (`Joints`, `ImagePoint`,
+//!   `Observation`), in servo's own types: fill them from any driver.
+//! - `task`: `TaskBuilder`, samples → e = s − s*, J = L_s cVe eJe, L_s*,
+//!   the constrained features and the occluder's view (`TickInput`), in
+//!   preallocated buffers.
+//! - the laws, one module per paper, equations cited: `classic`
+//!   (Chaumette & Hutchinson 2006), `gpm` (Marchand 1996), `directional`
+//!   (Mansard 2005), `fusion` (Kermorgant 2011), `weighted` (Kermorgant
+//!   2014), `hold`; `registry` builds them all by name.
+//! - `linalg` and `small_svd` (SVD, pseudo-inverse, projectors in a fixed
+//!   workspace), `costs` and `weights` (secondary costs, constraint
+//!   weights), `params` (every law's parameter table).
+//!
 //! Pure functions of (task, robot state, parameters, preallocated
-//! workspace) → joint velocities, one module per scheme, and the task
-//! builder (`task`) that turns joints and image points (`observation`) into
-//! the laws' inputs. No I/O, no clock, no allocation, no panics in
-//! `ControlLaw::compute`. Every buffer is sized at construction from `Dims`.
+//! workspace) → joint velocities: no I/O, no clock, no allocation, no
+//! panics in `ControlLaw::compute`. Every buffer is sized at construction
+//! from `Dims`. servod's daemon wraps this crate with its loop, I/O,
+//! configuration and recording.
 
 /// The accessors every law writes alike, for a law with a `params:
 /// ParamTable` field and a `NAME` constant in its module.

@@ -22,7 +22,7 @@
 
 use crate::io::{record_latency, PlantIo};
 use crate::plant::Plant;
-use crate::run::RunStats;
+use crate::run_stats::RunStats;
 use realtime::clock::now_ns;
 use shm_types::JointVelocityCommand;
 use std::time::Duration;
@@ -208,7 +208,7 @@ pub fn wait_applying(
         poll_command_until_ns,
     } = w;
     if seg.apply == Apply::Tick {
-        crate::run::wait_until(deadline_ns, spin_ns);
+        crate::wait::wait_until(deadline_ns, spin_ns);
         return;
     }
     let spin_from = deadline_ns.saturating_sub(spin_ns);

@@ -28,8 +28,10 @@ pub mod io;
 pub mod latency;
 pub mod plant;
 pub mod run;
+pub mod run_stats;
 pub mod scene;
 pub mod servo;
+pub mod wait;
 
 pub use config::{ConfigError, PlantConfig, RobotModel, TargetLayout};
 pub use faults::FaultError;

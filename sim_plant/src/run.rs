@@ -23,9 +23,10 @@
 
 use crate::apply::{self, Apply, Segments};
 use crate::io::{record_latency, PlantIo};
-use crate::latency::{HistogramExport, LatencyHistogram};
+use crate::latency::HistogramExport;
 use crate::plant::{Outputs, Plant, Stamp};
-use realtime::clock::{now_ns, sleep_until};
+pub use crate::run_stats::RunStats;
+use realtime::clock::now_ns;
 use realtime::options::RtGrant;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -53,74 +54,6 @@ pub struct RunLimits {
     /// Real time: busy-poll for the command this long after each
     /// publication before waiting on the event (0 = the event only), ns.
     pub command_spin_ns: u64,
-}
-
-/// What a run measured.
-#[derive(Debug, Clone)]
-pub struct RunStats {
-    /// Loop iterations that published a sample (real time) or steps (lockstep).
-    pub ticks: u64,
-    /// Real time: deadlines passed without a tick (the loop woke too late).
-    pub missed_deadlines: u64,
-    /// Real time: worst wake-up delay after a deadline, ns.
-    pub worst_wake_late_ns: u64,
-    /// Lockstep: commands whose `joint_seq` answered another sample.
-    pub stale_commands: u64,
-    /// Lockstep: republications of a pending sample.
-    pub republished: u64,
-    /// Command latency: arrival − `joint_stamp_ns` of its sample.
-    pub latency: LatencyHistogram,
-    /// Real time: receipt − the command's publication stamp.
-    pub publish_to_receipt: LatencyHistogram,
-    /// Real time: application − receipt of each applied command.
-    pub receipt_to_apply: LatencyHistogram,
-    /// Real time: application − `joint_stamp_ns` of its sample.
-    pub end_to_end_applied: LatencyHistogram,
-    /// Real time: wake-up time − deadline of every tick.
-    pub wake_late: LatencyHistogram,
-}
-
-impl RunStats {
-    pub(crate) fn new() -> Self {
-        Self {
-            ticks: 0,
-            missed_deadlines: 0,
-            worst_wake_late_ns: 0,
-            stale_commands: 0,
-            republished: 0,
-            latency: LatencyHistogram::new(),
-            publish_to_receipt: LatencyHistogram::new(),
-            receipt_to_apply: LatencyHistogram::new(),
-            end_to_end_applied: LatencyHistogram::new(),
-            wake_late: LatencyHistogram::new(),
-        }
-    }
-
-    /// Starts the measurement anew (counters and histograms); allocates nothing.
-    pub fn reset(&mut self) {
-        self.ticks = 0;
-        self.missed_deadlines = 0;
-        self.worst_wake_late_ns = 0;
-        self.stale_commands = 0;
-        self.republished = 0;
-        self.latency.reset();
-        self.publish_to_receipt.reset();
-        self.receipt_to_apply.reset();
-        self.end_to_end_applied.reset();
-        self.wake_late.reset();
-    }
-}
-
-/// Waits until `deadline_ns`: sleeps, then spins the last `spin_ns`.
-pub(crate) fn wait_until(deadline_ns: u64, spin_ns: u64) {
-    if spin_ns == 0 {
-        sleep_until(deadline_ns);
-        return;
-    }
-    sleep_until(deadline_ns.saturating_sub(spin_ns));
-    while now_ns() < deadline_ns {
-        core::hint::spin_loop();
-    }
 }
 
 /// Format tag of `PlantRunReport`.
@@ -404,12 +337,5 @@ mod tests {
             0,
             "histograms emptied"
         );
-    }
-
-    #[test]
-    fn spinning_waits_until_the_deadline() {
-        let deadline = now_ns() + 1_000_000;
-        wait_until(deadline, 200_000);
-        assert!(now_ns() >= deadline, "never wakes before the deadline");
     }
 }

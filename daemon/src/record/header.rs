@@ -9,9 +9,9 @@
 //! servod followed the model each sample names); `servod-record/2` files,
 //! which have no such key, still replay.
 
-use crate::config::ParamValue;
 use crate::controller::ControllerConfig;
-use crate::robot::Limited;
+use crate::limited::Limited;
+use crate::param_value::ParamValue;
 use kinematics::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use kinematics::{Robot, RobotSpec, UrdfRobot, MAX_DOF};
 use serde::{Deserialize, Serialize};
@@ -446,13 +446,12 @@ mod tests {
 
     fn panda_record() -> RobotRecord {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/panda/panda.urdf");
-        let choice = crate::config::RobotChoice {
-            spec: format!("urdf:{path}").parse().expect("spec"),
-            base_link: Some("panda_link0".into()),
-            tip_link: Some("panda_link8".into()),
-            limits: Default::default(),
-        };
-        choice.load().expect("the shipped Panda loads").record
+        let text = std::fs::read_to_string(path).expect("the shipped Panda");
+        let (base, tip) = ("panda_link0", "panda_link8");
+        let robot = UrdfRobot::from_str(&text, base, tip).expect("the shipped Panda loads");
+        let spec: RobotSpec = format!("urdf:{path}").parse().expect("spec");
+        let links = (Some(base), Some(tip));
+        RobotRecord::of(&spec, RobotCode::Urdf, links, Some(text), &robot)
     }
 
     #[test]

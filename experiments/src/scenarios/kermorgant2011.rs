@@ -18,9 +18,9 @@
 //! Everything runs on `Sim` (plant + controller + task builder, as the
 //! daemon), in lockstep.
 
+use super::setup::{converged_text, deg, gantry_plant, ibvs_task, with_period, RunOptions};
 use super::sweep::{halton, parallel_map};
 use super::trace::{max_abs, numbered, SimLog};
-use super::{converged_text, deg, gantry_plant, ibvs_task, with_period, RunOptions};
 use crate::figures::{save_into, Panel, Series};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use crate::sim::{Sim, SimConfig};

@@ -15,9 +15,9 @@
 //!   100 final poses (9 900 servoings), on `Sim`.
 
 use super::rig::Rig;
+use super::setup::{deg, gantry_plant, with_period, RunOptions};
 use super::sweep::{halton, parallel_map};
 use super::trace::{max_abs, sign_changes};
-use super::{deg, gantry_plant, with_period, RunOptions};
 use crate::figures::{save_into, Panel, Series};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use crate::sim::{Sim, SimConfig};

@@ -19,8 +19,8 @@
 
 use super::kermorgant2011::{run_sim, write_traces, SimRun};
 use super::rig::Rig;
+use super::setup::{converged_text, ibvs_task, RunOptions};
 use super::trace::joint_columns;
-use super::{converged_text, ibvs_task, RunOptions};
 use crate::figures::{save_into, Panel, Series};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use crate::sim::SimConfig;

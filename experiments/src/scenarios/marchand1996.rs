@@ -18,8 +18,9 @@
 //! - a run stops when |P − P_d| < 1 pixel (the paper's criterion).
 
 use super::rig::{normalized_position, Rig};
+use super::setup::{converged_text, deg, gantry_plant, RunOptions};
 use super::trace::{joint_columns, numbered};
-use super::{converged_text, deg, gantry_plant, RunOptions};
+use crate::figures::{save_into, series_of, Panel};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use faer::{Mat, MatRef};
 use kinematics::{interaction, Gantry6, Robot, MAX_DOF};
@@ -510,7 +511,7 @@ pub(crate) fn point_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Resul
             "the visual task reaches 1 px before the secondary task has brought every joint back to its threshold"
         },
     ));
-    super::super::figures::marchand_runs(r, &opts.out_dir, &runs)?;
+    figures(r, &opts.out_dir, &runs)?;
     Ok(())
 }
 
@@ -563,7 +564,7 @@ pub(crate) fn object_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Resu
         Verdict::reproduced_if((q5 - 90.0).abs() > 3.0),
         "the direction of escape follows the sign of det at the start (det = cos q5 ≥ 0 here)",
     ));
-    super::super::figures::marchand_runs(r, &opts.out_dir, &runs)?;
+    figures(r, &opts.out_dir, &runs)?;
     Ok(())
 }
 
@@ -604,4 +605,50 @@ fn outcome_text(run: &Run) -> String {
             ", no limit hit".into()
         }
     )
+}
+
+/// Marchand 1996, Fig. 3–7: per run, (a) the image error components in
+/// pixels, (b) the secondary cost h_s, (c) the distance of each joint to the
+/// middle of its range, (q − q_end)/(q_max − q_end).
+fn figures(report: &mut Report, dir: &Path, runs: &[Run]) -> anyhow::Result<()> {
+    for run in runs {
+        let t = &run.trace;
+        let name = run.strategy.name();
+        let a = series_of(t, "t_s", &[("e_u_px", "u − u*"), ("e_v_px", "v − v*")])
+            .into_iter()
+            .fold(Panel::new("(a) error P − P_d", "t (s)", "px"), Panel::with);
+        let b = Panel {
+            legend: false,
+            ..series_of(t, "t_s", &[("h_s", "h_s")]).into_iter().fold(
+                Panel::new("(b) secondary cost h_s", "t (s)", "h_s"),
+                Panel::with,
+            )
+        };
+        let joints: Vec<(String, String)> = (1..=6)
+            .map(|i| (format!("distance{i}"), format!("q{i}")))
+            .collect();
+        let refs: Vec<(&str, &str)> = joints
+            .iter()
+            .map(|(a, b)| (a.as_str(), b.as_str()))
+            .collect();
+        let c = series_of(t, "t_s", &refs).into_iter().fold(
+            Panel::new("(c) (q − q_end)/(q_max − q_end)", "t (s)", "")
+                .hline(0.8)
+                .hline(-0.8)
+                .y_range(-1.05, 1.05),
+            Panel::with,
+        );
+        let file = format!("{name}.png");
+        save_into(
+            report,
+            dir,
+            &file,
+            &format!(
+                "{name}: (a) image error, (b) secondary cost, (c) distance to the joint limits (±0.8: activation thresholds)"
+            ),
+            &[a, b, c],
+            3,
+        )?;
+    }
+    Ok(())
 }

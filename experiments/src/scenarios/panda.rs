@@ -19,7 +19,7 @@
 //! speeds, and the daemon's controller), in lockstep at 1 kHz.
 
 use super::kermorgant2011::{run_sim, write_traces, SimRun};
-use super::{converged_text, ibvs_task, RunOptions};
+use super::setup::{converged_text, ibvs_task, RunOptions};
 use crate::figures::{save_into, Panel, Series};
 use crate::report::{fmt, Comparison, Report, Verdict};
 use crate::sim::SimConfig;

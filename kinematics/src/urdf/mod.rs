@@ -31,7 +31,6 @@ mod chain;
 mod error;
 mod parse;
 
-use std::f64::consts::PI;
 use std::path::Path;
 
 use nalgebra::Isometry3;
@@ -40,9 +39,7 @@ use crate::robot::{Jacobian, JointKind, Robot};
 use crate::MAX_DOF;
 use chain::Chain;
 pub use error::UrdfError;
-
-/// Position limit (±, rad) given to continuous joints: two turns of range.
-pub const CONTINUOUS_LIMIT_RAD: f64 = 2.0 * PI;
+pub use parse::CONTINUOUS_LIMIT_RAD;
 
 /// A serial chain read from a URDF, from a base link to a tip link.
 ///

@@ -9,9 +9,12 @@ use urdf_rs::{Joint, JointType};
 
 use super::chain::{Chain, ChainJoint};
 use super::error::UrdfError;
-use super::CONTINUOUS_LIMIT_RAD;
 use crate::robot::JointKind;
 use crate::MAX_DOF;
+use std::f64::consts::PI;
+
+/// Position limit (±, rad) given to continuous joints: two turns of range.
+pub const CONTINUOUS_LIMIT_RAD: f64 = 2.0 * PI;
 
 /// At most this many names are listed in an error message.
 const LISTED_NAMES: usize = 40;
