@@ -36,12 +36,12 @@ mod rig;
 mod stats;
 mod svd;
 
-use crate::check_interrupt;
+use crate::binaries::PairBinaries;
 use crate::children::{self, Children};
-use crate::cli::PairBinaries;
-use crate::rpc::{self, Refused, Session};
+use crate::interrupt::check_interrupt;
 use anyhow::{anyhow, Context, Result};
 use clap::Args;
+use client::rpc::{self, Refused, Session};
 use collect::{Collector, Sub};
 use daemon::rt::clock::{now_ns, WaitStrategy};
 use daemon::rt::options::RtOptions;
@@ -187,7 +187,7 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
     let kind = TaskKind::parse(&args.task).ok_or_else(|| {
         bad(format!(
             "--task {}: use {}",
-            crate::shorten(&args.task),
+            crate::args::shorten(&args.task),
             TaskKind::NAMES.join(" or ")
         ))
     })?;
@@ -205,7 +205,7 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
         }
     }
     if let Some(s) = &args.scheme {
-        crate::check_scheme(s, "--scheme")?;
+        crate::args::check_scheme(s, "--scheme")?;
     }
     for (path, flag) in [
         (&args.csv, "--csv"),
@@ -215,7 +215,7 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
         (&args.log_dir, "--log-dir"),
     ] {
         if let Some(p) = path {
-            crate::check_path(p, flag)?;
+            crate::args::check_path(p, flag)?;
         }
     }
     if let Some(us) = args.spin_us {
@@ -236,7 +236,7 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
         (PathBuf::new(), PathBuf::new())
     } else {
         crate::privilege::spawn_allowed("bench")?;
-        crate::demo::resolve_binaries(&args.binaries)?
+        crate::binaries::resolve_binaries(&args.binaries)?
     };
     Ok(BenchPlan {
         args: args.clone(),
@@ -306,7 +306,7 @@ fn plant_wait_flags(mode: &str) -> Vec<String> {
 
 /// The streams read during the run.
 struct Readers {
-    telemetry: crate::telemetry::Reader<Telemetry>,
+    telemetry: client::telemetry::Reader<Telemetry>,
     commands: Sub<JointVelocityCommand>,
     joint: Option<Sub<JointState>>,
     sensor: Option<Sub<SensorSample>>,
@@ -635,7 +635,7 @@ fn measure(
     let keep_pairs = a.compare_svd;
     let mut readers = Readers {
         telemetry: open_when_ready("servod telemetry", rig, started, || {
-            crate::telemetry::open_telemetry(&session)
+            client::telemetry::open_telemetry(&session)
         })?,
         commands: open_when_ready("servod commands", rig, started, || {
             Sub::open(&session, &names.joint_velocity)
@@ -706,10 +706,10 @@ fn measure(
             last_check = Instant::now();
             rig.check_alive()?;
             check_interrupt()?;
-            if last_record.elapsed() >= crate::telemetry::STALL_TIMEOUT {
+            if last_record.elapsed() >= client::telemetry::STALL_TIMEOUT {
                 return Err(anyhow!(
                     "servod on namespace {ns} stopped publishing telemetry for {} s",
-                    crate::telemetry::STALL_TIMEOUT.as_secs()
+                    client::telemetry::STALL_TIMEOUT.as_secs()
                 ));
             }
         }

@@ -1,6 +1,7 @@
 //! Command-line types of `servoctl` (clap derive). The `///` comments are the
 //! `--help` text; examples live in `after_help`. Nothing here talks to a daemon.
 
+use crate::binaries::PairBinaries;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -195,18 +196,6 @@ pub struct DemoArgs {
     /// Directory for the children's logs (default: a temporary directory).
     #[arg(long, value_name = "DIR")]
     pub log_dir: Option<PathBuf>,
-}
-
-/// The binaries of the pair `demo` and `bench` start, one spelling for
-/// both commands.
-#[derive(Debug, Clone, Args)]
-pub struct PairBinaries {
-    /// servod binary (default: next to servoctl).
-    #[arg(long, value_name = "PATH")]
-    pub servod: Option<PathBuf>,
-    /// viper-sim binary (default: next to servoctl).
-    #[arg(long, value_name = "PATH")]
-    pub viper_sim: Option<PathBuf>,
 }
 
 #[cfg(test)]

@@ -7,13 +7,13 @@
 //! process group, logs in `--log-dir`, stopped on drop with `SIGTERM`, up to
 //! `STOP_GRACE`, then `SIGKILL`.
 
-use crate::check_interrupt;
+use crate::binaries::{build_siblings_under_cargo, resolve_binaries};
 use crate::children::{self, Children};
-use crate::cli::PairBinaries;
-use crate::output::DemoSummary;
-use crate::rpc::{self, ControlClient, NotRunning, Refused, Session};
-use crate::telemetry::{self, Reader};
+use crate::interrupt::check_interrupt;
 use anyhow::{anyhow, Context, Result};
+use client::output::DemoSummary;
+use client::rpc::{self, ControlClient, NotRunning, Refused, Session};
+use client::telemetry::{self, Reader};
 use realtime::clock::now_ns;
 use shm_types::{ControlRequest, FixedText, PlantRequestCode, PlantState, RequestCode, Telemetry};
 use std::io::{IsTerminal, Write};
@@ -53,89 +53,6 @@ pub struct DemoPlan {
     /// Where the children's logs go, and whether we made (and may remove) it.
     pub log_dir: PathBuf,
     pub log_dir_is_temporary: bool,
-}
-
-/// `name` in the directory of the running executable.
-pub fn sibling_binary(name: &str) -> Result<PathBuf> {
-    let exe = std::env::current_exe().context("cannot locate the servoctl executable")?;
-    let dir = exe
-        .parent()
-        .ok_or_else(|| anyhow!("servoctl has no parent directory"))?;
-    Ok(dir.join(name))
-}
-
-/// Under `cargo run` (cargo sets `CARGO` for the program it runs), builds
-/// `servod` and `viper-sim` in servoctl's own profile first, so the README's
-/// one command works on a fresh checkout and never runs stale binaries.
-pub fn build_siblings_under_cargo() -> Result<()> {
-    let Some(cargo) = std::env::var_os("CARGO") else {
-        return Ok(());
-    };
-    let exe = std::env::current_exe().context("cannot locate the servoctl executable")?;
-    let profile = exe
-        .parent()
-        .and_then(|d| d.file_name())
-        .and_then(|n| n.to_str())
-        .unwrap_or("debug");
-    let mut cmd = std::process::Command::new(cargo);
-    cmd.args([
-        "build",
-        "--quiet",
-        "-p",
-        "daemon",
-        "-p",
-        "sim_plant",
-        "--bins",
-    ]);
-    match profile {
-        "debug" => {}
-        "release" => {
-            cmd.arg("--release");
-        }
-        other => {
-            cmd.args(["--profile", other]);
-        }
-    }
-    eprintln!("demo: building servod and viper-sim ({profile})…");
-    let status = cmd
-        .status()
-        .context("cannot run cargo to build servod and viper-sim")?;
-    if !status.success() {
-        return Err(anyhow!(
-            "cargo build of servod and viper-sim failed ({status})"
-        ));
-    }
-    Ok(())
-}
-
-/// Checks that a binary exists, with a hint on how to get it.
-pub fn check_binary(path: &Path, flag: &str) -> Result<()> {
-    if path.is_file() {
-        Ok(())
-    } else {
-        Err(Refused::local(format!(
-            "{} not found (looked for {}): build it next to servoctl (`cargo build -p daemon -p sim_plant`) or pass {flag} PATH",
-            path.file_name().and_then(|n| n.to_str()).unwrap_or("binary"),
-            path.display()
-        ))
-        .into())
-    }
-}
-
-/// The `servod` and `viper-sim` binaries to start: as given, else next to
-/// servoctl; both must exist.
-pub fn resolve_binaries(given: &PairBinaries) -> Result<(PathBuf, PathBuf)> {
-    let servod = match &given.servod {
-        Some(p) => p.clone(),
-        None => sibling_binary("servod")?,
-    };
-    let viper_sim = match &given.viper_sim {
-        Some(p) => p.clone(),
-        None => sibling_binary("viper-sim")?,
-    };
-    check_binary(&servod, "--servod")?;
-    check_binary(&viper_sim, "--viper-sim")?;
-    Ok((servod, viper_sim))
 }
 
 /// Decides when the error has settled: `error_px < threshold_px` on every
@@ -437,7 +354,7 @@ fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSu
         ticks: status.ticks,
         missed_deadlines: status.missed_deadlines,
         worst_compute_us: status.worst_compute_ns as f64 * 1e-3,
-        faults: crate::output::fault_names(status.fault),
+        faults: client::output::fault_names(status.fault),
         telemetry_samples: servoed.samples,
         telemetry_dropped: reader.dropped,
     })
@@ -577,14 +494,14 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
         (&args.log_dir, "--log-dir"),
     ] {
         if let Some(p) = path {
-            crate::check_path(p, flag)?;
+            crate::args::check_path(p, flag)?;
         }
     }
     let target = match &args.target {
         None => DEFAULT_TARGET,
-        Some(v) => crate::pose_from_user(&v[..3], &v[3..], "--target")?,
+        Some(v) => crate::args::pose_from_user(&v[..3], &v[3..], "--target")?,
     };
-    crate::check_scheme(&args.scheme, "--scheme")?;
+    crate::args::check_scheme(&args.scheme, "--scheme")?;
     let robot = robot_args(&args.robot, args.base.as_deref(), args.tip.as_deref())?;
     for (file, flag) in [
         (&args.config, "--config"),
@@ -719,16 +636,6 @@ mod tests {
             (m.camera.e_t_c_m, m.camera.e_thetau_c_rad),
             (Some(e_t), Some(e_tu)),
             "the MuJoCo plant's camera mount is the same"
-        );
-    }
-
-    #[test]
-    fn missing_binaries_are_reported_with_the_flag_to_fix_it() {
-        let err = check_binary(Path::new("/nonexistent/servod"), "--servod").expect_err("missing");
-        let msg = err.to_string();
-        assert!(
-            msg.contains("/nonexistent/servod") && msg.contains("--servod"),
-            "{msg}"
         );
     }
 }

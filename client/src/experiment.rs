@@ -58,19 +58,19 @@ pub fn plan(args: &ExperimentArgs) -> Result<ExperimentPlan> {
         bail!("give a scenario name, or --list");
     };
     let Some(s) = scenarios::find(name) else {
-        return Err(crate::rpc::Refused::local(format!(
+        return Err(client::rpc::Refused::local(format!(
             "unknown scenario {}; known: {} (servoctl experiment --list)",
-            crate::shorten(name),
+            crate::args::shorten(name),
             scenarios::names()
         ))
         .into());
     };
     if let Some(out) = &args.out {
-        crate::check_path(out, "--out")?;
+        crate::args::check_path(out, "--out")?;
     }
     let threads = match args.threads {
         Some(n) if !(1..=MAX_THREADS).contains(&n) => {
-            return Err(crate::rpc::Refused::local(format!(
+            return Err(client::rpc::Refused::local(format!(
                 "--threads must be in 1..={MAX_THREADS}, got {n}"
             ))
             .into())

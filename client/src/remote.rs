@@ -11,11 +11,11 @@
 //! A request the bridge refuses (read-only, wrong token) comes back as a
 //! `refused` response: exit code 2 with the bridge's message.
 
-use crate::output::{self, AckReport, ParamRow, StatusReport, TelemetryRecord};
-use crate::rpc::{self, Refused};
-use crate::telemetry::{self, Decimator};
-use crate::{Action, Outcome};
+use crate::action::{Action, Outcome};
 use anyhow::{anyhow, Context, Result};
+use client::output::{self, AckReport, ParamRow, StatusReport, TelemetryRecord};
+use client::rpc::{self, Refused};
+use client::telemetry::{self, Decimator};
 use client::wire::{HelperLine, RequestJson};
 use shm_types::{ControlRequest, ControlResponse, ParamInfo, RequestCode, Telemetry};
 use std::io::{BufRead, BufReader, BufWriter, Write};
@@ -62,13 +62,13 @@ pub fn run(action: Action, remote: &Remote, json: bool) -> Result<Outcome> {
             Outcome::Params(params.iter().map(ParamRow::from).collect())
         }
         Action::Watch { rate_hz, count } => {
-            crate::install_stop_handler();
+            crate::interrupt::install_stop_handler();
             let rate = rate_hz.or(if json { None } else { Some(10.0) });
             watch(Helper::spawn(remote, "watch")?, remote, rate, count, json)?;
             Outcome::Printed
         }
         // Needs no daemon: same as local.
-        Action::Completions(shell) => crate::run(Action::Completions(shell), ns, json)?,
+        Action::Completions(shell) => crate::local::run(Action::Completions(shell), ns, json)?,
         Action::Joints => {
             return Err(Refused::local(
                 "`joints` is not available with --remote: the bridge forwards servod's control \
@@ -269,7 +269,7 @@ fn watch(
         if let Some(t) = next_sample(&mut helper, telemetry::POLL * 100)? {
             break t;
         }
-        if crate::interrupted() {
+        if crate::interrupt::interrupted() {
             return Ok(());
         }
         if Instant::now() >= first_deadline {
@@ -310,7 +310,7 @@ fn watch(
                 }
             }
         }
-        if crate::interrupted() {
+        if crate::interrupt::interrupted() {
             break Ok(());
         }
         if last_sample.elapsed() >= telemetry::STALL_TIMEOUT {

@@ -19,8 +19,8 @@
 //!   `MAX_PAIRS`, as inputs for the offline timing.
 
 use super::stats::histogram;
-use crate::rpc::Session;
 use anyhow::{anyhow, Context, Result};
+use client::rpc::Session;
 use hdrhistogram::Histogram;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;

@@ -1,0 +1,38 @@
+//! A validated command (`Action`) and what running it produced (`Outcome`).
+
+use crate::{bench, demo, experiment};
+use client::output::{AckReport, DemoSummary, JointsReport, ParamRow, StatusReport};
+use shm_types::ControlRequest;
+
+/// A validated command, ready to run.
+pub enum Action {
+    Status,
+    /// One request whose answer is only acknowledged.
+    Ack {
+        request: ControlRequest,
+        what: &'static str,
+    },
+    Params {
+        scheme: String,
+    },
+    Watch {
+        rate_hz: Option<f64>,
+        count: Option<u64>,
+    },
+    Joints,
+    Completions(clap_complete::Shell),
+    Demo(demo::DemoPlan),
+    Bench(bench::BenchPlan),
+    Experiment(experiment::ExperimentPlan),
+}
+
+/// What a run produced, for `report`.
+pub enum Outcome {
+    Status(StatusReport),
+    Ack(AckReport),
+    Params(Vec<ParamRow>),
+    Joints(JointsReport),
+    Demo(DemoSummary),
+    /// Already printed while running (watch, completions).
+    Printed,
+}
