@@ -29,4 +29,5 @@ pub mod keys;
 pub mod live;
 pub mod remote;
 pub mod serve;
+pub mod subprotocol;
 pub mod zconfig;

@@ -198,14 +198,17 @@ impl Live {
                 .with_context(|| format!("cannot create the Foxglove channel {}", spec.topic))?;
             channels.push(channel);
         }
+        // The SDK's server on loopback, behind a front that also accepts
+        // the specification's subprotocol name (see `subprotocol`).
         let server = WebSocketServer::new()
             .name(format!("servod-bridge ({namespace})"))
-            .bind(host, port)
+            .bind("127.0.0.1", 0)
             .context(&context)
             .start_blocking()
             .map_err(|e| anyhow!("{e}"))
             .with_context(|| format!("--foxglove {addr}: cannot start the WebSocket server"))?;
-        let port = server.port();
+        let port = crate::subprotocol::front((&host, port), server.port())
+            .with_context(|| format!("--foxglove {addr}: cannot start the WebSocket server"))?;
         Ok(Self {
             _server: server,
             _context: context,

@@ -112,6 +112,17 @@ pub enum Command {
     #[command(after_help = "Examples:\n  servoctl joints\n  servoctl joints --json")]
     Joints,
 
+    /// Ask the plant (its `plant_control` service): its state, or enable,
+    /// stop, emergency-stop. A plant that starts stopped (a real arm) needs
+    /// `enable` before servod's commands move it.
+    #[command(
+        after_help = "Examples:\n  servoctl plant status\n  servoctl plant enable\n  servoctl plant estop --json\n\nExit codes: 0 done, 1 no plant, 2 refused by the plant."
+    )]
+    Plant {
+        /// What to ask.
+        action: PlantAction,
+    },
+
     /// Print a shell completion script.
     #[command(
         after_help = "Examples:\n  servoctl completions bash > /etc/bash_completion.d/servoctl"
@@ -143,6 +154,32 @@ pub struct WatchArgs {
     /// Stop after printing this many lines.
     #[arg(long, value_name = "N")]
     pub count: Option<u64>,
+}
+
+/// What `servoctl plant` asks the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlantAction {
+    /// Report the plant's state (no change).
+    Status,
+    /// Accept velocity commands (state VelocityControl).
+    Enable,
+    /// Hold; commands ignored (state Stopped).
+    Stop,
+    /// Stop now; no motion until `enable` (state EmergencyStop).
+    Estop,
+}
+
+impl PlantAction {
+    /// The `plant_control` request code.
+    pub fn code(self) -> shm_types::PlantRequestCode {
+        use shm_types::PlantRequestCode as C;
+        match self {
+            Self::Status => C::Status,
+            Self::Enable => C::Enable,
+            Self::Stop => C::Stop,
+            Self::Estop => C::EmergencyStop,
+        }
+    }
 }
 
 /// Options of `demo`.

@@ -20,8 +20,10 @@ use client::{output, rpc, telemetry};
 
 use anyhow::Result;
 use clap::{CommandFactory, Parser};
-use cli::{Cli, Command, WatchArgs};
-use output::{AckReport, DemoSummary, JointsReport, ParamRow, StatusReport, TelemetryRecord};
+use cli::{Cli, Command, PlantAction, WatchArgs};
+use output::{
+    AckReport, DemoSummary, JointsReport, ParamRow, PlantReport, StatusReport, TelemetryRecord,
+};
 use rpc::{Refused, Session};
 use serde::Serialize;
 use shm_types::{ControlRequest, FixedText, RequestCode};
@@ -130,6 +132,10 @@ pub const MAX_WATCH_RATE_HZ: f64 = 1000.0;
 /// Largest translation a target may have, m (the daemon's plausible scene).
 pub const MAX_TARGET_M: f64 = 100.0;
 
+/// Smallest target depth in front of the camera, m (servod's own bound:
+/// the desired features X/Z, Y/Z of a nearer target are unbounded).
+pub const MIN_TARGET_DEPTH_M: f64 = 0.01;
+
 /// A pose typed by a user (translation m, θu deg) → wire values (m, rad).
 pub fn pose_from_user(t_m: &[f64], thetau_deg: &[f64], flag: &str) -> Result<[f64; 6], Refused> {
     if t_m.len() != 3 || thetau_deg.len() != 3 {
@@ -145,6 +151,13 @@ pub fn pose_from_user(t_m: &[f64], thetau_deg: &[f64], flag: &str) -> Result<[f6
     if t_m.iter().any(|v| v.abs() > MAX_TARGET_M) {
         return Err(Refused::local(format!(
             "{flag}: each translation must be within ±{MAX_TARGET_M} m, got {t_m:?}"
+        )));
+    }
+    if t_m[2] < MIN_TARGET_DEPTH_M {
+        return Err(Refused::local(format!(
+            "{flag}: the target must be at least {MIN_TARGET_DEPTH_M} m in front of the camera \
+             (translation z), got {} m",
+            t_m[2]
         )));
     }
     let angle = thetau_deg.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -180,6 +193,8 @@ enum Action {
         count: Option<u64>,
     },
     Joints,
+    /// One `plant_control` request.
+    Plant(PlantAction),
     Completions(clap_complete::Shell),
     Demo(demo::DemoPlan),
     Bench(bench::BenchPlan),
@@ -192,6 +207,7 @@ enum Outcome {
     Ack(AckReport),
     Params(Vec<ParamRow>),
     Joints(JointsReport),
+    Plant(PlantReport),
     Demo(DemoSummary),
     /// Already printed while running (watch, completions).
     Printed,
@@ -286,6 +302,7 @@ fn validate(command: Command) -> Result<Action> {
             }
         }
         Command::Joints => Action::Joints,
+        Command::Plant { action } => Action::Plant(action),
         Command::Completions { shell } => Action::Completions(shell),
         Command::Demo(args) => Action::Demo(demo::plan(&args)?),
         Command::Bench(args) => Action::Bench(bench::plan(&args)?),
@@ -326,6 +343,19 @@ fn run(action: Action, ns: &str, json: bool) -> Result<Outcome> {
             std::thread::sleep(std::time::Duration::from_millis(5));
             let j = reader.latest()?.unwrap_or(first);
             Outcome::Joints(JointsReport::from(&j))
+        }
+        Action::Plant(action) => {
+            let session = Session::open(ns)?;
+            let response = rpc::plant_request(&session, action.code())?;
+            let report = PlantReport::new(action.code(), &response);
+            if report.code != "ok" {
+                return Err(Refused {
+                    code: shm_types::ResponseCode::try_from(response.code).ok(),
+                    message: format!("the plant refused {:?}: {}", action.code(), report.message),
+                }
+                .into());
+            }
+            Outcome::Plant(report)
         }
         Action::Completions(shell) => {
             clap_complete::generate(
@@ -445,6 +475,8 @@ fn report(outcome: Outcome, json: bool) -> Result<u8> {
         Outcome::Params(p) => print(output::params_table(&p))?,
         Outcome::Joints(j) if json => print_json(&j)?,
         Outcome::Joints(j) => print(j.text())?,
+        Outcome::Plant(p) if json => print_json(&p)?,
+        Outcome::Plant(p) => print(p.text())?,
         Outcome::Demo(d) => {
             if json {
                 print_json(&d)?;

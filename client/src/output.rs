@@ -370,6 +370,53 @@ impl From<&JointState> for JointsReport {
     }
 }
 
+/// `servoctl plant … --json`: the plant's answer and its state after it.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlantReport {
+    /// The request: Status, Enable, Stop, EmergencyStop.
+    pub request: String,
+    /// The plant's `ResponseCode` name ("ok", "refused", …).
+    pub code: String,
+    pub message: String,
+    /// `plant_state` after the request.
+    pub plant_state: &'static str,
+    pub plant_flags: Vec<&'static str>,
+    pub applied_command_seq: u64,
+    pub joints: JointsReport,
+}
+
+impl PlantReport {
+    pub fn new(request: shm_types::PlantRequestCode, r: &shm_types::PlantResponse) -> Self {
+        let joints = JointsReport::from(&r.joint_state);
+        let code = match shm_types::ResponseCode::try_from(r.code) {
+            Ok(shm_types::ResponseCode::Ok) => "ok".to_string(),
+            Ok(c) => format!("{c:?}").to_lowercase(),
+            Err(_) => format!("unknown code {}", r.code),
+        };
+        Self {
+            request: format!("{request:?}"),
+            code,
+            message: r.message.to_string(),
+            plant_state: joints.plant_state,
+            plant_flags: joints.plant_flags.clone(),
+            applied_command_seq: joints.applied_command_seq,
+            joints,
+        }
+    }
+
+    /// The text of `servoctl plant`.
+    pub fn text(&self) -> String {
+        format!(
+            "plant {}: {}\nstate {}  flags: {}  applied command seq {}\n",
+            self.request,
+            self.message,
+            self.plant_state,
+            list_or_none(&self.plant_flags),
+            self.applied_command_seq
+        )
+    }
+}
+
 impl JointsReport {
     /// The text of `servoctl joints` (angles in degrees for people).
     pub fn text(&self) -> String {

@@ -403,6 +403,7 @@ fn payloads() -> Vec<Payload> {
                 plant_flags,
                 limit_flags,
                 _pad,
+                _pad2,
                 q,
                 dq,
                 q_min,
@@ -500,6 +501,7 @@ fn payloads() -> Vec<Payload> {
                 code,
                 id,
                 name,
+                _pad0,
                 value,
                 index,
                 _pad,
@@ -515,6 +517,7 @@ fn payloads() -> Vec<Payload> {
                 scheme,
                 fault,
                 lockstep,
+                _pad0,
                 ticks,
                 missed_deadlines,
                 worst_compute_ns,
@@ -544,6 +547,7 @@ fn payloads() -> Vec<Payload> {
                 name,
                 unit,
                 help,
+                _pad,
                 value,
                 default_value,
                 min,
@@ -561,6 +565,7 @@ fn payloads() -> Vec<Payload> {
                 id,
                 applied_tick,
                 message,
+                _pad,
                 status,
                 param
             }
@@ -586,6 +591,7 @@ fn payloads() -> Vec<Payload> {
                 code,
                 id,
                 message,
+                _pad,
                 joint_state
             }
         ),
@@ -624,6 +630,7 @@ pub fn layout() -> Layout {
             named("MAX_MARKERS", MAX_MARKERS as u64),
             named("MAX_WEIGHTS", MAX_WEIGHTS as u64),
             named("LIMIT_FLAGS_PAD", LIMIT_FLAGS_PAD as u64),
+            named("MAX_STAMP_AHEAD_NS", MAX_STAMP_AHEAD_NS),
         ],
         qos: vec![
             named("HISTORY", qos::HISTORY as u64),
@@ -661,19 +668,23 @@ mod tests {
     }
 
     #[test]
-    fn fields_tile_each_payload_without_overlap() {
+    fn fields_tile_each_payload_without_a_gap_so_every_padding_byte_is_a_field() {
         for p in layout().payloads {
             let mut end = 0;
             for f in &p.fields {
-                assert!(
-                    f.offset >= end,
-                    "{}.{} overlaps the field before it",
-                    p.rust_name,
-                    f.name
+                assert_eq!(
+                    f.offset, end,
+                    "{}.{} does not start where the field before it ends: \
+                     implicit padding (add a `_pad` field) or an overlap",
+                    p.rust_name, f.name
                 );
                 end = f.offset + f.size;
             }
-            assert!(end <= p.size, "{} fields run past its size", p.rust_name);
+            assert_eq!(
+                end, p.size,
+                "{} has implicit padding at its end (add a `_pad` field)",
+                p.rust_name
+            );
         }
     }
 }

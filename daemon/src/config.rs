@@ -302,11 +302,20 @@ impl DaemonConfig {
             let t = self.camera.e_t_c_m.unwrap_or([0.0; 3]);
             task.e_m_c = twist::pose(t, e_tu);
         }
+        if self.target.cd_thetau_o_rad.is_some() && self.target.cd_t_o_m.is_none() {
+            bad(
+                "target.cd_thetau_o_rad",
+                "is set without target.cd_t_o_m: a desired rotation needs its desired \
+                 translation (give both)"
+                    .into(),
+            );
+        }
         let cd_t = self.target.cd_t_o_m.unwrap_or([0.0, 0.0, 0.5]);
-        if !(cd_t.iter().all(|v| v.is_finite()) && cd_t[2] > 0.0) {
+        let min_z = crate::plausible::MIN_TARGET_DEPTH_M;
+        if !(cd_t.iter().all(|v| v.is_finite()) && cd_t[2] >= min_z) {
             bad(
                 "target.cd_t_o_m",
-                "must be finite with z > 0 (target in front of the camera)".into(),
+                format!("{cd_t:?} must be finite with z ≥ {min_z} m (target in front of the camera)"),
             );
         } else {
             check_translation("target.cd_t_o_m", &cd_t, MAX_SCENE_M, &mut bad);
@@ -479,12 +488,15 @@ impl DaemonConfig {
             }
         }
         let slack_us = self.lock_slack_us.unwrap_or(period_us / 2);
-        if slack_us == 0 || slack_us > period_us.saturating_mul(10) {
+        // The tick's window is one period of servod's own grid: the
+        // deadline falls at most a period after the sample's instant.
+        if slack_us == 0 || slack_us >= period_us {
             bad(
                 "lock_slack_us",
                 format!(
-                    "{slack_us} is outside [1, 10 periods = {}] µs",
-                    period_us * 10
+                    "{slack_us} is outside [1, {}] µs (below one period: servod's \
+                     deadline is at most a period after the sample is due)",
+                    period_us.saturating_sub(1)
                 ),
             );
         }
@@ -570,6 +582,13 @@ fn check_schemes(
                     problems.push(ConfigProblem { key, message });
                 }
             }
+        }
+        if let Err(v) = crate::relations::check(scheme, registry.get(i).params()) {
+            let prefix = format!("schemes.{scheme}.");
+            let mut message = String::new();
+            let _ = v.describe(&prefix, &mut message);
+            let key = format!("{prefix}{}", v.relation.lesser);
+            problems.push(ConfigProblem { key, message });
         }
     }
     out

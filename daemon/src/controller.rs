@@ -74,6 +74,13 @@ pub struct Controller {
     fault: u32,
     /// Fault bits the loop adds from outside the tick (recording failures).
     pub external_fault: u32,
+    /// Fault bits of the samples' sources, set by the loop before each tick
+    /// (`second-plant`): they stop the arm like a bad sample.
+    pub source_fault: u32,
+    /// (seq, stamp) of the last refused joint / sensor sample, so that a
+    /// sample held over several ticks is counted once in `rejected_samples`.
+    rejected_joint: Option<(u64, u64)>,
+    rejected_sensor: Option<(u64, u64)>,
     plausible: Plausibility,
     /// This tick's `plant-watchdog` / `foreign-command` bits.
     plant_fault: u32,
@@ -129,6 +136,9 @@ impl Controller {
             counters: Counters::default(),
             fault: fault::JOINT_STALE | fault::SENSOR_STALE,
             external_fault: 0,
+            source_fault: 0,
+            rejected_joint: None,
+            rejected_sensor: None,
             plausible: Plausibility::default(),
             plant_fault: 0,
             tick: 0,
@@ -211,7 +221,7 @@ impl Controller {
         sensor: Option<&'a SensorSample>,
     ) -> Result<(&'a JointState, &'a SensorSample), u32> {
         let (Some(j), Some(s)) = (joint, sensor) else {
-            let mut bits = 0;
+            let mut bits = self.source_fault;
             if joint.is_none() {
                 bits |= fault::JOINT_STALE;
             }
@@ -221,15 +231,17 @@ impl Controller {
             return Err(bits);
         };
         let mut bits = 0;
-        for r in [j.validate(), s.validate()] {
-            if let Err(e) = r {
-                self.counters.rejected_samples += 1;
-                bits |= match e {
-                    MalformedSample::NonFinite(_) => fault::NON_FINITE,
-                    _ => fault::MALFORMED,
-                };
-            }
-        }
+        // One clock for every process: a sample is stamped before servod
+        // reads it, so a later stamp is another clock or a bug. It would
+        // never age; it is refused (and the loop never times a tick on it).
+        let ahead = |stamp: u64| {
+            !self.config.lockstep && stamp > now_ns.saturating_add(shm_types::MAX_STAMP_AHEAD_NS)
+        };
+        let j_bits = sample_bits(j.validate()) | if ahead(j.stamp_ns) { fault::STAMP_FUTURE } else { 0 };
+        let s_bits = sample_bits(s.validate()) | if ahead(s.stamp_ns) { fault::STAMP_FUTURE } else { 0 };
+        count_refused(&mut self.counters, &mut self.rejected_joint, j_bits, (j.seq, j.stamp_ns));
+        count_refused(&mut self.counters, &mut self.rejected_sensor, s_bits, (s.seq, s.stamp_ns));
+        bits |= j_bits | s_bits | self.source_fault;
         self.plant_fault = 0;
         if bits == 0 {
             let p = self.plausibility(j, s);
@@ -251,13 +263,6 @@ impl Controller {
             }
             if age(s.stamp_ns) > max_age {
                 bits |= fault::SENSOR_STALE;
-            }
-            // One clock for every process: a stamp from the future would
-            // never age, so it cannot be trusted.
-            if j.stamp_ns > now_ns.saturating_add(max_age)
-                || s.stamp_ns > now_ns.saturating_add(max_age)
-            {
-                bits |= fault::MALFORMED;
             }
         }
         if bits == 0 && j.plant_state != PlantState::VelocityControl.code() {
@@ -340,7 +345,8 @@ impl Controller {
         sensor: Option<&SensorSample>,
     ) {
         let c = &mut self.command;
-        c.seq = self.tick;
+        // seq starts at 1 (0 = none, as on every payload); tick from 0.
+        c.seq = self.tick + 1;
         c.tick = self.tick;
         c.stamp_ns = self.last_now_ns;
         c.fault = self.fault;
@@ -356,7 +362,7 @@ impl Controller {
         let b = self.blend_factor_for_telemetry();
         let law = self.registry.get(self.active);
         let t = &mut self.telemetry;
-        t.seq = self.tick;
+        t.seq = self.tick + 1;
         t.tick = self.tick;
         t.stamp_ns = self.last_now_ns;
         t.fault = self.fault | self.external_fault;
@@ -529,11 +535,25 @@ impl Controller {
         };
         let law = self.registry.get_mut(i);
         let choice = req.choice.as_str().unwrap_or("");
+        let before = law.params().index_of(name).map(|k| (k, law.params().get(k)));
         let out = if choice.is_empty() {
             law.params_mut().set(name, req.value)
         } else {
             law.params_mut().set_choice(name, choice)
         };
+        if out.is_ok() {
+            if let Err(v) = crate::relations::check(scheme, law.params()) {
+                // Undo: a value that breaks a relation changes nothing.
+                if let Some((k, old)) = before {
+                    let _ = law.params_mut().set_index(k, old);
+                }
+                resp.code = ResponseCode::OutOfRange.code();
+                let mut prefix = FixedText::<32>::default();
+                let _ = write!(prefix, "{scheme}.");
+                let _ = v.describe(prefix.as_str().unwrap_or(""), &mut resp.message);
+                return;
+            }
+        }
         match out {
             Ok(()) => {
                 let v = law.params().value_of(name).unwrap_or(f64::NAN);
@@ -614,7 +634,8 @@ impl Controller {
         let far = v[..3]
             .iter()
             .any(|x| x.abs() > crate::plausible::MAX_SCENE_M);
-        if v[2] <= 0.0
+        let min_z = crate::plausible::MIN_TARGET_DEPTH_M;
+        if !(v[2] >= min_z)
             || far
             || v[3..].iter().map(|x| x * x).sum::<f64>().sqrt() > core::f64::consts::PI
         {
@@ -622,8 +643,8 @@ impl Controller {
                 resp,
                 ResponseCode::OutOfRange,
                 format_args!(
-                    "target: the target must be in front of the camera (t_z > 0), within ±{} m, \
-                     and |θu| ≤ 180°",
+                    "target: the target must be in front of the camera (t_z ≥ {min_z} m), \
+                     within ±{} m, and |θu| ≤ 180°",
                     crate::plausible::MAX_SCENE_M
                 ),
             );
@@ -647,6 +668,7 @@ impl Controller {
             scheme: FixedText::new(law.name()),
             fault: self.fault | self.external_fault,
             lockstep: self.config.lockstep as u32,
+            _pad0: 0,
             ticks: self.counters.ticks,
             missed_deadlines: self.counters.missed_deadlines,
             worst_compute_ns: self.counters.worst_compute_ns,
@@ -692,6 +714,24 @@ impl Controller {
     /// ‖q̇‖ of the last command (tests).
     pub fn command_norm(&self) -> f64 {
         norm(&self.command.dq)
+    }
+}
+
+/// The fault bits of a sample's `validate` result.
+fn sample_bits(r: Result<(), MalformedSample>) -> u32 {
+    match r {
+        Ok(()) => 0,
+        Err(MalformedSample::NonFinite(_)) => fault::NON_FINITE,
+        Err(_) => fault::MALFORMED,
+    }
+}
+
+/// Counts a refused sample (`bits` ≠ 0) once, however many ticks hold it:
+/// `rejected_samples` counts samples, not ticks.
+fn count_refused(c: &mut Counters, last: &mut Option<(u64, u64)>, bits: u32, id: (u64, u64)) {
+    if bits != 0 && *last != Some(id) {
+        c.rejected_samples += 1;
+        *last = Some(id);
     }
 }
 
@@ -803,17 +843,84 @@ mod tests {
     }
 
     #[test]
-    fn a_sample_stamped_in_the_future_is_malformed() {
+    fn a_sample_stamped_beyond_the_tolerance_in_the_future_is_refused_as_stamp_future() {
+        for ahead_ns in [15_000_000, 10_000_000_000] {
+            let mut ctl = controller("classic", false);
+            let (mut j, s) = samples();
+            j.stamp_ns = NOW_NS + ahead_ns;
+            let dq = ctl.step(NOW_NS, Some(&j), Some(&s)).dq;
+            assert_eq!(
+                ctl.fault(),
+                fault::STAMP_FUTURE,
+                "a stamp {ahead_ns} ns ahead cannot age, got {}",
+                fault::describe(ctl.fault())
+            );
+            assert_eq!(dq, [0.0; MAX_DOF], "zero velocity");
+            assert_eq!(ctl.counters.rejected_samples, 1, "refused and counted");
+        }
         let mut ctl = controller("classic", false);
         let (mut j, s) = samples();
-        j.stamp_ns = NOW_NS + 1_000_000_000;
+        j.stamp_ns = NOW_NS + shm_types::MAX_STAMP_AHEAD_NS;
+        ctl.step(NOW_NS, Some(&j), Some(&s));
+        assert_eq!(ctl.fault(), 0, "within the stated tolerance");
+    }
+
+    #[test]
+    fn a_refused_sample_held_over_several_ticks_is_counted_once() {
+        let mut ctl = controller("classic", false);
+        let (mut j, s) = samples();
+        j.q[0] = f64::NAN;
+        for k in 0..3 {
+            ctl.step(NOW_NS + k * 1_000_000, Some(&j), Some(&s));
+        }
+        assert_eq!(ctl.fault(), fault::NON_FINITE, "refused");
+        assert_eq!(ctl.counters.rejected_samples, 1, "one sample, three ticks");
+        j.seq += 1;
+        j.stamp_ns += 1_000_000;
+        ctl.step(NOW_NS + 3_000_000, Some(&j), Some(&s));
+        assert_eq!(ctl.counters.rejected_samples, 2, "the next bad sample counts");
+    }
+
+    #[test]
+    fn the_first_command_has_seq_1_and_tick_0() {
+        let mut ctl = controller("classic", false);
+        let (j, s) = samples();
+        let c = *ctl.step(NOW_NS, Some(&j), Some(&s));
+        assert_eq!((c.seq, c.tick), (1, 0), "seq from 1 (0 = none), tick from 0");
+        assert_eq!(ctl.telemetry.seq, 1, "telemetry too");
+        let c = *ctl.step(NOW_NS, Some(&j), Some(&s));
+        assert_eq!((c.seq, c.tick), (2, 1), "one per tick");
+    }
+
+    #[test]
+    fn a_plant_reporting_nothing_applied_during_its_watchdog_stop_is_not_a_foreign_commander() {
+        let mut ctl = controller("classic", false);
+        let (mut j, s) = samples();
+        for k in 0..20u64 {
+            // Ticks 5..10: the plant's watchdog holds zero, nothing applied.
+            let stopped = (5..10).contains(&k);
+            j.applied_command_seq = if stopped || k == 0 { 0 } else { ctl.command.seq };
+            j.plant_flags = if stopped { shm_types::plant_flag::WATCHDOG } else { 0 };
+            j.seq += 1;
+            j.stamp_ns = NOW_NS + k * 1_000_000;
+            ctl.step(j.stamp_ns, Some(&j), Some(&s));
+            let expect = if stopped { fault::PLANT_WATCHDOG } else { 0 };
+            assert_eq!(
+                ctl.fault(),
+                expect,
+                "tick {k}: {}",
+                fault::describe(ctl.fault())
+            );
+        }
+    }
+
+    #[test]
+    fn a_second_plant_on_the_namespace_stops_the_arm() {
+        let mut ctl = controller("classic", false);
+        let (j, s) = samples();
+        ctl.source_fault = fault::SECOND_PLANT;
         let dq = ctl.step(NOW_NS, Some(&j), Some(&s)).dq;
-        assert_eq!(
-            ctl.fault() & fault::MALFORMED,
-            fault::MALFORMED,
-            "a stamp 1 s ahead cannot age, got {}",
-            fault::describe(ctl.fault())
-        );
+        assert_eq!(ctl.fault() & fault::SECOND_PLANT, fault::SECOND_PLANT, "named");
         assert_eq!(dq, [0.0; MAX_DOF], "zero velocity");
     }
 

@@ -13,6 +13,7 @@ pub mod controller;
 pub mod instance;
 pub mod io;
 pub mod plausible;
+pub mod relations;
 pub mod record;
 pub mod robot;
 pub mod rt;

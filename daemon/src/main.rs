@@ -60,7 +60,7 @@ struct Args {
     #[arg(long, value_name = "HOW")]
     sample_wait: Option<String>,
     /// Locked timing: fallback deadline this long after the next sample is
-    /// due, µs [default: half a period].
+    /// due, µs, below one period [default: half a period].
     #[arg(long, value_name = "US")]
     lock_slack_us: Option<u64>,
     /// Control period, µs [default: 1000].

@@ -13,6 +13,10 @@
 //! - `plant-watchdog`: the plant's watchdog stopped the arm, so servod
 //!   commands zero until the plant applies its commands again, then ramps;
 //! - `foreign-command`: the plant applied a command servod never sent.
+//!   `applied_command_seq = 0` means the plant applies no command now
+//!   (before the first, during its own watchdog stop, while stopped): never
+//!   foreign, and not a change, so a plant resuming servod's commands after
+//!   a watchdog stop is not one either.
 //!
 //! No allocation, no clock: the controller calls [`Plausibility::check`]
 //! once per tick.
@@ -26,6 +30,10 @@ pub const Q_MARGIN_FRACTION: f64 = 0.05;
 
 /// Largest coordinate of any target point, depth or pose, m.
 pub const MAX_SCENE_M: f64 = 100.0;
+
+/// Smallest depth of a desired target pose in front of the camera, m: the
+/// desired features are X/Z, Y/Z, so a target 1e-300 m away is infinite.
+pub const MIN_TARGET_DEPTH_M: f64 = 0.01;
 
 /// Tolerance on the plant's limits against the model's (rad or m).
 pub const LIMIT_TOLERANCE: f64 = 1e-6;
@@ -76,7 +84,11 @@ impl Plausibility {
 
     /// True when the applied seq changed to one servod did not send: newer
     /// than its last command, or older than any it could still have applied.
+    /// 0 is "none applied" (see the module docs).
     fn foreign(&mut self, applied: u64, last_sent: Option<u64>) -> bool {
+        if applied == 0 {
+            return false;
+        }
         let changed = self.last_applied.is_some_and(|a| a != applied);
         self.last_applied = Some(applied);
         let Some(sent) = last_sent else {

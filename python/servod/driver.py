@@ -183,6 +183,8 @@ class Driver:
         else:
             self.flags &= ~int(wire.PlantFlag.WATCHDOG)
         if expired or self._latest is None or self.state != wire.PlantState.VELOCITY_CONTROL:
+            # The contract: 0 = no command of servod's applied this cycle.
+            self.applied_command_seq = 0
             return np.zeros(self.n)
         return np.array(self._latest.dq[: self.n], dtype=float)
 

@@ -138,9 +138,15 @@ pub mod fault {
     pub const DESIRED_POSE_INVALID: u32 = 1 << 15;
     /// Recording failed (disk full, I/O error): the file is incomplete.
     pub const RECORDING_FAILED: u32 = 1 << 16;
+    /// A sample stamped more than `MAX_STAMP_AHEAD_NS` after servod's clock
+    /// read it (another clock, a driver bug): refused, never used for timing.
+    pub const STAMP_FUTURE: u32 = 1 << 17;
+    /// Two publishers' samples at once on `joint_state` or `sensor`: a second
+    /// plant on the namespace (each service carries one plant's samples).
+    pub const SECOND_PLANT: u32 = 1 << 18;
 
     /// Human names of the bits, in bit order.
-    pub const NAMES: [(u32, &str); 17] = [
+    pub const NAMES: [(u32, &str); 19] = [
         (SENSOR_STALE, "sensor-stale"),
         (JOINT_STALE, "joint-stale"),
         (NON_FINITE, "non-finite-input"),
@@ -158,6 +164,8 @@ pub mod fault {
         (LAW_NON_FINITE, "law-non-finite"),
         (DESIRED_POSE_INVALID, "desired-pose-invalid"),
         (RECORDING_FAILED, "recording-failed"),
+        (STAMP_FUTURE, "stamp-future"),
+        (SECOND_PLANT, "second-plant"),
     ];
 
     /// Comma-separated names of the set bits ("none" when healthy).

@@ -15,6 +15,8 @@ pub struct ControlRequest {
     pub id: u64,
     /// Scheme name (`Switch`, `GetParam`) or "scheme.param" (`SetParam`).
     pub name: FixedText<48>,
+    /// Padding to the next 8-byte field (write zero).
+    pub _pad0: u32,
     /// Scalar argument (`SetGain`, `SetParam`).
     pub value: f64,
     /// Parameter index (`GetParam`).
@@ -36,6 +38,7 @@ impl Default for ControlRequest {
             code: RequestCode::Status.code(),
             id: 0,
             name: FixedText::default(),
+            _pad0: 0,
             value: 0.0,
             index: 0,
             _pad: 0,
@@ -83,10 +86,13 @@ pub struct StatusSnapshot {
     pub fault: u32,
     /// 1 in lockstep mode.
     pub lockstep: u32,
+    /// Padding to the next 8-byte field (write zero).
+    pub _pad0: u32,
     pub ticks: u64,
     pub missed_deadlines: u64,
     pub worst_compute_ns: u64,
-    /// Samples rejected as malformed or non-finite since start.
+    /// Samples refused since start (malformed, non-finite, stamped in the
+    /// future), each counted once however many ticks held it.
     pub rejected_samples: u64,
     /// Ticks spent in a fault since start.
     pub fault_ticks: u64,
@@ -125,6 +131,8 @@ pub struct ParamInfo {
     pub unit: FixedText<16>,
     /// Help text; for a choice parameter it ends with the choice names.
     pub help: FixedText<160>,
+    /// Padding to the next 8-byte field (write zero).
+    pub _pad: u32,
     pub value: f64,
     /// Default value (`default` is a C and C++ keyword).
     pub default_value: f64,
@@ -148,6 +156,8 @@ pub struct ControlResponse {
     pub applied_tick: u64,
     /// Human-readable outcome; on error, what was wrong and how to fix it.
     pub message: FixedText<240>,
+    /// Padding to the next 8-byte field (write zero).
+    pub _pad: u32,
     pub status: StatusSnapshot,
     pub param: ParamInfo,
 }
@@ -160,6 +170,7 @@ impl Default for ControlResponse {
             id: 0,
             applied_tick: 0,
             message: FixedText::default(),
+            _pad: 0,
             status: StatusSnapshot::default(),
             param: ParamInfo::default(),
         }

@@ -27,6 +27,8 @@ pub struct JointState {
     /// `limit` bits per joint.
     pub limit_flags: [u8; MAX_JOINTS],
     pub _pad: [u8; LIMIT_FLAGS_PAD],
+    /// Padding to `q`, the next 8-byte field (write zero).
+    pub _pad2: u32,
     /// Joint positions (rad for revolute joints, m for prismatic ones).
     pub q: [f64; MAX_JOINTS],
     /// Joint velocities actually applied (rad/s or m/s).
@@ -52,6 +54,7 @@ impl Default for JointState {
             plant_flags: 0,
             limit_flags: [0; MAX_JOINTS],
             _pad: [0; LIMIT_FLAGS_PAD],
+            _pad2: 0,
             q: [0.0; MAX_JOINTS],
             dq: [0.0; MAX_JOINTS],
             q_min: [0.0; MAX_JOINTS],

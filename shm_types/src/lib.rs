@@ -37,6 +37,13 @@ pub const MAX_JOINTS: usize = 7;
 /// Padding after `JointState::limit_flags` to the next 8-byte boundary.
 pub const LIMIT_FLAGS_PAD: usize = 8 - MAX_JOINTS;
 
+/// How far a sample's stamp may lie after servod's clock reading of it, ns.
+/// With one `CLOCK_MONOTONIC` for every process a sample is always stamped
+/// before servod reads it; the margin covers clocks read on other cores.
+/// A later stamp is `fault::STAMP_FUTURE`: the sample is refused and never
+/// moves servod's tick.
+pub const MAX_STAMP_AHEAD_NS: u64 = 1_000_000;
+
 /// Largest number of target points the eye-in-hand camera reports.
 pub const MAX_POINTS: usize = 16;
 

@@ -82,6 +82,8 @@ pub struct PlantResponse {
     pub code: u32,
     pub id: u64,
     pub message: FixedText<160>,
+    /// Padding to the next 8-byte field (write zero).
+    pub _pad: u32,
     pub joint_state: crate::JointState,
 }
 
@@ -92,6 +94,7 @@ impl Default for PlantResponse {
             code: 0,
             id: 0,
             message: FixedText::default(),
+            _pad: 0,
             joint_state: crate::JointState::default(),
         }
     }

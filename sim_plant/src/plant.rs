@@ -238,6 +238,18 @@ impl Plant {
         self.watchdog = tripped;
     }
 
+    /// `applied_command_seq` as the contract defines it: the seq of the
+    /// command whose velocity the plant applies now, 0 when it applies none
+    /// (before the first command, while its watchdog holds zero, while
+    /// stopped or e-stopped).
+    fn applied_seq_now(&self) -> u64 {
+        if self.watchdog || self.state != PlantState::VelocityControl {
+            0
+        } else {
+            self.applied_command_seq
+        }
+    }
+
     /// The joint state now, with `seq` and `stamp_ns` of the last `sample`.
     pub fn joint_state(&self) -> JointState {
         let mut plant_flags = 0;
@@ -266,11 +278,12 @@ impl Plant {
             plant_flags,
             limit_flags: self.limit_flags,
             _pad: [0; 8 - MAX_DOF],
+            _pad2: 0,
             q: self.q,
             dq: self.dq,
             q_min,
             q_max,
-            applied_command_seq: self.applied_command_seq,
+            applied_command_seq: self.applied_seq_now(),
         }
     }
 
@@ -334,6 +347,7 @@ impl Plant {
             code: code.code(),
             id: req.id,
             message: FixedText::new(&message),
+            _pad: 0,
             joint_state: self.joint_state(),
         };
         RequestOutcome { response, resample }

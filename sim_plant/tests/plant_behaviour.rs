@@ -143,6 +143,35 @@ fn the_watchdog_zeroes_the_velocity_after_its_timeout() {
 }
 
 #[test]
+fn applied_command_seq_is_0_whenever_no_command_of_servods_is_applied() {
+    let mut p = plant();
+    p.step(None, DT);
+    let js = p.joint_state();
+    assert_eq!(js.applied_command_seq, 0, "before the first command");
+    assert_ne!(
+        js.plant_flags & plant_flag::WATCHDOG,
+        0,
+        "the watchdog holds from start: WATCHDOG before the first command"
+    );
+    let v = [0.0, 0.0, 0.0, 0.0, 0.0, 0.1];
+    p.step(Some(&command(1, v)), DT);
+    assert_eq!(p.joint_state().applied_command_seq, 1, "seq 1 applied");
+    for _ in 0..11 {
+        p.step(None, DT);
+    }
+    assert!(p.watchdog_active(), "the watchdog stopped the arm");
+    assert_eq!(
+        p.joint_state().applied_command_seq,
+        0,
+        "during the watchdog stop: nothing applied"
+    );
+    p.step(Some(&command(2, v)), DT);
+    assert_eq!(p.joint_state().applied_command_seq, 2, "resumed with seq 2");
+    p.set_state(shm_types::PlantState::Stopped);
+    assert_eq!(p.joint_state().applied_command_seq, 0, "stopped: nothing applied");
+}
+
+#[test]
 fn a_non_finite_command_is_rejected_and_treated_as_absent() {
     let mut p = plant();
     let q0 = p.q();

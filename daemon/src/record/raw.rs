@@ -160,7 +160,7 @@ plain_data!(TickStamp, "servod::record::TickStamp", {
 });
 plain_data!(JointState, "shm_types::JointState", {
     format_version, robot, seq, stamp_ns, sim_time_ns, n_joints, plant_state, plant_flags,
-    limit_flags, _pad, q, dq, q_min, q_max, applied_command_seq
+    limit_flags, _pad, _pad2, q, dq, q_min, q_max, applied_command_seq
 });
 plain_data!(SensorSample, "shm_types::SensorSample", {
     format_version, n_points, seq, stamp_ns, joint_seq, camera, points, o_p_points_m, c_t_o_m,
@@ -171,7 +171,7 @@ plain_data!(JointVelocityCommand, "shm_types::JointVelocityCommand", {
     sensor_stamp_ns
 });
 plain_data!(ControlRequest, "shm_types::ControlRequest", {
-    format_version, code, id, name, value, index, _pad, values, choice, token
+    format_version, code, id, name, _pad0, value, index, _pad, values, choice, token
 });
 // Nested types: listed so the tests can check they have no padding.
 plain_data!(ImagePoint, "shm_types::ImagePoint", { x, y, u_px, v_px, z_m, visible, _pad });

@@ -37,7 +37,7 @@ pub mod options;
 pub mod requests;
 
 use crate::controller::Controller;
-use crate::io::{drain, publish, Ports};
+use crate::io::{publish, Ports};
 use crate::record::Recorder;
 use clock::{now_ns, WaitStrategy};
 use core::sync::atomic::{AtomicBool, Ordering};
@@ -84,6 +84,79 @@ struct Latest {
     answered_seq: Option<u64>,
     /// Lockstep: the newest joint seq received, and how and when it came.
     arrival: Arrival,
+    /// The publishers of the joint and camera samples.
+    joint_source: Source,
+    sensor_source: Source,
+}
+
+impl Latest {
+    /// Hands the `second-plant` bit (either service, seen within
+    /// [`SECOND_PLANT_HOLD_NS`] of `now_ns`) to the controller's next tick.
+    fn set_source_fault(&self, ctl: &mut Controller, now_ns: u64) {
+        let two = self.joint_source.conflict(now_ns) || self.sensor_source.conflict(now_ns);
+        ctl.source_fault = if two { shm_types::fault::SECOND_PLANT } else { 0 };
+    }
+}
+
+/// How long `second-plant` stays set after two publishers were last seen
+/// (so that status, polled a few times a second, sees it), ns.
+pub const SECOND_PLANT_HOLD_NS: u64 = 500_000_000;
+
+/// Who publishes the samples of one service: iceoryx2 stamps each sample
+/// with its publisher's unique id. Samples of two publishers within the
+/// window (`max_sample_age`: both current) are two plants on the
+/// namespace; a plant that restarted (its predecessor silent for longer) is
+/// not.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct Source {
+    /// Publisher id and wall time of the last sample.
+    last: Option<(u128, u64)>,
+    /// When two publishers were last seen together.
+    conflict_ns: Option<u64>,
+}
+
+impl Source {
+    fn note(&mut self, publisher: u128, now_ns: u64, window_ns: u64) {
+        if let Some((id, seen_ns)) = self.last {
+            if id != publisher && now_ns.saturating_sub(seen_ns) <= window_ns {
+                self.conflict_ns = Some(now_ns);
+            }
+        }
+        self.last = Some((publisher, now_ns));
+    }
+
+    fn conflict(&self, now_ns: u64) -> bool {
+        self.conflict_ns
+            .is_some_and(|t| now_ns.saturating_sub(t) <= SECOND_PLANT_HOLD_NS)
+    }
+}
+
+/// Drains `sub` into `latest`, noting each sample's publisher. Returns how
+/// many samples arrived; receive errors count as no sample.
+fn drain_noting<T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy>(
+    sub: &iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, T, ()>,
+    latest: &mut Option<T>,
+    source: &mut Source,
+    now_ns: u64,
+    window_ns: u64,
+) -> u32 {
+    let mut n = 0;
+    while let Ok(Some(sample)) = sub.receive() {
+        source.note(sample.header().publisher_id().value(), now_ns, window_ns);
+        *latest = Some(*sample.payload());
+        n += 1;
+    }
+    n
+}
+
+/// Drains the joint samples (see [`drain_noting`]).
+fn drain_joint(ports: &Ports, latest: &mut Latest, now_ns: u64, window_ns: u64) -> u32 {
+    drain_noting(&ports.joint, &mut latest.joint, &mut latest.joint_source, now_ns, window_ns)
+}
+
+/// Drains the camera samples (see [`drain_noting`]).
+fn drain_sensor(ports: &Ports, latest: &mut Latest, now_ns: u64, window_ns: u64) -> u32 {
+    drain_noting(&ports.sensor, &mut latest.sensor, &mut latest.sensor_source, now_ns, window_ns)
 }
 
 /// Lockstep: copies received of the newest joint sample (by seq).
@@ -194,13 +267,17 @@ fn run_periodic(
     st: &mut TickState,
 ) {
     let period = cfg.period_ns;
+    let window = ctl.config.max_sample_age_ns;
     let mut deadline = now_ns() + period;
     while !stop.load(Ordering::Relaxed) {
         let wake = cfg.wait.wait(deadline);
-        drain(&ports.joint, &mut st.latest.joint);
-        drain(&ports.sensor, &mut st.latest.sensor);
+        drain_joint(ports, &mut st.latest, wake, window);
+        drain_sensor(ports, &mut st.latest, wake, window);
+        st.latest.set_source_fault(ctl, wake);
+        // The samples are dated against the time they were read: a sample
+        // published after the wake-up is never "from the future".
         let t0 = now_ns();
-        ctl.step(wake, st.latest.joint.as_ref(), st.latest.sensor.as_ref());
+        ctl.step(t0, st.latest.joint.as_ref(), st.latest.sensor.as_ref());
         let compute = now_ns() - t0;
         let (published, ok) = locked::publish_command(ctl, ports);
         st.failed_sends += !ok as u64;
@@ -214,7 +291,7 @@ fn run_periodic(
             shm_types::tick_cause::DEADLINE,
         );
         locked::note_tick(ctl, st, mode, cause, wake, t0, published);
-        record_tick(ctl, st, wake);
+        record_tick(ctl, st, t0);
         st.failed_sends += !publish(&ports.telemetry, &ctl.telemetry) as u64;
         deadline += period;
         // A tick that overran keeps the grid: skip the deadlines already past.
@@ -230,14 +307,15 @@ fn run_lockstep(ctl: &mut Controller, ports: &Ports, stop: &AtomicBool, st: &mut
     while !stop.load(Ordering::Relaxed) {
         // Joints first: a camera sample sent before the joint copy just
         // drained is then in the sensor queue (see the module docs).
-        drain_joints(ports, &mut st.latest);
-        drain(&ports.sensor, &mut st.latest.sensor);
+        drain_joints(ports, &mut st.latest, grace_ns);
+        drain_sensor(ports, &mut st.latest, now_ns(), grace_ns);
         serve_requests(ctl, ports, st);
         let Some(due) = lockstep_due(&st.latest, grace_ns, now_ns()) else {
             std::thread::sleep(core::time::Duration::from_micros(20));
             continue;
         };
         let t0 = now_ns();
+        st.latest.set_source_fault(ctl, t0);
         // Without a pair the held camera sample is of another instant (or
         // absent), so the controller flags it SENSOR_STALE: zero velocity.
         ctl.step(t0, st.latest.joint.as_ref(), st.latest.sensor.as_ref());
@@ -252,9 +330,11 @@ fn run_lockstep(ctl: &mut Controller, ports: &Ports, stop: &AtomicBool, st: &mut
 
 /// Lockstep: drains the joint samples, keeping the newest and counting the
 /// copies of its seq. Receive errors count as no sample.
-fn drain_joints(ports: &Ports, latest: &mut Latest) {
+fn drain_joints(ports: &Ports, latest: &mut Latest, window_ns: u64) {
     let now = now_ns();
     while let Ok(Some(sample)) = ports.joint.receive() {
+        let id = sample.header().publisher_id().value();
+        latest.joint_source.note(id, now, window_ns);
         let j = *sample.payload();
         latest.arrival.note(j.seq, now);
         latest.joint = Some(j);

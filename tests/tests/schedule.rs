@@ -1,0 +1,221 @@
+//! servod's schedule is its own (issue 20): whatever the plant's stamps say,
+//! servod ticks on its own monotonic clock at its nominal rate, answers
+//! status, names the fault and commands zero while it lasts.
+//!
+//! For each locked wait (event, hybrid, spin) the real servod is attacked by
+//! `hostile_plant` (tests/src/bin): stamps 10 s and 15 ms in the future,
+//! 10 s in the past, jumping ±10 s from one sample to the next, a plant
+//! catching up after 30 ms stalls, and two plants half a period apart. The
+//! tick rate is measured twice: from the test's own clock (telemetry `tick`
+//! over the time the test received it, the whole window) and from the ticks'
+//! own instants (telemetry `stamp_ns`, every one-second window). It is
+//! compared with the nominal 1 kHz, with a margin for this machine: the
+//! rate of a clock-timed servod measured in the same run against a plant
+//! with true stamps (the baseline; a loaded 2-core VM loses ticks to
+//! overruns whatever the timing).
+//!
+//! Prints a `schedule |` line per run: `cargo test -p tests --test schedule
+//! -- --nocapture --test-threads 1`.
+
+use serde_json::Value;
+use shm_types::{fault, Telemetry};
+use std::time::Duration;
+use tests::{now_ns, watch_commands, watch_telemetry, Proc, Rig, StreamWatcher};
+
+const NOMINAL_HZ: f64 = 1000.0;
+/// How long each attack is measured, s (after a settling second).
+const MEASURE_S: f64 = 3.0;
+
+/// Tick rates of one run.
+#[derive(Debug, Clone, Copy)]
+struct Rates {
+    /// Whole window, test clock.
+    whole_hz: f64,
+    /// Lowest and highest count over every one-second window, servod's tick instants.
+    min_per_s: f64,
+    max_per_s: f64,
+}
+
+impl Rates {
+    fn of(t: &[tests::Seen<Telemetry>]) -> Self {
+        let (a, b) = (t.first().expect("telemetry"), t.last().expect("telemetry"));
+        let whole_hz =
+            (b.value.tick - a.value.tick) as f64 / ((b.received_ns - a.received_ns) as f64 * 1e-9);
+        let (mut min, mut max) = (f64::INFINITY, 0.0_f64);
+        let stamps: Vec<(u64, u64)> = t.iter().map(|s| (s.value.stamp_ns, s.value.tick)).collect();
+        let last = stamps.last().expect("telemetry").0;
+        for (i, &(s0, k0)) in stamps.iter().enumerate().step_by(50) {
+            if s0 + 1_000_000_000 > last {
+                break;
+            }
+            // The tick whose instant is the last within [s0, s0 + 1 s).
+            let j = stamps[i..].partition_point(|&(s, _)| s < s0 + 1_000_000_000);
+            let k1 = stamps[i + j - 1].1;
+            let n = (k1 - k0 + 1) as f64;
+            min = min.min(n);
+            max = max.max(n);
+        }
+        Self {
+            whole_hz,
+            min_per_s: min,
+            max_per_s: max,
+        }
+    }
+
+    /// Worst distance from the nominal rate, Hz.
+    fn worst_error(&self) -> f64 {
+        [self.whole_hz, self.min_per_s, self.max_per_s]
+            .iter()
+            .map(|r| (r - NOMINAL_HZ).abs())
+            .fold(0.0, f64::max)
+    }
+}
+
+/// One servod and its hostile plants on a fresh namespace.
+struct Run {
+    rig: Rig,
+    plants: Vec<Proc>,
+}
+
+impl Run {
+    fn start(label: &str, servod: &[&str], plants: &[(&str, u64)]) -> Self {
+        let mut rig = Rig::new(label);
+        rig.start_daemon(&[&["--scheme", "classic"], servod].concat());
+        rig.wait_ready(Duration::from_secs(20));
+        let secs = format!("{}", MEASURE_S + 4.0);
+        let plants = plants
+            .iter()
+            .map(|(stamps, phase_us)| {
+                let args = [
+                    rig.ns.clone(),
+                    secs.clone(),
+                    stamps.to_string(),
+                    phase_us.to_string(),
+                ];
+                Proc::spawn("hostile_plant", &args)
+            })
+            .collect();
+        Self { rig, plants }
+    }
+
+    /// Watches telemetry and commands for a settling second and the
+    /// measured window; checks status answers in between. Returns the
+    /// telemetry and commands of the window and the last status.
+    fn measure(&self) -> (Vec<tests::Seen<Telemetry>>, Vec<shm_types::JointVelocityCommand>, Value) {
+        let telemetry: StreamWatcher<Telemetry> = watch_telemetry(&self.rig.ns);
+        let commands = watch_commands(&self.rig.ns);
+        std::thread::sleep(Duration::from_secs(1));
+        let from = now_ns();
+        let mut status = Value::Null;
+        let steps = (MEASURE_S / 0.5) as u32;
+        for _ in 0..steps {
+            std::thread::sleep(Duration::from_millis(500));
+            let out = self.rig.servoctl(&["status", "--json"]);
+            assert!(
+                out.status.success(),
+                "status answers during the attack: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            status = serde_json::from_slice(&out.stdout).expect("status JSON");
+        }
+        let t: Vec<_> = telemetry
+            .snapshot()
+            .into_iter()
+            .filter(|s| s.received_ns >= from)
+            .collect();
+        (t, commands.since(from), status)
+    }
+}
+
+fn faults_of(status: &Value) -> Vec<String> {
+    status["faults"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
+        .unwrap_or_default()
+}
+
+/// The rate of a clock-timed servod against a plant with true stamps.
+fn baseline() -> Rates {
+    let run = Run::start("sched-base", &["--timing", "clock"], &[("offset:0", 0)]);
+    let (t, _, status) = run.measure();
+    let r = Rates::of(&t);
+    println!(
+        "schedule | baseline (clock timing, true stamps) | {:.1} Hz whole, {}..{} per second | faults {:?}",
+        r.whole_hz,
+        r.min_per_s,
+        r.max_per_s,
+        faults_of(&status)
+    );
+    drop(run.plants);
+    r
+}
+
+/// One attack on one wait: the rate is nominal (within 1 % plus the
+/// baseline's own error), the fault is named while it lasts, commands are
+/// zero throughout (where a fault lasts throughout).
+fn attack(wait: &str, name: &str, plants: &[(&str, u64)], named: Option<u32>, base: &Rates) {
+    let run = Run::start(
+        "sched",
+        &["--timing", "locked", "--sample-wait", wait],
+        plants,
+    );
+    let (t, cmds, status) = run.measure();
+    let r = Rates::of(&t);
+    let faults: u32 = t.iter().fold(0, |acc, s| acc | s.value.fault);
+    let sample_ticks = status["sample_ticks"].as_u64().unwrap_or(0);
+    let deadline_ticks = status["deadline_ticks"].as_u64().unwrap_or(0);
+    println!(
+        "schedule | {wait:6} | {name:28} | {:.1} Hz whole, {}..{} per second | faults {} | \
+         sample/deadline ticks {sample_ticks}/{deadline_ticks} | missed {}",
+        r.whole_hz,
+        r.min_per_s,
+        r.max_per_s,
+        fault::describe(faults),
+        status["missed_deadlines"]
+    );
+    let margin = 0.01 * NOMINAL_HZ + base.worst_error();
+    assert!(
+        r.worst_error() <= margin,
+        "{wait}/{name}: rate {r:?} is more than {margin:.1} Hz from {NOMINAL_HZ} Hz \
+         (1 % plus the baseline's error {:.1})",
+        base.worst_error()
+    );
+    if let Some(bit) = named {
+        assert!(
+            t.iter().all(|s| s.value.fault & bit != 0),
+            "{wait}/{name}: {} named on every tick; seen {}",
+            fault::describe(bit),
+            fault::describe(faults)
+        );
+        let moving = cmds.iter().filter(|c| c.dq.iter().any(|v| *v != 0.0)).count();
+        assert_eq!(moving, 0, "{wait}/{name}: zero velocity while the fault lasts");
+        assert!(!cmds.is_empty(), "{wait}/{name}: commands keep coming");
+    }
+    drop(run.plants);
+}
+
+#[test]
+fn whatever_the_stamps_say_servod_ticks_at_its_own_rate_answers_status_and_names_the_fault() {
+    let base = baseline();
+    let attacks: [(&str, Vec<(&str, u64)>, Option<u32>); 6] = [
+        ("stamps 10 s in the future", vec![("offset:10000", 0)], Some(fault::STAMP_FUTURE)),
+        ("stamps 15 ms in the future", vec![("offset:15", 0)], Some(fault::STAMP_FUTURE)),
+        ("stamps 10 s in the past", vec![("offset:-10000", 0)], Some(fault::JOINT_STALE)),
+        (
+            "stamps jumping ±10 s",
+            vec![("jump:10000", 0)],
+            Some(fault::STAMP_FUTURE | fault::JOINT_STALE),
+        ),
+        ("catch-up after 30 ms stalls", vec![("burst:30:300", 0)], None),
+        (
+            "two plants, phases 0 / 500 µs",
+            vec![("offset:0", 0), ("offset:0", 500)],
+            Some(fault::SECOND_PLANT),
+        ),
+    ];
+    for wait in ["event", "hybrid", "spin"] {
+        for (name, plants, named) in &attacks {
+            attack(wait, name, plants, *named, &base);
+        }
+    }
+}
