@@ -665,6 +665,54 @@ mod tests {
     }
 
     #[test]
+    fn cross_parameter_mistakes_are_refused_naming_both_keys() {
+        let cases = [
+            (
+                "[target]\ncd_t_o_m = [0.0, 0.0, 1e-300]\n",
+                "target.cd_t_o_m",
+                &["0.01 m"][..],
+            ),
+            (
+                "[target]\ncd_thetau_o_rad = [0.0, 0.0, 0.3]\n",
+                "target.cd_thetau_o_rad",
+                &["target.cd_t_o_m"][..],
+            ),
+            (
+                "[schemes.fusion]\ne_0 = 0.5\ne_1 = 0.3\n",
+                "schemes.fusion.e_0",
+                &["schemes.fusion.e_1", "0.5", "0.3"][..],
+            ),
+            (
+                "[schemes.weighted]\nrho_joint = 0.1\nrho_a_joint = 0.2\n",
+                "schemes.weighted.rho_a_joint",
+                &["schemes.weighted.rho_joint"][..],
+            ),
+            (
+                "[schemes.weighted]\ngain = \"adaptive\"\nlambda = 0.5\nlambda_inf = 2.0\n",
+                "schemes.weighted.lambda_inf",
+                &["schemes.weighted.lambda", "adaptive"][..],
+            ),
+        ];
+        for (text, key, mentions) in cases {
+            let problems = parse(text)
+                .expect("parses")
+                .resolve()
+                .expect_err("refused");
+            let p = problems
+                .iter()
+                .find(|p| p.key == key)
+                .unwrap_or_else(|| panic!("{key} named for {text:?}: {problems:?}"));
+            for m in mentions {
+                assert!(p.message.contains(m), "{key}: {:?} mentions {m}", p.message);
+            }
+        }
+        let ok = parse("[target]\ncd_t_o_m = [0.0, 0.0, 0.3]\ncd_thetau_o_rad = [0.0, 0.0, 0.3]\n")
+            .expect("parses")
+            .resolve();
+        assert!(ok.is_ok(), "both given, in front: accepted");
+    }
+
+    #[test]
     fn robot_keys_are_checked_naming_each_key() {
         let problems = parse("robot = \"urdf:arm.urdf\"\n")
             .expect("parses")

@@ -915,6 +915,26 @@ mod tests {
     }
 
     #[test]
+    fn a_set_that_breaks_a_relation_between_parameters_is_refused_naming_both_and_changes_nothing() {
+        let mut ctl = controller("classic", false);
+        let e_1 = ctl.registry.get(ctl.registry.index_of("fusion").unwrap()).params().value_of("e_1").unwrap();
+        let mut req = ControlRequest::new(RequestCode::SetParam);
+        req.name = FixedText::new("fusion.e_0");
+        req.value = e_1 + 0.1;
+        let mut resp = ControlResponse::default();
+        ctl.handle(&req, &mut resp);
+        assert_eq!(resp.code, ResponseCode::OutOfRange.code(), "{}", resp.message);
+        let m = resp.message.as_str().unwrap_or("");
+        assert!(m.contains("fusion.e_0") && m.contains("fusion.e_1"), "both keys: {m}");
+        let p = ctl.registry.get(ctl.registry.index_of("fusion").unwrap()).params();
+        assert!(p.value_of("e_0").unwrap() < e_1, "nothing changed");
+        let mut target = ControlRequest::new(RequestCode::SetTarget);
+        target.values = [0.0, 0.0, 1e-300, 0.0, 0.0, 0.0];
+        ctl.handle(&target, &mut resp);
+        assert_eq!(resp.code, ResponseCode::OutOfRange.code(), "a target 1e-300 m away");
+    }
+
+    #[test]
     fn a_second_plant_on_the_namespace_stops_the_arm() {
         let mut ctl = controller("classic", false);
         let (j, s) = samples();

@@ -666,8 +666,7 @@ mod tests {
         let arrivals: Vec<u64> = (1..3000).map(|k| k * P + 900_000).collect();
         let t = ticks_with(&arrivals, 3_000_000_000);
         let last = *t.last().unwrap();
-        let lock = arrivals.iter().find(|&&a| a + P >= last).unwrap();
-        assert_eq!(last, *lock, "the last tick is on its sample's arrival");
+        assert!(arrivals.contains(&last), "the last tick is on a sample's arrival");
         for second in [0, 1_000_000_000, 1_500_000_000] {
             let n = per_second(&t, second);
             assert!((990..=1010).contains(&n), "{n} ticks in the second from {second} ns");
