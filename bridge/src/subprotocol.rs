@@ -61,7 +61,10 @@ fn read_head(s: &mut TcpStream) -> Result<(Vec<u8>, Vec<u8>)> {
             let rest = buf.split_off(end + 4);
             return Ok((buf, rest));
         }
-        anyhow::ensure!(buf.len() < MAX_HEAD, "HTTP head longer than {MAX_HEAD} bytes");
+        anyhow::ensure!(
+            buf.len() < MAX_HEAD,
+            "HTTP head longer than {MAX_HEAD} bytes"
+        );
         let n = s.read(&mut chunk)?;
         anyhow::ensure!(n > 0, "connection closed during the handshake");
         buf.extend_from_slice(&chunk[..n]);
@@ -160,14 +163,23 @@ mod tests {
         let both = REQUEST.replace(LEGACY, "foxglove.websocket.v1, foxglove.sdk.v1");
         assert!(!legacy_only(&offered(&both)), "an SDK name is served as is");
         let none = REQUEST.replace(LEGACY, "chat");
-        assert!(!legacy_only(&offered(&none)), "other protocols: the SDK answers 400");
+        assert!(
+            !legacy_only(&offered(&none)),
+            "other protocols: the SDK answers 400"
+        );
     }
 
     #[test]
     fn the_protocol_line_is_replaced_and_the_rest_kept() {
         let out = set_protocol(REQUEST, SDK_V1);
         assert_eq!(offered(&out), vec![SDK_V1.to_string()], "renamed");
-        assert!(out.contains("Sec-WebSocket-Key: k\r\n"), "other headers kept: {out}");
-        assert!(out.ends_with("\r\n\r\n"), "the head still ends with a blank line");
+        assert!(
+            out.contains("Sec-WebSocket-Key: k\r\n"),
+            "other headers kept: {out}"
+        );
+        assert!(
+            out.ends_with("\r\n\r\n"),
+            "the head still ends with a blank line"
+        );
     }
 }

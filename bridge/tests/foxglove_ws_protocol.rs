@@ -21,7 +21,10 @@ fn source_dir() -> PathBuf {
 /// `target/`, from this test's executable (`target/<profile>/deps/…`).
 fn target_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("test executable");
-    exe.ancestors().nth(3).expect("target/<profile>/deps").to_path_buf()
+    exe.ancestors()
+        .nth(3)
+        .expect("target/<profile>/deps")
+        .to_path_buf()
 }
 
 /// `target/foxglove-client` with the client and its npm packages, installed
@@ -86,7 +89,9 @@ fn foxglove_ws_protocols_client_with_its_default_subprotocol_decodes_servods_tel
         "the bridge accepted it under that name"
     );
     assert!(
-        report["server"].as_str().is_some_and(|s| s.contains(&rig.ns)),
+        report["server"]
+            .as_str()
+            .is_some_and(|s| s.contains(&rig.ns)),
         "serverInfo names the bridge and its namespace: {report}"
     );
     assert_eq!(report["encoding"], "json", "JSON messages");
@@ -130,9 +135,21 @@ fn an_unknown_subprotocol_is_still_refused_and_the_sdk_names_still_served() {
             .unwrap_or_default();
         (code, chosen)
     };
-    assert_eq!(handshake("chat"), (400, String::new()), "an unknown protocol: 400");
-    for name in ["foxglove.sdk.v1", "foxglove.sdk.v1.1", "foxglove.websocket.v1"] {
-        assert_eq!(handshake(name), (101, name.to_string()), "{name} accepted as such");
+    assert_eq!(
+        handshake("chat"),
+        (400, String::new()),
+        "an unknown protocol: 400"
+    );
+    for name in [
+        "foxglove.sdk.v1",
+        "foxglove.sdk.v1.1",
+        "foxglove.websocket.v1",
+    ] {
+        assert_eq!(
+            handshake(name),
+            (101, name.to_string()),
+            "{name} accepted as such"
+        );
     }
     assert_eq!(
         handshake("foxglove.websocket.v1, foxglove.sdk.v1.1"),

@@ -48,11 +48,22 @@ fn every_fault_name_the_prose_mentions_is_a_real_fault() {
     for word in doc.split('`').skip(1).step_by(2) {
         let kebab = word.contains('-')
             && word.chars().all(|c| c.is_ascii_lowercase() || c == '-')
-            && ["-stale", "-input", "-ready", "-watchdog", "-command", "-future", "-plant"]
-                .iter()
-                .any(|s| word.ends_with(s));
+            && [
+                "-stale",
+                "-input",
+                "-ready",
+                "-watchdog",
+                "-command",
+                "-future",
+                "-plant",
+            ]
+            .iter()
+            .any(|s| word.ends_with(s));
         if kebab {
-            assert!(names.contains(&word), "`{word}` in the contract is not a fault name");
+            assert!(
+                names.contains(&word),
+                "`{word}` in the contract is not a fault name"
+            );
         }
     }
 }

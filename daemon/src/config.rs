@@ -315,7 +315,9 @@ impl DaemonConfig {
         if !(cd_t.iter().all(|v| v.is_finite()) && cd_t[2] >= min_z) {
             bad(
                 "target.cd_t_o_m",
-                format!("{cd_t:?} must be finite with z ≥ {min_z} m (target in front of the camera)"),
+                format!(
+                    "{cd_t:?} must be finite with z ≥ {min_z} m (target in front of the camera)"
+                ),
             );
         } else {
             check_translation("target.cd_t_o_m", &cd_t, MAX_SCENE_M, &mut bad);
@@ -694,10 +696,7 @@ mod tests {
             ),
         ];
         for (text, key, mentions) in cases {
-            let problems = parse(text)
-                .expect("parses")
-                .resolve()
-                .expect_err("refused");
+            let problems = parse(text).expect("parses").resolve().expect_err("refused");
             let p = problems
                 .iter()
                 .find(|p| p.key == key)

@@ -237,10 +237,30 @@ impl Controller {
         let ahead = |stamp: u64| {
             !self.config.lockstep && stamp > now_ns.saturating_add(shm_types::MAX_STAMP_AHEAD_NS)
         };
-        let j_bits = sample_bits(j.validate()) | if ahead(j.stamp_ns) { fault::STAMP_FUTURE } else { 0 };
-        let s_bits = sample_bits(s.validate()) | if ahead(s.stamp_ns) { fault::STAMP_FUTURE } else { 0 };
-        count_refused(&mut self.counters, &mut self.rejected_joint, j_bits, (j.seq, j.stamp_ns));
-        count_refused(&mut self.counters, &mut self.rejected_sensor, s_bits, (s.seq, s.stamp_ns));
+        let j_bits = sample_bits(j.validate())
+            | if ahead(j.stamp_ns) {
+                fault::STAMP_FUTURE
+            } else {
+                0
+            };
+        let s_bits = sample_bits(s.validate())
+            | if ahead(s.stamp_ns) {
+                fault::STAMP_FUTURE
+            } else {
+                0
+            };
+        count_refused(
+            &mut self.counters,
+            &mut self.rejected_joint,
+            j_bits,
+            (j.seq, j.stamp_ns),
+        );
+        count_refused(
+            &mut self.counters,
+            &mut self.rejected_sensor,
+            s_bits,
+            (s.seq, s.stamp_ns),
+        );
         bits |= j_bits | s_bits | self.source_fault;
         self.plant_fault = 0;
         if bits == 0 {
@@ -535,7 +555,10 @@ impl Controller {
         };
         let law = self.registry.get_mut(i);
         let choice = req.choice.as_str().unwrap_or("");
-        let before = law.params().index_of(name).map(|k| (k, law.params().get(k)));
+        let before = law
+            .params()
+            .index_of(name)
+            .map(|k| (k, law.params().get(k)));
         let out = if choice.is_empty() {
             law.params_mut().set(name, req.value)
         } else {
@@ -878,7 +901,10 @@ mod tests {
         j.seq += 1;
         j.stamp_ns += 1_000_000;
         ctl.step(NOW_NS + 3_000_000, Some(&j), Some(&s));
-        assert_eq!(ctl.counters.rejected_samples, 2, "the next bad sample counts");
+        assert_eq!(
+            ctl.counters.rejected_samples, 2,
+            "the next bad sample counts"
+        );
     }
 
     #[test]
@@ -886,7 +912,11 @@ mod tests {
         let mut ctl = controller("classic", false);
         let (j, s) = samples();
         let c = *ctl.step(NOW_NS, Some(&j), Some(&s));
-        assert_eq!((c.seq, c.tick), (1, 0), "seq from 1 (0 = none), tick from 0");
+        assert_eq!(
+            (c.seq, c.tick),
+            (1, 0),
+            "seq from 1 (0 = none), tick from 0"
+        );
         assert_eq!(ctl.telemetry.seq, 1, "telemetry too");
         let c = *ctl.step(NOW_NS, Some(&j), Some(&s));
         assert_eq!((c.seq, c.tick), (2, 1), "one per tick");
@@ -899,8 +929,16 @@ mod tests {
         for k in 0..20u64 {
             // Ticks 5..10: the plant's watchdog holds zero, nothing applied.
             let stopped = (5..10).contains(&k);
-            j.applied_command_seq = if stopped || k == 0 { 0 } else { ctl.command.seq };
-            j.plant_flags = if stopped { shm_types::plant_flag::WATCHDOG } else { 0 };
+            j.applied_command_seq = if stopped || k == 0 {
+                0
+            } else {
+                ctl.command.seq
+            };
+            j.plant_flags = if stopped {
+                shm_types::plant_flag::WATCHDOG
+            } else {
+                0
+            };
             j.seq += 1;
             j.stamp_ns = NOW_NS + k * 1_000_000;
             ctl.step(j.stamp_ns, Some(&j), Some(&s));
@@ -915,23 +953,44 @@ mod tests {
     }
 
     #[test]
-    fn a_set_that_breaks_a_relation_between_parameters_is_refused_naming_both_and_changes_nothing() {
+    fn a_set_that_breaks_a_relation_between_parameters_is_refused_naming_both_and_changes_nothing()
+    {
         let mut ctl = controller("classic", false);
-        let e_1 = ctl.registry.get(ctl.registry.index_of("fusion").unwrap()).params().value_of("e_1").unwrap();
+        let e_1 = ctl
+            .registry
+            .get(ctl.registry.index_of("fusion").unwrap())
+            .params()
+            .value_of("e_1")
+            .unwrap();
         let mut req = ControlRequest::new(RequestCode::SetParam);
         req.name = FixedText::new("fusion.e_0");
         req.value = e_1 + 0.1;
         let mut resp = ControlResponse::default();
         ctl.handle(&req, &mut resp);
-        assert_eq!(resp.code, ResponseCode::OutOfRange.code(), "{}", resp.message);
+        assert_eq!(
+            resp.code,
+            ResponseCode::OutOfRange.code(),
+            "{}",
+            resp.message
+        );
         let m = resp.message.as_str().unwrap_or("");
-        assert!(m.contains("fusion.e_0") && m.contains("fusion.e_1"), "both keys: {m}");
-        let p = ctl.registry.get(ctl.registry.index_of("fusion").unwrap()).params();
+        assert!(
+            m.contains("fusion.e_0") && m.contains("fusion.e_1"),
+            "both keys: {m}"
+        );
+        let p = ctl
+            .registry
+            .get(ctl.registry.index_of("fusion").unwrap())
+            .params();
         assert!(p.value_of("e_0").unwrap() < e_1, "nothing changed");
         let mut target = ControlRequest::new(RequestCode::SetTarget);
         target.values = [0.0, 0.0, 1e-300, 0.0, 0.0, 0.0];
         ctl.handle(&target, &mut resp);
-        assert_eq!(resp.code, ResponseCode::OutOfRange.code(), "a target 1e-300 m away");
+        assert_eq!(
+            resp.code,
+            ResponseCode::OutOfRange.code(),
+            "a target 1e-300 m away"
+        );
     }
 
     #[test]
@@ -940,7 +999,11 @@ mod tests {
         let (j, s) = samples();
         ctl.source_fault = fault::SECOND_PLANT;
         let dq = ctl.step(NOW_NS, Some(&j), Some(&s)).dq;
-        assert_eq!(ctl.fault() & fault::SECOND_PLANT, fault::SECOND_PLANT, "named");
+        assert_eq!(
+            ctl.fault() & fault::SECOND_PLANT,
+            fault::SECOND_PLANT,
+            "named"
+        );
         assert_eq!(dq, [0.0; MAX_DOF], "zero velocity");
     }
 

@@ -37,14 +37,24 @@ const fn below(
 
 /// Every relation, by scheme.
 pub const RELATIONS: &[Relation] = &[
-    below("fusion", "e_0", "e_1", "ξ rises from 0 at e_0 to 1 at e_1 (eq. 27)"),
+    below(
+        "fusion",
+        "e_0",
+        "e_1",
+        "ξ rises from 0 at e_0 to 1 at e_1 (eq. 27)",
+    ),
     below(
         "fusion",
         "rho_a",
         "rho",
         "the activation margin lies inside the safe margin (eq. 11)",
     ),
-    below("weighted", "e_0", "e_1", "ξ rises from 0 at e_0 to 1 at e_1 (eq. 49)"),
+    below(
+        "weighted",
+        "e_0",
+        "e_1",
+        "ξ rises from 0 at e_0 to 1 at e_1 (eq. 49)",
+    ),
     below(
         "weighted",
         "rho_a_joint",
@@ -86,7 +96,11 @@ impl Violation {
     /// `prefix` is how the keys are spelled (`schemes.fusion.`, `fusion.`).
     pub fn describe(&self, prefix: &str, out: &mut impl core::fmt::Write) -> core::fmt::Result {
         let r = self.relation;
-        let cmp = if r.equal_ok { "must not exceed" } else { "must be below" };
+        let cmp = if r.equal_ok {
+            "must not exceed"
+        } else {
+            "must be below"
+        };
         write!(
             out,
             "{prefix}{} = {} {cmp} {prefix}{} = {}",
@@ -103,7 +117,9 @@ impl Violation {
 pub fn check(scheme: &str, table: &ParamTable) -> Result<(), Violation> {
     for r in RELATIONS.iter().filter(|r| r.scheme == scheme) {
         if let Some((choice, value)) = r.when {
-            let Some(i) = table.index_of(choice) else { continue };
+            let Some(i) = table.index_of(choice) else {
+                continue;
+            };
             let chosen = table.specs()[i].choices.get(table.choice(i));
             if chosen != Some(&value) {
                 continue;
@@ -170,7 +186,11 @@ mod tests {
         p.set("lambda", 0.5).expect("in range");
         p.set("lambda_inf", 2.0).expect("in range");
         p.set_choice("gain", "constant").expect("a choice");
-        assert_eq!(check("weighted", p), Ok(()), "λ∞ is unused by a constant gain");
+        assert_eq!(
+            check("weighted", p),
+            Ok(()),
+            "λ∞ is unused by a constant gain"
+        );
         p.set_choice("gain", "adaptive").expect("a choice");
         let v = check("weighted", p).expect_err("λ(∞) > λ(0)");
         assert_eq!(v.relation.lesser, "lambda_inf", "names λ∞");

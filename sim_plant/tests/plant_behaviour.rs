@@ -168,7 +168,11 @@ fn applied_command_seq_is_0_whenever_no_command_of_servods_is_applied() {
     p.step(Some(&command(2, v)), DT);
     assert_eq!(p.joint_state().applied_command_seq, 2, "resumed with seq 2");
     p.set_state(shm_types::PlantState::Stopped);
-    assert_eq!(p.joint_state().applied_command_seq, 0, "stopped: nothing applied");
+    assert_eq!(
+        p.joint_state().applied_command_seq,
+        0,
+        "stopped: nothing applied"
+    );
 }
 
 #[test]

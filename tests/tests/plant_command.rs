@@ -10,7 +10,11 @@ use tests::{now_ns, watch_commands, Rig};
 fn faults(status: &Value) -> Vec<String> {
     status["faults"]
         .as_array()
-        .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
+        .map(|a| {
+            a.iter()
+                .filter_map(|v| v.as_str().map(String::from))
+                .collect()
+        })
         .unwrap_or_default()
 }
 
@@ -23,7 +27,10 @@ fn servoctl_plant_enables_a_stopped_plant_and_servod_then_servoes() {
     let commands = watch_commands(&rig.ns);
 
     let stopped = rig.servoctl_json(&["plant", "status"]);
-    assert_eq!(stopped["plant_state"], "stopped", "starts stopped: {stopped}");
+    assert_eq!(
+        stopped["plant_state"], "stopped",
+        "starts stopped: {stopped}"
+    );
     assert_eq!(stopped["code"], "ok", "status answered: {stopped}");
     rig.wait_status(Duration::from_secs(5), "plant-not-ready", |s| {
         faults(s).iter().any(|f| f == "plant-not-ready")
@@ -46,7 +53,9 @@ fn servoctl_plant_enables_a_stopped_plant_and_servod_then_servoes() {
     });
     let applied = rig.servoctl_json(&["plant", "status"]);
     assert!(
-        applied["applied_command_seq"].as_u64().is_some_and(|s| s > 0),
+        applied["applied_command_seq"]
+            .as_u64()
+            .is_some_and(|s| s > 0),
         "the plant applies servod's commands: {applied}"
     );
 
@@ -71,7 +80,11 @@ fn servoctl_plant_enables_a_stopped_plant_and_servod_then_servoes() {
     let stop = rig.servoctl_json(&["plant", "stop"]);
     assert_eq!(stop["plant_state"], "stopped", "{stop}");
     let bad = rig.servoctl(&["plant", "reboot"]);
-    assert_eq!(bad.status.code(), Some(2), "an unknown action is a usage error");
+    assert_eq!(
+        bad.status.code(),
+        Some(2),
+        "an unknown action is a usage error"
+    );
 }
 
 #[test]
@@ -81,13 +94,19 @@ fn cross_parameter_mistakes_at_servoctl_are_refused_naming_both_keys() {
     rig.start_daemon(&["--scheme", "classic"]);
     rig.wait_ready(Duration::from_secs(20));
     let cases: [(&[&str], &[&str]); 4] = [
-        (&["target", "--translation", "0", "0", "1e-300"], &["0.01 m"]),
+        (
+            &["target", "--translation", "0", "0", "1e-300"],
+            &["0.01 m"],
+        ),
         (&["set", "fusion.e_0", "0.9"], &["fusion.e_0", "fusion.e_1"]),
         (
             &["set", "weighted.rho_a_joint", "0.4"],
             &["weighted.rho_a_joint", "weighted.rho_joint"],
         ),
-        (&["set", "fusion.rho_a", "0.3"], &["fusion.rho_a", "fusion.rho"]),
+        (
+            &["set", "fusion.rho_a", "0.3"],
+            &["fusion.rho_a", "fusion.rho"],
+        ),
     ];
     for (args, mentions) in cases {
         let out = rig.servoctl(args);
@@ -99,9 +118,17 @@ fn cross_parameter_mistakes_at_servoctl_are_refused_naming_both_keys() {
     }
     // The adaptive gain: λ(∞) above λ(0) is refused once the gain is adaptive.
     let ok = rig.servoctl(&["set", "weighted.lambda_inf", "0.2"]);
-    assert!(ok.status.success(), "λ∞ below λ: {}", String::from_utf8_lossy(&ok.stderr));
+    assert!(
+        ok.status.success(),
+        "λ∞ below λ: {}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
     let ok = rig.servoctl(&["set", "weighted.gain", "adaptive"]);
-    assert!(ok.status.success(), "adaptive: {}", String::from_utf8_lossy(&ok.stderr));
+    assert!(
+        ok.status.success(),
+        "adaptive: {}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
     let out = rig.servoctl(&["set", "weighted.lambda_inf", "5"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "λ(∞) > λ(0) refused: {err}");

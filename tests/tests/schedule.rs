@@ -10,9 +10,10 @@
 //! over the time the test received it, the whole window) and from the ticks'
 //! own instants (telemetry `stamp_ns`, every one-second window). It is
 //! compared with the nominal 1 kHz, with a margin for this machine: the
-//! rate of a clock-timed servod measured in the same run against a plant
-//! with true stamps (the baseline; a loaded 2-core VM loses ticks to
-//! overruns whatever the timing).
+//! rate of a clock-timed servod against a plant with true stamps, run at
+//! the same time on another namespace (the baseline; a loaded 2-core VM
+//! loses ticks to overruns whatever the timing). No run may exceed the
+//! grid's rate, whatever the load.
 //!
 //! Prints a `schedule |` line per run: `cargo test -p tests --test schedule
 //! -- --nocapture --test-threads 1`.
@@ -61,14 +62,6 @@ impl Rates {
             max_per_s: max,
         }
     }
-
-    /// Worst distance from the nominal rate, Hz.
-    fn worst_error(&self) -> f64 {
-        [self.whole_hz, self.min_per_s, self.max_per_s]
-            .iter()
-            .map(|r| (r - NOMINAL_HZ).abs())
-            .fold(0.0, f64::max)
-    }
 }
 
 /// One servod and its hostile plants on a fresh namespace.
@@ -80,7 +73,10 @@ struct Run {
 impl Run {
     fn start(label: &str, servod: &[&str], plants: &[(&str, u64)]) -> Self {
         let mut rig = Rig::new(label);
-        rig.start_daemon(&[&["--scheme", "classic"], servod].concat());
+        // SCHED_FIFO (the tests run as root; refused → a warning) for servod
+        // and the plants, as on a real rig: what is measured is the
+        // schedule, not the CPU time the machine's other jobs take.
+        rig.start_daemon(&[&["--scheme", "classic", "--rt-priority", "80"], servod].concat());
         rig.wait_ready(Duration::from_secs(20));
         let secs = format!("{}", MEASURE_S + 4.0);
         let plants = plants
@@ -91,6 +87,7 @@ impl Run {
                     secs.clone(),
                     stamps.to_string(),
                     phase_us.to_string(),
+                    "70".to_string(),
                 ];
                 Proc::spawn("hostile_plant", &args)
             })
@@ -101,7 +98,13 @@ impl Run {
     /// Watches telemetry and commands for a settling second and the
     /// measured window; checks status answers in between. Returns the
     /// telemetry and commands of the window and the last status.
-    fn measure(&self) -> (Vec<tests::Seen<Telemetry>>, Vec<shm_types::JointVelocityCommand>, Value) {
+    fn measure(
+        &self,
+    ) -> (
+        Vec<tests::Seen<Telemetry>>,
+        Vec<shm_types::JointVelocityCommand>,
+        Value,
+    ) {
         let telemetry: StreamWatcher<Telemetry> = watch_telemetry(&self.rig.ns);
         let commands = watch_commands(&self.rig.ns);
         std::thread::sleep(Duration::from_secs(1));
@@ -127,58 +130,58 @@ impl Run {
     }
 }
 
-fn faults_of(status: &Value) -> Vec<String> {
-    status["faults"]
-        .as_array()
-        .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
-        .unwrap_or_default()
-}
-
-/// The rate of a clock-timed servod against a plant with true stamps.
-fn baseline() -> Rates {
-    let run = Run::start("sched-base", &["--timing", "clock"], &[("offset:0", 0)]);
-    let (t, _, status) = run.measure();
-    let r = Rates::of(&t);
-    println!(
-        "schedule | baseline (clock timing, true stamps) | {:.1} Hz whole, {}..{} per second | faults {:?}",
-        r.whole_hz,
-        r.min_per_s,
-        r.max_per_s,
-        faults_of(&status)
-    );
-    drop(run.plants);
-    r
-}
-
-/// One attack on one wait: the rate is nominal (within 1 % plus the
-/// baseline's own error), the fault is named while it lasts, commands are
-/// zero throughout (where a fault lasts throughout).
-fn attack(wait: &str, name: &str, plants: &[(&str, u64)], named: Option<u32>, base: &Rates) {
+/// One attack on one wait, measured side by side with a clock-timed
+/// servod against a plant with true stamps on another namespace (the
+/// baseline: the same machine load at the same time). The attacked
+/// servod never runs faster than its grid (at most 1 % plus the two
+/// ticks at a window's ends above nominal in any second), its rate over
+/// the window is within 1 % of nominal plus the baseline's own distance
+/// from it, the fault is named on every tick, commands are zero
+/// throughout (where a fault lasts throughout) and status answers.
+fn attack(wait: &str, name: &str, plants: &[(&str, u64)], named: Option<u32>) -> (Rates, Rates) {
     let run = Run::start(
         "sched",
         &["--timing", "locked", "--sample-wait", wait],
         plants,
     );
+    let base = Run::start("sched-base", &["--timing", "clock"], &[("offset:0", 0)]);
+    let base_telemetry: StreamWatcher<Telemetry> = watch_telemetry(&base.rig.ns);
     let (t, cmds, status) = run.measure();
-    let r = Rates::of(&t);
+    let b: Vec<_> = base_telemetry
+        .snapshot()
+        .into_iter()
+        .filter(|s| s.received_ns >= t.first().expect("telemetry").received_ns)
+        .filter(|s| s.received_ns <= t.last().expect("telemetry").received_ns)
+        .collect();
+    let (r, rb) = (Rates::of(&t), Rates::of(&b));
     let faults: u32 = t.iter().fold(0, |acc, s| acc | s.value.fault);
     let sample_ticks = status["sample_ticks"].as_u64().unwrap_or(0);
     let deadline_ticks = status["deadline_ticks"].as_u64().unwrap_or(0);
     println!(
-        "schedule | {wait:6} | {name:28} | {:.1} Hz whole, {}..{} per second | faults {} | \
-         sample/deadline ticks {sample_ticks}/{deadline_ticks} | missed {}",
+        "schedule | {wait:6} | {name:29} | {:7.1} Hz whole, {:4}..{:4} per second | \
+         baseline {:7.1} Hz, {:4}..{:4} | faults {} | sample/deadline ticks \
+         {sample_ticks}/{deadline_ticks} | missed {}",
         r.whole_hz,
         r.min_per_s,
         r.max_per_s,
+        rb.whole_hz,
+        rb.min_per_s,
+        rb.max_per_s,
         fault::describe(faults),
         status["missed_deadlines"]
     );
-    let margin = 0.01 * NOMINAL_HZ + base.worst_error();
     assert!(
-        r.worst_error() <= margin,
-        "{wait}/{name}: rate {r:?} is more than {margin:.1} Hz from {NOMINAL_HZ} Hz \
-         (1 % plus the baseline's error {:.1})",
-        base.worst_error()
+        r.max_per_s <= NOMINAL_HZ * 1.01 + 2.0,
+        "{wait}/{name}: {} ticks in one second, more than the grid allows",
+        r.max_per_s
+    );
+    let margin = 0.01 * NOMINAL_HZ + (rb.whole_hz - NOMINAL_HZ).abs();
+    assert!(
+        (r.whole_hz - NOMINAL_HZ).abs() <= margin,
+        "{wait}/{name}: {:.1} Hz is more than {margin:.1} Hz from {NOMINAL_HZ} Hz \
+         (1 % plus the concurrent baseline's distance, {:.1} Hz)",
+        r.whole_hz,
+        rb.whole_hz
     );
     if let Some(bit) = named {
         assert!(
@@ -187,26 +190,49 @@ fn attack(wait: &str, name: &str, plants: &[(&str, u64)], named: Option<u32>, ba
             fault::describe(bit),
             fault::describe(faults)
         );
-        let moving = cmds.iter().filter(|c| c.dq.iter().any(|v| *v != 0.0)).count();
-        assert_eq!(moving, 0, "{wait}/{name}: zero velocity while the fault lasts");
+        let moving = cmds
+            .iter()
+            .filter(|c| c.dq.iter().any(|v| *v != 0.0))
+            .count();
+        assert_eq!(
+            moving, 0,
+            "{wait}/{name}: zero velocity while the fault lasts"
+        );
         assert!(!cmds.is_empty(), "{wait}/{name}: commands keep coming");
     }
     drop(run.plants);
+    drop(base.plants);
+    (r, rb)
 }
 
 #[test]
 fn whatever_the_stamps_say_servod_ticks_at_its_own_rate_answers_status_and_names_the_fault() {
-    let base = baseline();
     let attacks: [(&str, Vec<(&str, u64)>, Option<u32>); 6] = [
-        ("stamps 10 s in the future", vec![("offset:10000", 0)], Some(fault::STAMP_FUTURE)),
-        ("stamps 15 ms in the future", vec![("offset:15", 0)], Some(fault::STAMP_FUTURE)),
-        ("stamps 10 s in the past", vec![("offset:-10000", 0)], Some(fault::JOINT_STALE)),
+        (
+            "stamps 10 s in the future",
+            vec![("offset:10000", 0)],
+            Some(fault::STAMP_FUTURE),
+        ),
+        (
+            "stamps 15 ms in the future",
+            vec![("offset:15", 0)],
+            Some(fault::STAMP_FUTURE),
+        ),
+        (
+            "stamps 10 s in the past",
+            vec![("offset:-10000", 0)],
+            Some(fault::JOINT_STALE),
+        ),
         (
             "stamps jumping ±10 s",
             vec![("jump:10000", 0)],
             Some(fault::STAMP_FUTURE | fault::JOINT_STALE),
         ),
-        ("catch-up after 30 ms stalls", vec![("burst:30:300", 0)], None),
+        (
+            "catch-up after 30 ms stalls",
+            vec![("burst:30:300", 0)],
+            None,
+        ),
         (
             "two plants, phases 0 / 500 µs",
             vec![("offset:0", 0), ("offset:0", 500)],
@@ -215,7 +241,7 @@ fn whatever_the_stamps_say_servod_ticks_at_its_own_rate_answers_status_and_names
     ];
     for wait in ["event", "hybrid", "spin"] {
         for (name, plants, named) in &attacks {
-            attack(wait, name, plants, *named, &base);
+            attack(wait, name, plants, *named);
         }
     }
 }

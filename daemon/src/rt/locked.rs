@@ -641,7 +641,10 @@ mod tests {
             };
             assert!(tick <= deadline, "never later than the deadline");
             if let Some(&last) = ticks.last() {
-                assert!(tick >= last + P / 2, "never earlier than half a period after the last");
+                assert!(
+                    tick >= last + P / 2,
+                    "never earlier than half a period after the last"
+                );
             }
             ticks.push(tick);
             s.advance(tick, arrival);
@@ -650,14 +653,20 @@ mod tests {
     }
 
     fn per_second(ticks: &[u64], from_ns: u64) -> usize {
-        ticks.iter().filter(|&&t| t >= from_ns && t < from_ns + 1_000_000_000).count()
+        ticks
+            .iter()
+            .filter(|&&t| t >= from_ns && t < from_ns + 1_000_000_000)
+            .count()
     }
 
     #[test]
     fn without_samples_the_schedule_ticks_once_per_period_on_its_deadlines() {
         let t = ticks_with(&[], 2_000_000_000);
         assert_eq!(per_second(&t, 500_000_000), 1000, "1 kHz on the grid");
-        assert!(t.windows(2).all(|w| w[1] - w[0] == P), "exactly one period apart");
+        assert!(
+            t.windows(2).all(|w| w[1] - w[0] == P),
+            "exactly one period apart"
+        );
     }
 
     #[test]
@@ -666,10 +675,16 @@ mod tests {
         let arrivals: Vec<u64> = (1..3000).map(|k| k * P + 900_000).collect();
         let t = ticks_with(&arrivals, 3_000_000_000);
         let last = *t.last().unwrap();
-        assert!(arrivals.contains(&last), "the last tick is on a sample's arrival");
+        assert!(
+            arrivals.contains(&last),
+            "the last tick is on a sample's arrival"
+        );
         for second in [0, 1_000_000_000, 1_500_000_000] {
             let n = per_second(&t, second);
-            assert!((990..=1010).contains(&n), "{n} ticks in the second from {second} ns");
+            assert!(
+                (990..=1010).contains(&n),
+                "{n} ticks in the second from {second} ns"
+            );
         }
     }
 
@@ -682,7 +697,9 @@ mod tests {
         // A spammer: a sample every 10 µs.
         let spam: Vec<u64> = (1..300_000).map(|k| k * 10_000).collect();
         // Two plants half a period apart.
-        let mut two: Vec<u64> = (1..3000).flat_map(|k| [k * P + 100_000, k * P + 600_000]).collect();
+        let mut two: Vec<u64> = (1..3000)
+            .flat_map(|k| [k * P + 100_000, k * P + 600_000])
+            .collect();
         two.sort_unstable();
         for (name, arrivals) in [("burst", burst), ("spam", spam), ("two publishers", two)] {
             let t = ticks_with(&arrivals, 3_000_000_000);
@@ -709,7 +726,13 @@ mod tests {
             "within the stated tolerance"
         );
         assert!(!may_lock(&j(read + 15_000_000), read, age), "15 ms ahead");
-        assert!(!may_lock(&j(read + 10_000_000_000), read, age), "10 s ahead");
-        assert!(!may_lock(&j(read - 10_000_000_000 + 1), read, age), "10 s old");
+        assert!(
+            !may_lock(&j(read + 10_000_000_000), read, age),
+            "10 s ahead"
+        );
+        assert!(
+            !may_lock(&j(read - 10_000_000_000 + 1), read, age),
+            "10 s old"
+        );
     }
 }

@@ -94,7 +94,11 @@ impl Latest {
     /// [`SECOND_PLANT_HOLD_NS`] of `now_ns`) to the controller's next tick.
     fn set_source_fault(&self, ctl: &mut Controller, now_ns: u64) {
         let two = self.joint_source.conflict(now_ns) || self.sensor_source.conflict(now_ns);
-        ctl.source_fault = if two { shm_types::fault::SECOND_PLANT } else { 0 };
+        ctl.source_fault = if two {
+            shm_types::fault::SECOND_PLANT
+        } else {
+            0
+        };
     }
 }
 
@@ -151,12 +155,24 @@ fn drain_noting<T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy>(
 
 /// Drains the joint samples (see [`drain_noting`]).
 fn drain_joint(ports: &Ports, latest: &mut Latest, now_ns: u64, window_ns: u64) -> u32 {
-    drain_noting(&ports.joint, &mut latest.joint, &mut latest.joint_source, now_ns, window_ns)
+    drain_noting(
+        &ports.joint,
+        &mut latest.joint,
+        &mut latest.joint_source,
+        now_ns,
+        window_ns,
+    )
 }
 
 /// Drains the camera samples (see [`drain_noting`]).
 fn drain_sensor(ports: &Ports, latest: &mut Latest, now_ns: u64, window_ns: u64) -> u32 {
-    drain_noting(&ports.sensor, &mut latest.sensor, &mut latest.sensor_source, now_ns, window_ns)
+    drain_noting(
+        &ports.sensor,
+        &mut latest.sensor,
+        &mut latest.sensor_source,
+        now_ns,
+        window_ns,
+    )
 }
 
 /// Lockstep: copies received of the newest joint sample (by seq).

@@ -1,4 +1,4 @@
-//! `hostile_plant NAMESPACE SECONDS STAMPS [PHASE_US]`: a plant for the
+//! `hostile_plant NAMESPACE SECONDS STAMPS [PHASE_US [FIFO_PRIORITY]]`: a plant for the
 //! schedule tests whose samples are valid in every way but their timing.
 //! It runs viper-sim's plant model (`sim_plant::Plant`, default Viper scene)
 //! at 1 kHz on absolute deadlines of CLOCK_MONOTONIC, offset by PHASE_US
@@ -11,6 +11,9 @@
 //! - `burst:STALL_MS:EVERY_MS`: true stamps, but every EVERY_MS the plant
 //!   stalls STALL_MS, then publishes every missed instant at once
 //!   (catching up), as a driver descheduled by its OS does.
+//!
+//! With FIFO_PRIORITY (1..=99) it runs under SCHED_FIFO, as a real plant
+//! does, so that a loaded test machine does not make its cycle slip.
 //!
 //! Prints the number of samples published on exit.
 
@@ -49,6 +52,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seconds: f64 = args.next().ok_or(USAGE)?.parse()?;
     let stamps = parse(&args.next().ok_or(USAGE)?).ok_or(USAGE)?;
     let phase_ns: u64 = args.next().map_or(Ok(0), |p| p.parse::<u64>())? * 1000;
+    if let Some(prio) = args.next() {
+        let param = libc::sched_param {
+            sched_priority: prio.parse()?,
+        };
+        // SAFETY: plain syscall on this process with a valid parameter.
+        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+            eprintln!("hostile_plant: SCHED_FIFO refused; running at normal priority");
+        }
+    }
     sim_plant::io::quiet_iceoryx2_logs();
     let mut io = PlantIo::open(&ns)?;
     let mut plant = Plant::new(PlantConfig::default())?;
