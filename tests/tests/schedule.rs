@@ -15,7 +15,8 @@
 //! loses ticks to overruns whatever the timing). No run may exceed the
 //! grid's rate, whatever the load.
 //!
-//! Prints a `schedule |` line per run: `cargo test -p tests --test schedule
+//! Prints a `schedule |` line per run (one test per wait, run one at a
+//! time, as they measure rates): `cargo test -p tests --test schedule
 //! -- --nocapture --test-threads 1`.
 
 use serde_json::Value;
@@ -130,6 +131,31 @@ impl Run {
     }
 }
 
+/// Ticks per second the kernel's real-time throttling takes from a
+/// SCHED_FIFO process that never sleeps (the spin wait): it is stopped for
+/// `sched_rt_period_us − sched_rt_runtime_us` of every period (50 ms of
+/// each second by default; none on a rig with the throttling off, where an
+/// isolated core is given to the spin). The other waits sleep: none.
+fn throttled_hz(wait: &str) -> f64 {
+    let read = |f: &str| -> Option<f64> {
+        std::fs::read_to_string(format!("/proc/sys/kernel/{f}"))
+            .ok()?
+            .trim()
+            .parse()
+            .ok()
+    };
+    match (
+        wait,
+        read("sched_rt_runtime_us"),
+        read("sched_rt_period_us"),
+    ) {
+        ("spin", Some(run), Some(period)) if run >= 0.0 && period > 0.0 => {
+            NOMINAL_HZ * (1.0 - run / period)
+        }
+        _ => 0.0,
+    }
+}
+
 /// One attack on one wait, measured side by side with a clock-timed
 /// servod against a plant with true stamps on another namespace (the
 /// baseline: the same machine load at the same time). The attacked
@@ -175,7 +201,7 @@ fn attack(wait: &str, name: &str, plants: &[(&str, u64)], named: Option<u32>) ->
         "{wait}/{name}: {} ticks in one second, more than the grid allows",
         r.max_per_s
     );
-    let margin = 0.01 * NOMINAL_HZ + (rb.whole_hz - NOMINAL_HZ).abs();
+    let margin = 0.01 * NOMINAL_HZ + (rb.whole_hz - NOMINAL_HZ).abs() + throttled_hz(wait);
     assert!(
         (r.whole_hz - NOMINAL_HZ).abs() <= margin,
         "{wait}/{name}: {:.1} Hz is more than {margin:.1} Hz from {NOMINAL_HZ} Hz \
@@ -205,8 +231,12 @@ fn attack(wait: &str, name: &str, plants: &[(&str, u64)], named: Option<u32>) ->
     (r, rb)
 }
 
-#[test]
-fn whatever_the_stamps_say_servod_ticks_at_its_own_rate_answers_status_and_names_the_fault() {
+/// The tests measure rates: one at a time, whatever `--test-threads` says.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Every attack on one wait.
+fn attacks_on(wait: &str) {
+    let _one_at_a_time = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let attacks: [(&str, Vec<(&str, u64)>, Option<u32>); 6] = [
         (
             "stamps 10 s in the future",
@@ -239,9 +269,22 @@ fn whatever_the_stamps_say_servod_ticks_at_its_own_rate_answers_status_and_names
             Some(fault::SECOND_PLANT),
         ),
     ];
-    for wait in ["event", "hybrid", "spin"] {
-        for (name, plants, named) in &attacks {
-            attack(wait, name, plants, *named);
-        }
+    for (name, plants, named) in &attacks {
+        attack(wait, name, plants, *named);
     }
+}
+
+#[test]
+fn with_the_event_wait_whatever_the_stamps_say_servod_ticks_at_its_own_rate_and_names_the_fault() {
+    attacks_on("event");
+}
+
+#[test]
+fn with_the_hybrid_wait_whatever_the_stamps_say_servod_ticks_at_its_own_rate_and_names_the_fault() {
+    attacks_on("hybrid");
+}
+
+#[test]
+fn with_the_spin_wait_whatever_the_stamps_say_servod_ticks_at_its_own_rate_and_names_the_fault() {
+    attacks_on("spin");
 }
