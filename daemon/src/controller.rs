@@ -658,7 +658,8 @@ impl Controller {
             .iter()
             .any(|x| x.abs() > crate::plausible::MAX_SCENE_M);
         let min_z = crate::plausible::MIN_TARGET_DEPTH_M;
-        if !(v[2] >= min_z)
+        if v[2].is_nan()
+            || v[2] < min_z
             || far
             || v[3..].iter().map(|x| x * x).sum::<f64>().sqrt() > core::f64::consts::PI
         {
