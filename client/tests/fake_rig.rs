@@ -96,6 +96,7 @@ impl FakeDaemon {
             name: FixedText::new(&format!("{scheme}.{name}")),
             unit: FixedText::new(unit),
             help: FixedText::new(help),
+            _pad: 0,
             value,
             default_value: default,
             min,

@@ -91,7 +91,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         seq += 1;
         let stamp_ns = match stamps {
             Stamps::Offset(d) => instant.saturating_add_signed(d),
-            Stamps::Jump(d) if seq % 2 == 0 => instant.saturating_add_signed(d),
+            Stamps::Jump(d) if seq.is_multiple_of(2) => instant.saturating_add_signed(d),
             Stamps::Jump(d) => instant.saturating_add_signed(-d),
             Stamps::Burst { .. } => instant,
         };
