@@ -231,13 +231,16 @@ fn attack(wait: &str, name: &str, plants: &[(&str, u64)], named: Option<u32>) ->
     (r, rb)
 }
 
+/// An attack: its name, the plants (stamps, phase µs), the fault it must raise.
+type Attack<'a> = (&'a str, Vec<(&'a str, u64)>, Option<u32>);
+
 /// The tests measure rates: one at a time, whatever `--test-threads` says.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Every attack on one wait.
 fn attacks_on(wait: &str) {
     let _one_at_a_time = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let attacks: [(&str, Vec<(&str, u64)>, Option<u32>); 6] = [
+    let attacks: [Attack; 6] = [
         (
             "stamps 10 s in the future",
             vec![("offset:10000", 0)],
