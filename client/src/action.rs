@@ -1,7 +1,8 @@
 //! A validated command (`Action`) and what running it produced (`Outcome`).
 
 use crate::{bench, demo, experiment};
-use client::output::{AckReport, DemoSummary, JointsReport, ParamRow, StatusReport};
+use crate::cli::PlantAction;
+use client::output::{AckReport, DemoSummary, JointsReport, ParamRow, PlantReport, StatusReport};
 use shm_types::ControlRequest;
 
 /// A validated command, ready to run.
@@ -20,6 +21,8 @@ pub enum Action {
         count: Option<u64>,
     },
     Joints,
+    /// One `plant_control` request.
+    Plant(PlantAction),
     Completions(clap_complete::Shell),
     Demo(demo::DemoPlan),
     Bench(bench::BenchPlan),
@@ -32,6 +35,7 @@ pub enum Outcome {
     Ack(AckReport),
     Params(Vec<ParamRow>),
     Joints(JointsReport),
+    Plant(PlantReport),
     Demo(DemoSummary),
     /// Already printed while running (watch, completions).
     Printed,

@@ -62,6 +62,10 @@ pub const MAX_WATCH_RATE_HZ: f64 = 1000.0;
 /// Largest translation a target may have, m (the daemon's plausible scene).
 pub const MAX_TARGET_M: f64 = 100.0;
 
+/// Smallest target depth in front of the camera, m (servod's own bound:
+/// the desired features X/Z, Y/Z of a nearer target are unbounded).
+pub const MIN_TARGET_DEPTH_M: f64 = 0.01;
+
 /// A pose typed by a user (translation m, θu deg) → wire values (m, rad).
 pub fn pose_from_user(t_m: &[f64], thetau_deg: &[f64], flag: &str) -> Result<[f64; 6], Refused> {
     if t_m.len() != 3 || thetau_deg.len() != 3 {
@@ -77,6 +81,13 @@ pub fn pose_from_user(t_m: &[f64], thetau_deg: &[f64], flag: &str) -> Result<[f6
     if t_m.iter().any(|v| v.abs() > MAX_TARGET_M) {
         return Err(Refused::local(format!(
             "{flag}: each translation must be within ±{MAX_TARGET_M} m, got {t_m:?}"
+        )));
+    }
+    if t_m[2] < MIN_TARGET_DEPTH_M {
+        return Err(Refused::local(format!(
+            "{flag}: the target must be at least {MIN_TARGET_DEPTH_M} m in front of the camera \
+             (translation z), got {} m",
+            t_m[2]
         )));
     }
     let angle = thetau_deg.iter().map(|v| v * v).sum::<f64>().sqrt();

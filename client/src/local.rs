@@ -6,8 +6,10 @@ use crate::interrupt::interrupted;
 use crate::{bench, demo, experiment};
 use anyhow::Result;
 use clap::CommandFactory;
-use client::output::{self, AckReport, JointsReport, ParamRow, StatusReport, TelemetryRecord};
-use client::rpc::{self, Session};
+use client::output::{
+    self, AckReport, JointsReport, ParamRow, PlantReport, StatusReport, TelemetryRecord,
+};
+use client::rpc::{self, Refused, Session};
 use client::telemetry;
 use std::io::{BufWriter, Write};
 use std::time::Instant;
@@ -44,6 +46,19 @@ pub fn run(action: Action, ns: &str, json: bool) -> Result<Outcome> {
             std::thread::sleep(std::time::Duration::from_millis(5));
             let j = reader.latest()?.unwrap_or(first);
             Outcome::Joints(JointsReport::from(&j))
+        }
+        Action::Plant(action) => {
+            let session = Session::open(ns)?;
+            let response = rpc::plant_request(&session, action.code())?;
+            let report = PlantReport::new(action.code(), &response);
+            if report.code != "ok" {
+                return Err(Refused {
+                    code: shm_types::ResponseCode::try_from(response.code).ok(),
+                    message: format!("the plant refused {:?}: {}", action.code(), report.message),
+                }
+                .into());
+            }
+            Outcome::Plant(report)
         }
         Action::Completions(shell) => {
             clap_complete::generate(

@@ -134,6 +134,7 @@ fn validate(command: Command) -> Result<Action> {
             }
         }
         Command::Joints => Action::Joints,
+        Command::Plant { action } => Action::Plant(action),
         Command::Completions { shell } => Action::Completions(shell),
         Command::Demo(args) => Action::Demo(demo::plan(&args)?),
         Command::Bench(args) => Action::Bench(bench::plan(&args)?),
@@ -164,6 +165,8 @@ fn report(outcome: Outcome, json: bool) -> Result<u8> {
         Outcome::Params(p) => print(output::params_table(&p))?,
         Outcome::Joints(j) if json => print_json(&j)?,
         Outcome::Joints(j) => print(j.text())?,
+        Outcome::Plant(p) if json => print_json(&p)?,
+        Outcome::Plant(p) => print(p.text())?,
         Outcome::Demo(d) => {
             if json {
                 print_json(&d)?;

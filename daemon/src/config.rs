@@ -295,11 +295,22 @@ impl DaemonConfig {
             let t = self.camera.e_t_c_m.unwrap_or([0.0; 3]);
             task.e_m_c = twist::pose(t, e_tu);
         }
+        if self.target.cd_thetau_o_rad.is_some() && self.target.cd_t_o_m.is_none() {
+            bad(
+                "target.cd_thetau_o_rad",
+                "is set without target.cd_t_o_m: a desired rotation needs its desired \
+                 translation (give both)"
+                    .into(),
+            );
+        }
         let cd_t = self.target.cd_t_o_m.unwrap_or([0.0, 0.0, 0.5]);
-        if !(cd_t.iter().all(|v| v.is_finite()) && cd_t[2] > 0.0) {
+        let min_z = crate::plausible::MIN_TARGET_DEPTH_M;
+        if !(cd_t.iter().all(|v| v.is_finite()) && cd_t[2] >= min_z) {
             bad(
                 "target.cd_t_o_m",
-                "must be finite with z > 0 (target in front of the camera)".into(),
+                format!(
+                    "{cd_t:?} must be finite with z ≥ {min_z} m (target in front of the camera)"
+                ),
             );
         } else {
             check_translation("target.cd_t_o_m", &cd_t, MAX_SCENE_M, &mut bad);
@@ -472,12 +483,15 @@ impl DaemonConfig {
             }
         }
         let slack_us = self.lock_slack_us.unwrap_or(period_us / 2);
-        if slack_us == 0 || slack_us > period_us.saturating_mul(10) {
+        // The tick's window is one period of servod's own grid: the
+        // deadline falls at most a period after the sample's instant.
+        if slack_us == 0 || slack_us >= period_us {
             bad(
                 "lock_slack_us",
                 format!(
-                    "{slack_us} is outside [1, 10 periods = {}] µs",
-                    period_us * 10
+                    "{slack_us} is outside [1, {}] µs (below one period: servod's \
+                     deadline is at most a period after the sample is due)",
+                    period_us.saturating_sub(1)
                 ),
             );
         }
@@ -564,6 +578,13 @@ fn check_schemes(
                 }
             }
         }
+        if let Err(v) = crate::relations::check(scheme, registry.get(i).params()) {
+            let prefix = format!("schemes.{scheme}.");
+            let mut message = String::new();
+            let _ = v.describe(&prefix, &mut message);
+            let key = format!("{prefix}{}", v.relation.lesser);
+            problems.push(ConfigProblem { key, message });
+        }
     }
     out
 }
@@ -636,6 +657,51 @@ mod tests {
                 "problem for {k} expected in {problems:?}"
             );
         }
+    }
+
+    #[test]
+    fn cross_parameter_mistakes_are_refused_naming_both_keys() {
+        let cases = [
+            (
+                "[target]\ncd_t_o_m = [0.0, 0.0, 1e-300]\n",
+                "target.cd_t_o_m",
+                &["0.01 m"][..],
+            ),
+            (
+                "[target]\ncd_thetau_o_rad = [0.0, 0.0, 0.3]\n",
+                "target.cd_thetau_o_rad",
+                &["target.cd_t_o_m"][..],
+            ),
+            (
+                "[schemes.fusion]\ne_0 = 0.5\ne_1 = 0.3\n",
+                "schemes.fusion.e_0",
+                &["schemes.fusion.e_1", "0.5", "0.3"][..],
+            ),
+            (
+                "[schemes.weighted]\nrho_joint = 0.1\nrho_a_joint = 0.2\n",
+                "schemes.weighted.rho_a_joint",
+                &["schemes.weighted.rho_joint"][..],
+            ),
+            (
+                "[schemes.weighted]\ngain = \"adaptive\"\nlambda = 0.5\nlambda_inf = 2.0\n",
+                "schemes.weighted.lambda_inf",
+                &["schemes.weighted.lambda", "adaptive"][..],
+            ),
+        ];
+        for (text, key, mentions) in cases {
+            let problems = parse(text).expect("parses").resolve().expect_err("refused");
+            let p = problems
+                .iter()
+                .find(|p| p.key == key)
+                .unwrap_or_else(|| panic!("{key} named for {text:?}: {problems:?}"));
+            for m in mentions {
+                assert!(p.message.contains(m), "{key}: {:?} mentions {m}", p.message);
+            }
+        }
+        let ok = parse("[target]\ncd_t_o_m = [0.0, 0.0, 0.3]\ncd_thetau_o_rad = [0.0, 0.0, 0.3]\n")
+            .expect("parses")
+            .resolve();
+        assert!(ok.is_ok(), "both given, in front: accepted");
     }
 
     #[test]

@@ -15,6 +15,7 @@ pub mod limited;
 pub mod param_value;
 pub mod plausible;
 pub mod record;
+pub mod relations;
 pub mod robot;
 pub mod rt;
 pub mod security;
