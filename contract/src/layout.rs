@@ -242,6 +242,12 @@ fn codes() -> Vec<CodeSet> {
             PlantFault::ALL,
             PlantFault::code,
         ),
+        code_set(
+            "ImageEncoding",
+            "ImageHeader.encoding",
+            ImageEncoding::ALL,
+            ImageEncoding::code,
+        ),
         bit_set(
             "fault",
             "JointVelocityCommand.fault, Telemetry.fault, StatusSnapshot.fault",
@@ -343,6 +349,14 @@ fn services() -> Vec<Service> {
             "plant",
             "on demand",
         ),
+        s(
+            "image",
+            pubsub,
+            &["ImageFrame"],
+            "plant or camera driver",
+            "servod-vision, bridge, recorders",
+            "at the camera rate (30 Hz by default)",
+        ),
     ]
 }
 
@@ -433,6 +447,25 @@ fn payloads() -> Vec<Payload> {
                 markers,
             }
         ),
+        payload!(
+            ImageHeader,
+            "ImageHeader",
+            ImageHeader {
+                format_version,
+                encoding,
+                width_px,
+                height_px,
+                stride_bytes,
+                _pad,
+                data_len,
+                seq,
+                exposure_stamp_ns,
+                stamp_ns,
+                joint_seq,
+                camera,
+            }
+        ),
+        payload!(ImageFrame, "ImageFrame", ImageFrame { header, data }),
         payload!(
             JointVelocityCommand,
             "JointVelocityCommand",
@@ -624,6 +657,9 @@ pub fn layout() -> Layout {
             named("MAX_MARKERS", MAX_MARKERS as u64),
             named("MAX_WEIGHTS", MAX_WEIGHTS as u64),
             named("LIMIT_FLAGS_PAD", LIMIT_FLAGS_PAD as u64),
+            named("MAX_IMAGE_WIDTH", MAX_IMAGE_WIDTH as u64),
+            named("MAX_IMAGE_HEIGHT", MAX_IMAGE_HEIGHT as u64),
+            named("MAX_IMAGE_BYTES", MAX_IMAGE_BYTES as u64),
         ],
         qos: vec![
             named("HISTORY", qos::HISTORY as u64),
@@ -634,6 +670,9 @@ pub fn layout() -> Layout {
             named("MAX_NODES", qos::MAX_NODES as u64),
             named("MAX_CLIENTS", qos::MAX_CLIENTS as u64),
             named("MAX_SERVERS", qos::MAX_SERVERS as u64),
+            named("IMAGE_HISTORY", qos::IMAGE_HISTORY as u64),
+            named("IMAGE_BUFFER", qos::IMAGE_BUFFER as u64),
+            named("IMAGE_MAX_SUBSCRIBERS", qos::IMAGE_MAX_SUBSCRIBERS as u64),
         ],
         codes: codes(),
         services: services(),

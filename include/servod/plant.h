@@ -21,6 +21,9 @@
 #define SERVOD_MAX_MARKERS 32u
 #define SERVOD_MAX_WEIGHTS 103u
 #define SERVOD_LIMIT_FLAGS_PAD 1u
+#define SERVOD_MAX_IMAGE_WIDTH 1280u
+#define SERVOD_MAX_IMAGE_HEIGHT 720u
+#define SERVOD_MAX_IMAGE_BYTES 2764800u
 
 
 /*
@@ -201,6 +204,61 @@ typedef struct servod_SensorSample {
    */
   struct servod_ImagePoint markers[SERVOD_MAX_MARKERS];
 } servod_SensorSample;
+
+/*
+ What describes the pixels of a frame.
+ */
+typedef struct servod_ImageHeader {
+  uint32_t format_version;
+  /*
+   `ImageEncoding` code.
+   */
+  uint32_t encoding;
+  uint32_t width_px;
+  uint32_t height_px;
+  /*
+   Bytes from the start of one row to the start of the next (≥ width × bytes per pixel).
+   */
+  uint32_t stride_bytes;
+  uint32_t _pad;
+  /*
+   Bytes of `ImageFrame::data` in use: stride × height.
+   */
+  uint64_t data_len;
+  /*
+   Frame counter of the camera, increasing by one per frame taken.
+   */
+  uint64_t seq;
+  /*
+   CLOCK_MONOTONIC at mid-exposure, ns: the instant the pixels show.
+   */
+  uint64_t exposure_stamp_ns;
+  /*
+   CLOCK_MONOTONIC when the frame was published, ns (≥ exposure).
+   */
+  uint64_t stamp_ns;
+  /*
+   Seq of the `JointState` taken at the exposure instant; 0 = unknown
+   (a camera that does not know the robot's state).
+   */
+  uint64_t joint_seq;
+  /*
+   Pinhole intrinsics of the frame (pixel centres at integer coordinates);
+   `width_px`, `height_px` equal the header's.
+   */
+  struct servod_CameraIntrinsics camera;
+} servod_ImageHeader;
+
+/*
+ One camera frame published on `<ns>/image`.
+ */
+typedef struct servod_ImageFrame {
+  struct servod_ImageHeader header;
+  /*
+   Pixels, row-major from the top-left; only `header.data_len` bytes are meaningful.
+   */
+  uint8_t data[SERVOD_MAX_IMAGE_BYTES];
+} servod_ImageFrame;
 
 /*
  Joint velocity command published by the daemon on `<ns>/joint_velocity`.
@@ -664,6 +722,10 @@ typedef struct servod_PlantResponse {
 #define SERVOD_PLANT_FAULT_SENSOR_FROZEN 4u
 #define SERVOD_PLANT_FAULT_POINTS_HIDDEN 5u
 
+/* ImageEncoding (code), in ImageHeader.encoding */
+#define SERVOD_IMAGE_ENCODING_MONO8 0u
+#define SERVOD_IMAGE_ENCODING_RGB8 1u
+
 /* fault (bits), in JointVelocityCommand.fault, Telemetry.fault, StatusSnapshot.fault */
 #define SERVOD_FAULT_SENSOR_STALE 1u
 #define SERVOD_FAULT_JOINT_STALE 2u
@@ -702,10 +764,14 @@ typedef struct servod_PlantResponse {
 #define SERVOD_QOS_MAX_NODES 32u
 #define SERVOD_QOS_MAX_CLIENTS 16u
 #define SERVOD_QOS_MAX_SERVERS 2u
+#define SERVOD_QOS_IMAGE_HISTORY 1u
+#define SERVOD_QOS_IMAGE_BUFFER 2u
+#define SERVOD_QOS_IMAGE_MAX_SUBSCRIBERS 8u
 
 /* iceoryx2 type names: pass them as the payload type name of a service. */
 #define SERVOD_TYPE_NAME_JointState "servod::JointState"
 #define SERVOD_TYPE_NAME_SensorSample "servod::SensorSample"
+#define SERVOD_TYPE_NAME_ImageFrame "servod::ImageFrame"
 #define SERVOD_TYPE_NAME_JointVelocityCommand "servod::JointVelocityCommand"
 #define SERVOD_TYPE_NAME_Telemetry "servod::Telemetry"
 #define SERVOD_TYPE_NAME_ControlRequest "servod::ControlRequest"

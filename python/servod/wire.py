@@ -16,6 +16,9 @@ MAX_POINTS = 16
 MAX_MARKERS = 32
 MAX_WEIGHTS = 103
 LIMIT_FLAGS_PAD = 1
+MAX_IMAGE_WIDTH = 1280
+MAX_IMAGE_HEIGHT = 720
+MAX_IMAGE_BYTES = 2764800
 
 # Service settings every process requests (shm_types::services::qos).
 QOS = {
@@ -27,6 +30,9 @@ QOS = {
     "max_nodes": 32,
     "max_clients": 16,
     "max_servers": 2,
+    "image_history": 1,
+    "image_buffer": 2,
+    "image_max_subscribers": 8,
 }
 
 # The services of a namespace: topic -> (pattern, payload class names).
@@ -39,6 +45,7 @@ SERVICES = {
     "telemetry": ("publish-subscribe", ["Telemetry"]),
     "control": ("request-response", ["ControlRequest", "ControlResponse"]),
     "plant_control": ("request-response", ["PlantRequest", "PlantResponse"]),
+    "image": ("publish-subscribe", ["ImageFrame"]),
 }
 
 
@@ -103,6 +110,13 @@ class PlantFault(enum.IntEnum):
     JOINT_INF = 3
     SENSOR_FROZEN = 4
     POINTS_HIDDEN = 5
+
+
+class ImageEncoding(enum.IntEnum):
+    """ImageEncoding code, carried in ImageHeader.encoding."""
+
+    MONO8 = 0
+    RGB8 = 1
 
 
 class Fault(enum.IntFlag):
@@ -336,6 +350,44 @@ class SensorSample(ctypes.Structure):
         return "servod::SensorSample"
 
 
+class ImageHeader(ctypes.Structure):
+    """`ImageHeader`: 112 bytes, aligned to 8."""
+
+    _fields_ = [
+        ("format_version", ctypes.c_uint32),
+        ("encoding", ctypes.c_uint32),
+        ("width_px", ctypes.c_uint32),
+        ("height_px", ctypes.c_uint32),
+        ("stride_bytes", ctypes.c_uint32),
+        ("_pad", ctypes.c_uint32),
+        ("data_len", ctypes.c_uint64),
+        ("seq", ctypes.c_uint64),
+        ("exposure_stamp_ns", ctypes.c_uint64),
+        ("stamp_ns", ctypes.c_uint64),
+        ("joint_seq", ctypes.c_uint64),
+        ("camera", CameraIntrinsics),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name, as Rust's `#[type_name]`."""
+        return "servod::ImageHeader"
+
+
+class ImageFrame(ctypes.Structure):
+    """`ImageFrame`: 2764912 bytes, aligned to 8."""
+
+    _fields_ = [
+        ("header", ImageHeader),
+        ("data", (ctypes.c_uint8) * 2764800),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name, as Rust's `#[type_name]`."""
+        return "servod::ImageFrame"
+
+
 class JointVelocityCommand(ctypes.Structure):
     """`JointVelocityCommand`: 120 bytes, aligned to 8."""
 
@@ -553,6 +605,8 @@ STRUCTS = {
     "Occluder": Occluder,
     "JointState": JointState,
     "SensorSample": SensorSample,
+    "ImageHeader": ImageHeader,
+    "ImageFrame": ImageFrame,
     "JointVelocityCommand": JointVelocityCommand,
     "Telemetry": Telemetry,
     "ControlRequest": ControlRequest,

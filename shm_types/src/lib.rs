@@ -9,6 +9,7 @@
 pub mod codes;
 pub mod command;
 pub mod control;
+pub mod image;
 pub mod iox2_root;
 pub mod joint_state;
 pub mod plant_control;
@@ -20,6 +21,10 @@ pub mod text;
 pub use codes::*;
 pub use command::JointVelocityCommand;
 pub use control::{ControlRequest, ControlResponse, ParamInfo, StatusSnapshot};
+pub use image::{
+    FrameGate, ImageEncoding, ImageFrame, ImageHeader, MalformedImage, MAX_IMAGE_BYTES,
+    MAX_IMAGE_HEIGHT, MAX_IMAGE_WIDTH,
+};
 pub use joint_state::JointState;
 pub use plant_control::{PlantFault, PlantRequest, PlantRequestCode, PlantResponse};
 pub use sensor::{CameraIntrinsics, ImagePoint, Occluder, SensorSample};

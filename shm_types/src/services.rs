@@ -17,6 +17,8 @@ pub struct ServiceNames {
     pub sample_event: String,
     /// Event service the daemon notifies after publishing a command.
     pub command_event: String,
+    /// Camera frames (`ImageFrame`), from a plant or a camera driver to `servod-vision`.
+    pub image: String,
 }
 
 /// Why a namespace cannot name services.
@@ -55,6 +57,7 @@ impl ServiceNames {
             plant_control: n("plant_control"),
             sample_event: n("sample_event"),
             command_event: n("command_event"),
+            image: n("image"),
         })
     }
 }
@@ -91,4 +94,11 @@ pub mod qos {
     /// Event services (`sample_event`, `command_event`): notifiers, listeners.
     pub const EVENT_MAX_NOTIFIERS: usize = 16;
     pub const EVENT_MAX_LISTENERS: usize = 16;
+    /// `image`: every sample has the payload's maximum size (2.76 MB), so
+    /// the pool is kept small: the newest frame for a late subscriber, two
+    /// queued per subscriber, up to eight subscribers (vision, bridge,
+    /// recorder, tests).
+    pub const IMAGE_HISTORY: usize = 1;
+    pub const IMAGE_BUFFER: usize = 2;
+    pub const IMAGE_MAX_SUBSCRIBERS: usize = 8;
 }
