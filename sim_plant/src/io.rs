@@ -154,6 +154,9 @@ pub struct PlantIo {
     command_listener: Listener<ipc::Service>,
     server: Server<ipc::Service, PlantRequest, (), PlantResponse, ()>,
     pub counters: IoCounters,
+    /// The rendered camera (`--camera-render`); while set, the plant
+    /// publishes no `SensorSample` (servod-vision does, from the frames).
+    pub camera: Option<crate::camera::RenderedCamera>,
 }
 
 impl PlantIo {
@@ -203,6 +206,7 @@ impl PlantIo {
             command_listener,
             server,
             counters: IoCounters::default(),
+            camera: None,
         })
     }
 
@@ -221,13 +225,20 @@ impl PlantIo {
                 self.counters.publish_errors += 1;
             }
         }
-        if let Some(s) = out.sensor {
+        if let Some(s) = out.sensor.filter(|_| self.camera.is_none()) {
             if self.sensor_pub.send_copy(s).is_err() {
                 self.counters.publish_errors += 1;
             }
         }
         if self.sample_notifier.notify().is_err() {
             self.counters.notify_errors += 1;
+        }
+    }
+
+    /// Exposes a frame of the rendered camera at this instant, when one is due.
+    pub fn capture(&mut self, plant: &Plant, seq: u64, stamp_ns: u64) {
+        if let Some(c) = &mut self.camera {
+            c.on_sample(plant, seq, stamp_ns);
         }
     }
 

@@ -17,11 +17,13 @@
 //! - `apply`: when the real-time plant applies a command (on arrival, at a
 //!   latch offset, or at its tick).
 //! - `latency`: HDR latency histograms.
+//! - `camera`: the rendered eye-in-hand camera (`--camera-render`, `<ns>/image`).
 //!
 //! The clock, absolute sleeps and real-time options come from the `realtime`
 //! crate, shared with `servod`.
 
 pub mod apply;
+pub mod camera;
 pub mod config;
 pub mod faults;
 pub mod io;

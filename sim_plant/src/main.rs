@@ -97,6 +97,8 @@ struct Args {
     /// restarts the measurement.
     #[arg(long, value_name = "FILE")]
     latency_out: Option<PathBuf>,
+    #[command(flatten)]
+    camera: sim_plant::camera::CameraArgs,
 }
 
 /// Set by SIGUSR1: the loop restarts its statistics at the next tick.
@@ -200,6 +202,12 @@ fn config(args: &Args) -> anyhow::Result<PlantConfig> {
     cfg.validate()
         .context("invalid configuration (check --robot / --base / --tip / --q0 / --watchdog-ms)")?;
     check_flags(args, cfg.period_s)?;
+    if args.camera.camera_render != sim_plant::camera::RenderKind::Off {
+        args.camera
+            .options()
+            .validate(&cfg)
+            .map_err(anyhow::Error::msg)?;
+    }
     Ok(cfg)
 }
 
@@ -255,6 +263,17 @@ fn run(args: &Args, mut plant: Plant) -> anyhow::Result<()> {
     install_restart_handler()?;
     quiet_iceoryx2_logs();
     let mut io = PlantIo::open(&args.namespace)?;
+    if args.camera.camera_render != sim_plant::camera::RenderKind::Off {
+        let cam = sim_plant::camera::RenderedCamera::open(
+            args.camera.options(),
+            &plant,
+            io.names(),
+            args.lockstep,
+        )
+        .map_err(anyhow::Error::msg)?;
+        tracing::info!(camera = ?cam.options(), "rendering the camera on {}", io.names().image);
+        io.camera = Some(cam);
+    }
     let limits = RunLimits {
         duration_s: args.duration_s,
         sim_duration_s: args.sim_duration_s,

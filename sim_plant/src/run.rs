@@ -268,6 +268,7 @@ pub fn run_realtime(
         seq += 1;
         let out = plant.sample(Stamp { seq, stamp_ns: now });
         io.publish(&out);
+        io.capture(plant, seq, now);
         if limits.command_spin_ns > 0 {
             poll_command_until_ns = now_ns() + limits.command_spin_ns;
         }
@@ -297,6 +298,7 @@ impl Pending {
         let now = now_ns();
         let out = plant.sample(Stamp { seq, stamp_ns: now });
         io.publish(&out);
+        io.capture(plant, seq, now);
         Self {
             seq,
             out,
