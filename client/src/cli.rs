@@ -195,6 +195,11 @@ pub struct DemoArgs {
     /// Directory for the children's logs (default: a temporary directory).
     #[arg(long, value_name = "DIR")]
     pub log_dir: Option<PathBuf>,
+    /// Camera in the loop: none (the plant's exact projections) or rendered
+    /// (viper-sim renders an AprilTag board at 30 Hz, servod-vision detects
+    /// it; servod accepts samples up to 100 ms old).
+    #[arg(long, default_value = "none", value_parser = crate::demo_camera::CHOICES)]
+    pub camera: String,
 }
 
 /// The binaries of the pair `demo` and `bench` start, one spelling for

@@ -53,6 +53,8 @@ pub struct DemoPlan {
     /// Where the children's logs go, and whether we made (and may remove) it.
     pub log_dir: PathBuf,
     pub log_dir_is_temporary: bool,
+    /// `--camera rendered`: servod-vision, started between servod and the plant.
+    pub vision: Option<PathBuf>,
 }
 
 /// `name` in the directory of the running executable.
@@ -388,11 +390,17 @@ fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSu
     }
     plant_args.extend(plan.robot_args.iter().cloned());
     plant_args.extend(plan.plant_extra.iter().cloned());
+    if plan.vision.is_some() {
+        plant_args.extend(crate::demo_camera::plant_args());
+    }
     let mut daemon_args = vec!["--namespace".to_string(), ns.to_string()];
     if let Some(c) = &plan.config {
         daemon_args.extend(["--config".to_string(), c.display().to_string()]);
     }
     daemon_args.extend(plan.robot_args.iter().cloned());
+    if plan.vision.is_some() {
+        daemon_args.extend(crate::demo_camera::daemon_args());
+    }
     // The daemon first, and the plant only once it answers: servod then owns
     // the settings of every shared service, whatever the plant would pick.
     let session = Session::open(ns)?;
@@ -400,6 +408,15 @@ fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSu
     let daemon_log = plan.log_dir.join("servod.log");
     children.spawn("servod", &plan.servod, &daemon_args, daemon_log)?;
     wait_for_daemon(&control, children, ns)?;
+    if let Some(vision) = &plan.vision {
+        let log = plan.log_dir.join("servod-vision.log");
+        children.spawn(
+            "servod-vision",
+            vision,
+            &crate::demo_camera::vision_args(ns),
+            log,
+        )?;
+    }
     let plant_log = plan.log_dir.join("viper-sim.log");
     children.spawn("viper-sim", &plan.viper_sim, &plant_args, plant_log)?;
     ensure_plant_enabled(&session, children)?;
@@ -602,6 +619,10 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
     }
     let (servod, viper_sim) = resolve_binaries(&args.binaries)?;
     let (log_dir, log_dir_is_temporary) = children::log_dir(args.log_dir.as_deref(), "demo")?;
+    let vision = match args.camera.as_str() {
+        "rendered" => Some(crate::demo_camera::vision_binary()?),
+        _ => None,
+    };
     Ok(DemoPlan {
         scheme: args.scheme.clone(),
         servod,
@@ -617,6 +638,7 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
         plant_extra: robot.plant,
         log_dir,
         log_dir_is_temporary,
+        vision,
     })
 }
 
