@@ -100,6 +100,10 @@ pub struct BridgeArgs {
     #[arg(long, value_name = "HOST:PORT")]
     pub foxglove: Option<String>,
 
+    /// Camera frames per second of `<ns>/image` on `/servod/camera/image` (0 = none).
+    #[arg(long, value_name = "HZ", default_value_t = 10.0)]
+    pub image_rate: f64,
+
     #[command(flatten)]
     pub zenoh: ZenohArgs,
 }

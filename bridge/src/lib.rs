@@ -10,7 +10,8 @@
 //!   control queryable `servod/<ns>/control` (read-only unless
 //!   `--allow-control`, token-checked with `--token-file`);
 //! - the Foxglove WebSocket protocol (`foxglove` crate) with one JSON channel
-//!   per quantity worth plotting (`live`).
+//!   per quantity worth plotting (`live`), and the camera frames of
+//!   `<ns>/image` as `foxglove.RawImage` on `/servod/camera/image` (`camera`).
 //!
 //! `servod-bridge remote` is the other end: the transport helper that
 //! `servoctl --remote ENDPOINT` runs, so servoctl itself never links Zenoh.
@@ -23,6 +24,7 @@
 
 pub mod access;
 pub mod arm;
+pub mod camera;
 pub mod cli;
 pub mod feed;
 pub mod keys;

@@ -7,7 +7,8 @@
 //! `/servod/joints`, `/servod/weights`, `/servod/lambda`, `/servod/latency`;
 //! decoded inputs: `/servod/joint_state`, `/servod/sensor`; 3D and Image
 //! panels: `/servod/tf`, `/servod/scene`, `/servod/camera/calibration`,
-//! `/servod/camera/annotations` (`foxglove.*` schemas). Messages are only
+//! `/servod/camera/annotations` (`foxglove.*` schemas), and the frames on
+//! `/servod/camera/image` (`foxglove.RawImage`, protobuf: `camera`). Messages are only
 //! serialized for channels that have a subscriber; the log time is wall
 //! clock, the payload keeps the loop's monotonic `stamp_ns`.
 //!
@@ -150,6 +151,8 @@ pub fn messages(
 /// The running server and its channels (same order as `channel_specs`).
 pub struct Live {
     _server: WebSocketServerHandle,
+    /// `/servod/camera/image` (fed by `camera::spawn_image_feed`).
+    pub image: Arc<foxglove::Channel<foxglove::messages::RawImage>>,
     /// The server and the channels only hold weak references to it.
     _context: Arc<foxglove::Context>,
     channels: Vec<Arc<RawChannel>>,
@@ -198,6 +201,12 @@ impl Live {
                 .with_context(|| format!("cannot create the Foxglove channel {}", spec.topic))?;
             channels.push(channel);
         }
+        let image = Arc::new(
+            ChannelBuilder::new(crate::camera::IMAGE_TOPIC)
+                .context(&context)
+                .add_metadata("namespace", namespace)
+                .build::<foxglove::messages::RawImage>(),
+        );
         let server = WebSocketServer::new()
             .name(format!("servod-bridge ({namespace})"))
             .bind(host, port)
@@ -208,6 +217,7 @@ impl Live {
         let port = server.port();
         Ok(Self {
             _server: server,
+            image,
             _context: context,
             channels,
             view,
@@ -328,6 +338,9 @@ mod tests {
                 Some(i) => (&p[..i], &p[i..]),
                 None => (p.as_str(), ""),
             };
+            if topic == crate::camera::IMAGE_TOPIC {
+                continue; // foxglove.RawImage (protobuf), not a JSON spec
+            }
             let spec = specs
                 .iter()
                 .find(|s| s.topic == topic)

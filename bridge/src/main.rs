@@ -43,6 +43,12 @@ fn validate(args: &BridgeArgs) -> Result<BridgeConfig> {
             args.rate
         ));
     }
+    if !(args.image_rate.is_finite() && (0.0..=1000.0).contains(&args.image_rate)) {
+        return Err(anyhow!(
+            "--image-rate must be in [0, 1000] frames per second, got {}",
+            args.image_rate
+        ));
+    }
     if let Some(addr) = &args.foxglove {
         bridge::live::parse_addr(addr)?;
     }
@@ -59,6 +65,7 @@ fn validate(args: &BridgeArgs) -> Result<BridgeConfig> {
         },
         foxglove: args.foxglove.clone(),
         view: Arc::new(servod.view),
+        image_rate_hz: args.image_rate,
     })
 }
 

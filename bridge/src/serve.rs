@@ -48,6 +48,8 @@ pub struct BridgeConfig {
     pub foxglove: Option<String>,
     /// The arm and camera mount its 3D view draws.
     pub view: Arc<ViewModel>,
+    /// Camera frames per second on `/servod/camera/image` (0 = none).
+    pub image_rate_hz: f64,
 }
 
 /// The bridge's part of a status reply.
@@ -112,6 +114,14 @@ pub fn run(
         Some(addr) => {
             let live = Live::start(addr, &config.namespace, config.view.clone())?;
             tracing::info!("Foxglove WebSocket server on port {}", live.port);
+            if config.image_rate_hz > 0.0 {
+                crate::camera::spawn_image_feed(
+                    config.namespace.clone(),
+                    live.image.clone(),
+                    config.image_rate_hz,
+                    stop.clone(),
+                )?;
+            }
             Some(live)
         }
         None => None,
@@ -377,6 +387,7 @@ mod tests {
             access,
             foxglove: None,
             view: Arc::default(),
+            image_rate_hz: 0.0,
         }
     }
 
