@@ -6,7 +6,7 @@
 // REPS calls of every frame, frames detected, corner RMS against the
 // renderer's truth (truth.csv, pixel centres at integers: ViSP's polygon is
 // AprilTag's, centres at +0.5, so 0.5 is subtracted; the corner order is
-// matched over the four rotations, so only the positions count).
+// matched over the rotations in both directions, so only the positions count).
 //
 // Build and run: vision/benches/visp/run.sh DIR [REPS] [DECIMATE]
 
@@ -72,10 +72,12 @@ int main(int argc, char **argv) {
       ++found;
       std::vector<vpImagePoint> p = det.getPolygon(0);
       double best = 1e300;
-      for (int rot = 0; rot < 4; ++rot) {
+      for (int rot = 0; rot < 8; ++rot) {
         double s = 0;
         for (int k = 0; k < 4; ++k) {
-          const vpImagePoint &q = p[(k + rot) % 4];
+          // The four rotations of the corner list, in both directions.
+          int idx = rot < 4 ? (k + rot) % 4 : (rot - k + 4) % 4;
+          const vpImagePoint &q = p[idx];
           double du = q.get_u() - 0.5 - f.second[2 * k], dv = q.get_v() - 0.5 - f.second[2 * k + 1];
           s += du * du + dv * dv;
         }
