@@ -7,8 +7,8 @@
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 out=${TMPDIR:-/tmp}/servod-visp-detect
-if ! echo '#include <visp3/detection/vpDetectorAprilTag.h>' | g++ -x c++ -fsyntax-only - 2>/dev/null; then
-    echo "ViSP headers not found: apt-get install libvisp-detection-dev libopencv-dev" >&2
+if ! printf '#include <visp3/detection/vpDetectorAprilTag.h>\n#include <visp3/io/vpImageIo.h>\n' | g++ -x c++ -fsyntax-only - 2>/dev/null; then
+    echo "ViSP headers not found: apt-get install libvisp-detection-dev libvisp-io-dev libopencv-dev" >&2
     exit 2
 fi
 g++ -O2 -std=c++17 -o "$out" "$here/detect.cpp" \
