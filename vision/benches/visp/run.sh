@@ -7,7 +7,7 @@
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 out=${TMPDIR:-/tmp}/servod-visp-detect
-if ! printf '#include <visp3/detection/vpDetectorAprilTag.h>\n#include <visp3/io/vpImageIo.h>\n' | g++ -x c++ -fsyntax-only - 2>/dev/null; then
+if ! printf '#include <visp3/detection/vpDetectorAprilTag.h>\n#include <visp3/io/vpImageIo.h>\n' | g++ -x c++ $(pkg-config --cflags opencv4 2>/dev/null || true) -fsyntax-only - 2>/dev/null; then
     echo "ViSP headers not found: apt-get install libvisp-detection-dev libvisp-io-dev libopencv-dev" >&2
     exit 2
 fi
