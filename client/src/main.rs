@@ -15,6 +15,7 @@ mod binaries;
 mod children;
 mod cli;
 mod demo;
+mod demo_camera;
 mod experiment;
 mod interrupt;
 mod local;

@@ -21,7 +21,9 @@
 #define SERVOD_MAX_MARKERS 32u
 #define SERVOD_MAX_WEIGHTS 103u
 #define SERVOD_LIMIT_FLAGS_PAD 1u
-#define SERVOD_MAX_STAMP_AHEAD_NS 1000000u
+#define SERVOD_MAX_IMAGE_WIDTH 1280u
+#define SERVOD_MAX_IMAGE_HEIGHT 720u
+#define SERVOD_MAX_IMAGE_BYTES 2764800u
 
 
 /*
@@ -119,10 +121,6 @@ typedef struct servod_JointState {
   uint8_t limit_flags[SERVOD_MAX_JOINTS];
   uint8_t _pad[SERVOD_LIMIT_FLAGS_PAD];
   /*
-   Padding to `q`, the next 8-byte field (write zero).
-   */
-  uint32_t _pad2;
-  /*
    Joint positions (rad for revolute joints, m for prismatic ones).
    */
   double q[SERVOD_MAX_JOINTS];
@@ -206,6 +204,61 @@ typedef struct servod_SensorSample {
    */
   struct servod_ImagePoint markers[SERVOD_MAX_MARKERS];
 } servod_SensorSample;
+
+/*
+ What describes the pixels of a frame.
+ */
+typedef struct servod_ImageHeader {
+  uint32_t format_version;
+  /*
+   `ImageEncoding` code.
+   */
+  uint32_t encoding;
+  uint32_t width_px;
+  uint32_t height_px;
+  /*
+   Bytes from the start of one row to the start of the next (≥ width × bytes per pixel).
+   */
+  uint32_t stride_bytes;
+  uint32_t _pad;
+  /*
+   Bytes of `ImageFrame::data` in use: stride × height.
+   */
+  uint64_t data_len;
+  /*
+   Frame counter of the camera, increasing by one per frame taken.
+   */
+  uint64_t seq;
+  /*
+   CLOCK_MONOTONIC at mid-exposure, ns: the instant the pixels show.
+   */
+  uint64_t exposure_stamp_ns;
+  /*
+   CLOCK_MONOTONIC when the frame was published, ns (≥ exposure).
+   */
+  uint64_t stamp_ns;
+  /*
+   Seq of the `JointState` taken at the exposure instant; 0 = unknown
+   (a camera that does not know the robot's state).
+   */
+  uint64_t joint_seq;
+  /*
+   Pinhole intrinsics of the frame (pixel centres at integer coordinates);
+   `width_px`, `height_px` equal the header's.
+   */
+  struct servod_CameraIntrinsics camera;
+} servod_ImageHeader;
+
+/*
+ One camera frame published on `<ns>/image`.
+ */
+typedef struct servod_ImageFrame {
+  struct servod_ImageHeader header;
+  /*
+   Pixels, row-major from the top-left; only `header.data_len` bytes are meaningful.
+   */
+  uint8_t data[SERVOD_MAX_IMAGE_BYTES];
+} servod_ImageFrame;
 
 /*
  Joint velocity command published by the daemon on `<ns>/joint_velocity`.
@@ -429,10 +482,6 @@ typedef struct servod_ControlRequest {
    */
   struct servod_FixedText_48 name;
   /*
-   Padding to the next 8-byte field (write zero).
-   */
-  uint32_t _pad0;
-  /*
    Scalar argument (`SetGain`, `SetParam`).
    */
   double value;
@@ -469,16 +518,11 @@ typedef struct servod_StatusSnapshot {
    1 in lockstep mode.
    */
   uint32_t lockstep;
-  /*
-   Padding to the next 8-byte field (write zero).
-   */
-  uint32_t _pad0;
   uint64_t ticks;
   uint64_t missed_deadlines;
   uint64_t worst_compute_ns;
   /*
-   Samples refused since start (malformed, non-finite, stamped in the
-   future), each counted once however many ticks held it.
+   Samples rejected as malformed or non-finite since start.
    */
   uint64_t rejected_samples;
   /*
@@ -548,10 +592,6 @@ typedef struct servod_ParamInfo {
    Help text; for a choice parameter it ends with the choice names.
    */
   struct servod_FixedText_160 help;
-  /*
-   Padding to the next 8-byte field (write zero).
-   */
-  uint32_t _pad;
   double value;
   /*
    Default value (`default` is a C and C++ keyword).
@@ -593,10 +633,6 @@ typedef struct servod_ControlResponse {
    Human-readable outcome; on error, what was wrong and how to fix it.
    */
   struct servod_FixedText_240 message;
-  /*
-   Padding to the next 8-byte field (write zero).
-   */
-  uint32_t _pad;
   struct servod_StatusSnapshot status;
   struct servod_ParamInfo param;
 } servod_ControlResponse;
@@ -634,10 +670,6 @@ typedef struct servod_PlantResponse {
   uint32_t code;
   uint64_t id;
   struct servod_FixedText_160 message;
-  /*
-   Padding to the next 8-byte field (write zero).
-   */
-  uint32_t _pad;
   struct servod_JointState joint_state;
 } servod_PlantResponse;
 
@@ -690,6 +722,10 @@ typedef struct servod_PlantResponse {
 #define SERVOD_PLANT_FAULT_SENSOR_FROZEN 4u
 #define SERVOD_PLANT_FAULT_POINTS_HIDDEN 5u
 
+/* ImageEncoding (code), in ImageHeader.encoding */
+#define SERVOD_IMAGE_ENCODING_MONO8 0u
+#define SERVOD_IMAGE_ENCODING_RGB8 1u
+
 /* fault (bits), in JointVelocityCommand.fault, Telemetry.fault, StatusSnapshot.fault */
 #define SERVOD_FAULT_SENSOR_STALE 1u
 #define SERVOD_FAULT_JOINT_STALE 2u
@@ -708,8 +744,6 @@ typedef struct servod_PlantResponse {
 #define SERVOD_FAULT_LAW_NON_FINITE 16384u
 #define SERVOD_FAULT_DESIRED_POSE_INVALID 32768u
 #define SERVOD_FAULT_RECORDING_FAILED 65536u
-#define SERVOD_FAULT_STAMP_FUTURE 131072u
-#define SERVOD_FAULT_SECOND_PLANT 262144u
 
 /* plant_flag (bits), in JointState.plant_flags */
 #define SERVOD_PLANT_FLAG_WATCHDOG 1u
@@ -730,10 +764,14 @@ typedef struct servod_PlantResponse {
 #define SERVOD_QOS_MAX_NODES 32u
 #define SERVOD_QOS_MAX_CLIENTS 16u
 #define SERVOD_QOS_MAX_SERVERS 2u
+#define SERVOD_QOS_IMAGE_HISTORY 1u
+#define SERVOD_QOS_IMAGE_BUFFER 2u
+#define SERVOD_QOS_IMAGE_MAX_SUBSCRIBERS 8u
 
 /* iceoryx2 type names: pass them as the payload type name of a service. */
 #define SERVOD_TYPE_NAME_JointState "servod::JointState"
 #define SERVOD_TYPE_NAME_SensorSample "servod::SensorSample"
+#define SERVOD_TYPE_NAME_ImageFrame "servod::ImageFrame"
 #define SERVOD_TYPE_NAME_JointVelocityCommand "servod::JointVelocityCommand"
 #define SERVOD_TYPE_NAME_Telemetry "servod::Telemetry"
 #define SERVOD_TYPE_NAME_ControlRequest "servod::ControlRequest"

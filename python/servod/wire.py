@@ -16,7 +16,9 @@ MAX_POINTS = 16
 MAX_MARKERS = 32
 MAX_WEIGHTS = 103
 LIMIT_FLAGS_PAD = 1
-MAX_STAMP_AHEAD_NS = 1000000
+MAX_IMAGE_WIDTH = 1280
+MAX_IMAGE_HEIGHT = 720
+MAX_IMAGE_BYTES = 2764800
 
 # Service settings every process requests (shm_types::services::qos).
 QOS = {
@@ -28,6 +30,9 @@ QOS = {
     "max_nodes": 32,
     "max_clients": 16,
     "max_servers": 2,
+    "image_history": 1,
+    "image_buffer": 2,
+    "image_max_subscribers": 8,
 }
 
 # The services of a namespace: topic -> (pattern, payload class names).
@@ -40,6 +45,7 @@ SERVICES = {
     "telemetry": ("publish-subscribe", ["Telemetry"]),
     "control": ("request-response", ["ControlRequest", "ControlResponse"]),
     "plant_control": ("request-response", ["PlantRequest", "PlantResponse"]),
+    "image": ("publish-subscribe", ["ImageFrame"]),
 }
 
 
@@ -106,6 +112,13 @@ class PlantFault(enum.IntEnum):
     POINTS_HIDDEN = 5
 
 
+class ImageEncoding(enum.IntEnum):
+    """ImageEncoding code, carried in ImageHeader.encoding."""
+
+    MONO8 = 0
+    RGB8 = 1
+
+
 class Fault(enum.IntFlag):
     """fault bits, carried in JointVelocityCommand.fault, Telemetry.fault, StatusSnapshot.fault."""
 
@@ -126,8 +139,6 @@ class Fault(enum.IntFlag):
     LAW_NON_FINITE = 16384
     DESIRED_POSE_INVALID = 32768
     RECORDING_FAILED = 65536
-    STAMP_FUTURE = 131072
-    SECOND_PLANT = 262144
 
 
 class PlantFlag(enum.IntFlag):
@@ -297,7 +308,6 @@ class JointState(ctypes.Structure):
         ("plant_flags", ctypes.c_uint32),
         ("limit_flags", (ctypes.c_uint8) * 7),
         ("_pad", (ctypes.c_uint8) * 1),
-        ("_pad2", ctypes.c_uint32),
         ("q", (ctypes.c_double) * 7),
         ("dq", (ctypes.c_double) * 7),
         ("q_min", (ctypes.c_double) * 7),
@@ -338,6 +348,44 @@ class SensorSample(ctypes.Structure):
     def type_name() -> str:
         """The iceoryx2 type name, as Rust's `#[type_name]`."""
         return "servod::SensorSample"
+
+
+class ImageHeader(ctypes.Structure):
+    """`ImageHeader`: 112 bytes, aligned to 8."""
+
+    _fields_ = [
+        ("format_version", ctypes.c_uint32),
+        ("encoding", ctypes.c_uint32),
+        ("width_px", ctypes.c_uint32),
+        ("height_px", ctypes.c_uint32),
+        ("stride_bytes", ctypes.c_uint32),
+        ("_pad", ctypes.c_uint32),
+        ("data_len", ctypes.c_uint64),
+        ("seq", ctypes.c_uint64),
+        ("exposure_stamp_ns", ctypes.c_uint64),
+        ("stamp_ns", ctypes.c_uint64),
+        ("joint_seq", ctypes.c_uint64),
+        ("camera", CameraIntrinsics),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name, as Rust's `#[type_name]`."""
+        return "servod::ImageHeader"
+
+
+class ImageFrame(ctypes.Structure):
+    """`ImageFrame`: 2764912 bytes, aligned to 8."""
+
+    _fields_ = [
+        ("header", ImageHeader),
+        ("data", (ctypes.c_uint8) * 2764800),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name, as Rust's `#[type_name]`."""
+        return "servod::ImageFrame"
 
 
 class JointVelocityCommand(ctypes.Structure):
@@ -419,7 +467,6 @@ class ControlRequest(ctypes.Structure):
         ("code", ctypes.c_uint32),
         ("id", ctypes.c_uint64),
         ("name", FixedText_48),
-        ("_pad0", ctypes.c_uint32),
         ("value", ctypes.c_double),
         ("index", ctypes.c_uint32),
         ("_pad", ctypes.c_uint32),
@@ -441,7 +488,6 @@ class StatusSnapshot(ctypes.Structure):
         ("scheme", FixedText_16),
         ("fault", ctypes.c_uint32),
         ("lockstep", ctypes.c_uint32),
-        ("_pad0", ctypes.c_uint32),
         ("ticks", ctypes.c_uint64),
         ("missed_deadlines", ctypes.c_uint64),
         ("worst_compute_ns", ctypes.c_uint64),
@@ -477,7 +523,6 @@ class ParamInfo(ctypes.Structure):
         ("name", FixedText_48),
         ("unit", FixedText_16),
         ("help", FixedText_160),
-        ("_pad", ctypes.c_uint32),
         ("value", ctypes.c_double),
         ("default_value", ctypes.c_double),
         ("min", ctypes.c_double),
@@ -501,7 +546,6 @@ class ControlResponse(ctypes.Structure):
         ("id", ctypes.c_uint64),
         ("applied_tick", ctypes.c_uint64),
         ("message", FixedText_240),
-        ("_pad", ctypes.c_uint32),
         ("status", StatusSnapshot),
         ("param", ParamInfo),
     ]
@@ -539,7 +583,6 @@ class PlantResponse(ctypes.Structure):
         ("code", ctypes.c_uint32),
         ("id", ctypes.c_uint64),
         ("message", FixedText_160),
-        ("_pad", ctypes.c_uint32),
         ("joint_state", JointState),
     ]
 
@@ -562,6 +605,8 @@ STRUCTS = {
     "Occluder": Occluder,
     "JointState": JointState,
     "SensorSample": SensorSample,
+    "ImageHeader": ImageHeader,
+    "ImageFrame": ImageFrame,
     "JointVelocityCommand": JointVelocityCommand,
     "Telemetry": Telemetry,
     "ControlRequest": ControlRequest,
