@@ -30,12 +30,28 @@ import signal
 import sys
 import time
 
-import mujoco
-import numpy as np
-
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import gl_backend  # noqa: E402
+
+
+def _select_gl(argv) -> str | None:
+    """The GL backend, chosen before mujoco is imported (`--render on` only)."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--render", default="off")
+    pre.add_argument("--gl", default="auto")
+    known, _ = pre.parse_known_args(argv)
+    return gl_backend.select(known.gl) if known.render == "on" else None
+
+
+GL = _select_gl(sys.argv[1:]) if __name__ == "__main__" else None
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+import camera  # noqa: E402
+import render  # noqa: E402
 import scene  # noqa: E402
 import servo  # noqa: E402
 from servod import Driver, transport, wire  # noqa: E402
@@ -54,7 +70,7 @@ def robot_code(name: str) -> int:
 class Panda:
     """The MuJoCo model, its servo and camera, and the samples they make."""
 
-    def __init__(self, period_s: float):
+    def __init__(self, period_s: float, resolution=(scene.WIDTH, scene.HEIGHT)):
         self.model = mujoco.MjModel.from_xml_path(str(MODEL))
         self.data = mujoco.MjData(self.model)
         self.n = self.model.njnt
@@ -68,7 +84,9 @@ class Panda:
         self.cam = self.model.camera(scene.CAMERA_NAME).id
         self.flange = self.model.body(scene.FLANGE_BODY).id
         self.teleport(np.array(scene.Q0_RAD))
-        self.scene = scene.Scene(self.f_m_c())
+        # The exact features see through the rendered image's intrinsics.
+        k = scene.Intrinsics(float(self.model.cam_fovy[self.cam]), *resolution)
+        self.scene = scene.Scene(self.f_m_c(), k)
         self.sim_time_ns = 0
         self.last_reference = np.zeros(self.n)
 
@@ -234,7 +252,7 @@ class NanWindow:
             js.q[0] = math.nan
 
 
-def run_realtime(panda: Panda, drv: Driver, period_ns: int, stop, end_ns, stats: Stats, nan: NanWindow):
+def run_realtime(panda: Panda, drv: Driver, period_ns: int, stop, end_ns, stats: Stats, nan: NanWindow, cam=None):
     """Cycles on absolute deadlines (a late cycle never pushes the next one
     back; deadlines already missed are skipped and counted)."""
     clock = transport.now_ns
@@ -253,7 +271,7 @@ def run_realtime(panda: Panda, drv: Driver, period_ns: int, stop, end_ns, stats:
             last_cmd_seq = cmd.seq
             if cmd.joint_stamp_ns:
                 stats.latency.add(start - cmd.joint_stamp_ns)
-        cycle(panda, drv, dq, period_ns, stats, nan)
+        cycle(panda, drv, dq, period_ns, stats, nan, cam)
         drv.serve_requests(panda.teleport, lambda: panda.samples(drv, clock())[0])
         stats.work.add(clock() - start)
         next_ns += period_ns
@@ -266,24 +284,30 @@ def run_realtime(panda: Panda, drv: Driver, period_ns: int, stop, end_ns, stats:
         time.sleep(max(0.0, (next_ns - now) * 1e-9))
 
 
-def cycle(panda: Panda, drv: Driver, dq, period_ns: int, stats: Stats, nan=None):
-    """Steps one period at `dq` and publishes the samples of the new instant;
-    returns (seq, joint state, sensor sample)."""
+def cycle(panda: Panda, drv: Driver, dq, period_ns: int, stats: Stats, nan=None, cam=None):
+    """Steps one period at `dq` and publishes the samples of the new instant
+    (and the camera's frame when one is due); returns (seq, joint state,
+    sensor sample)."""
     panda.step(dq, period_ns * 1e-9)
     stats.track(panda.last_reference, panda.data.qvel[: panda.n])
     stats.cycles += 1
     js, s = panda.samples(drv, transport.now_ns())
     if nan is not None:
         nan.apply(js, js.stamp_ns)
-    return drv.publish(js, s), js, s
+    seq = drv.publish(js, s)
+    if cam is not None:
+        cam.after_publish(panda.data.qpos[: panda.n], js, s, panda.sim_time_ns)
+    return seq, js, s
 
 
-def run_lockstep(panda: Panda, drv: Driver, period_ns: int, stop, end_sim_ns, stats: Stats):
+def run_lockstep(panda: Panda, drv: Driver, period_ns: int, stop, end_sim_ns, stats: Stats, cam=None):
     """Publishes sample k, waits for the command of `joint_seq == k`
     (republishing sample k every 5 ms), then steps exactly one period."""
     drv.flags |= int(wire.PlantFlag.LOCKSTEP)
     js, s = panda.samples(drv, transport.now_ns())
     seq = drv.publish(js, s)
+    if cam is not None:
+        cam.after_publish(panda.data.qpos[: panda.n], js, s, panda.sim_time_ns)
     sent_ns = transport.now_ns()
     while not stop() and (end_sim_ns is None or panda.sim_time_ns < end_sim_ns):
         cmd = drv.poll_commands()
@@ -302,7 +326,7 @@ def run_lockstep(panda: Panda, drv: Driver, period_ns: int, stop, end_sim_ns, st
         stats.latency.add(start - cmd.joint_stamp_ns)
         moving = drv.state == wire.PlantState.VELOCITY_CONTROL
         dq = np.array(cmd.dq[: panda.n]) if moving else np.zeros(panda.n)
-        seq, js, s = cycle(panda, drv, dq, period_ns, stats)
+        seq, js, s = cycle(panda, drv, dq, period_ns, stats, cam=cam)
         sent_ns = transport.now_ns()
         stats.work.add(sent_ns - start)
 
@@ -325,6 +349,50 @@ def realtime_setup(priority, lock_memory: bool) -> None:
             print(f"mujoco-plant: warning: mlockall refused ({err})", file=sys.stderr)
 
 
+def add_camera_args(ap) -> None:
+    g = ap.add_argument_group("camera (render.py, camera.py)")
+    g.add_argument("--render", choices=("off", "on"), default="off", help="render the flange camera's image")
+    g.add_argument("--gl", choices=("auto",) + gl_backend.BACKENDS, default="auto", help="OpenGL: EGL, else OSMesa")
+    g.add_argument("--resolution", type=render.parse_resolution, default=(scene.WIDTH, scene.HEIGHT), metavar="WxH")
+    g.add_argument("--fps", type=float, default=30.0, help="frame rate, Hz")
+    g.add_argument("--latency-ms", type=float, default=20.0, help="exposure → publication, ms")
+    g.add_argument("--noise", type=float, default=0.0, metavar="SIGMA", help="Gaussian image noise, grey levels")
+    g.add_argument("--encoding", choices=render.ENCODINGS, default="mono8")
+    g.add_argument("--seed", type=int, default=1, help="seed of the image noise")
+    g.add_argument("--frames-out", metavar="DIR", help="also write each frame as PNG with frames.jsonl")
+
+
+def camera_options(args) -> "render.Options":
+    try:
+        w, h = args.resolution
+        return render.Options(w, h, args.fps, args.latency_ms * 1e-3, args.noise, args.encoding, args.seed)
+    except ValueError as e:
+        raise SystemExit(f"mujoco-plant: {e}") from None
+
+
+def start_camera(args, options, panda: Panda):
+    """The camera's loop part (`--render on`), or None."""
+    if args.render != "on":
+        if args.frames_out:
+            raise SystemExit("mujoco-plant: --frames-out needs --render on")
+        return None
+    if GL is None:
+        raise SystemExit("mujoco-plant: --render on: no GL backend selected (run plant.py as a program)")
+
+    def make_renderer():
+        return render.FlangeCamera(MODEL, panda.scene.f_m_o, options)
+
+    def make_sinks():
+        sinks = []
+        if args.frames_out:
+            sinks.append(camera.FramesOut(args.frames_out))
+        return sinks
+
+    if args.lockstep:
+        return camera.InlineCamera(make_renderer, make_sinks, options, GL)
+    return camera.ThreadedCamera(make_renderer, make_sinks, options, GL, panda.scene.k)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--namespace", default="servod")
@@ -344,11 +412,13 @@ def main(argv=None):
         action="store_true",
         help="freeze and disable Python's cyclic garbage collector after set-up (no collector pauses)",
     )
+    add_camera_args(ap)
     args = ap.parse_args(argv)
     if not (args.period_ms > 0 and math.isfinite(args.period_ms)):
         raise SystemExit("--period-ms must be a positive number")
     period_ns = round(args.period_ms * 1e6)
-    panda = Panda(period_ns * 1e-9)
+    cam_options = camera_options(args)
+    panda = Panda(period_ns * 1e-9, (cam_options.width, cam_options.height))
     drv = Driver(
         args.namespace,
         panda.n,
@@ -370,9 +440,10 @@ def main(argv=None):
         gc.callbacks.append(stats.on_gc)
     end = None if args.duration is None else round(args.duration * 1e9)
     realtime_setup(args.rt_priority, args.lock_memory)
+    cam = start_camera(args, cam_options, panda)
     print(f"mujoco-plant: Panda, {panda.n} joints, namespace {args.namespace}", file=sys.stderr, flush=True)
     if args.lockstep:
-        run_lockstep(panda, drv, period_ns, lambda: bool(stopping), end, stats)
+        run_lockstep(panda, drv, period_ns, lambda: bool(stopping), end, stats, cam)
     else:
         run_realtime(
             panda,
@@ -382,11 +453,17 @@ def main(argv=None):
             None if end is None else transport.now_ns() + end,
             stats,
             NanWindow(args.publish_nan_at, args.publish_nan_for),
+            cam,
         )
+    report = stats.report(drv, panda)
+    if cam is not None:
+        cam.close()
+        report["camera"] = cam.stats.report(cam)
+        print(f"mujoco-plant: camera {json.dumps(report['camera'])}", file=sys.stderr, flush=True)
     if args.stats:
         print(stats.table(), file=sys.stderr, flush=True)
     if args.stats_out:
-        pathlib.Path(args.stats_out).write_text(json.dumps(stats.report(drv, panda), indent=2) + "\n")
+        pathlib.Path(args.stats_out).write_text(json.dumps(report, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -20,8 +20,11 @@ BASE_BODY = "panda_link0"
 FLANGE_BODY = "panda_link8"
 CAMERA_NAME = "eye_in_hand"
 
-#: Pinhole intrinsics (pixels) and image size: viper-sim's default camera.
-PX, PY, U0, V0, WIDTH, HEIGHT = 868.0, 869.0, 314.8, 254.1, 640.0, 480.0
+#: The lens the MJCF's camera was made with (make_model.py writes its fovy):
+#: viper-sim's vertical focal length, 869 px over 480 rows.
+DESIGN_FOCAL_PX, DESIGN_HEIGHT_PX = 869.0, 480.0
+#: Default image size, px.
+WIDTH, HEIGHT = 640, 480
 
 #: Camera mount eMc, from the configuration servod is given (one source).
 SERVOD_CONFIG = pathlib.Path(__file__).resolve().parent / "servod-panda.toml"
@@ -98,8 +101,33 @@ def mujoco_camera_in_flange():
 
 
 def fovy_deg() -> float:
-    """Vertical field of view of the intrinsics, for MuJoCo's renderer."""
-    return math.degrees(2 * math.atan(HEIGHT / (2 * PY)))
+    """Vertical field of view of the design lens, for the MJCF's camera."""
+    return math.degrees(2 * math.atan(DESIGN_HEIGHT_PX / (2 * DESIGN_FOCAL_PX)))
+
+
+class Intrinsics:
+    """Pinhole intrinsics of MuJoCo's camera at a resolution, px.
+
+    MuJoCo's renderer is an OpenGL perspective of vertical field of view
+    `fovy` with square pixels, centred on the image: px = py =
+    (height / 2) / tan(fovy / 2). Pixel-centre convention: the centre of
+    pixel (column i, row j) is at (u, v) = (i, j), as in ViSP and servod's
+    camera model, so the image spans [-0.5, width - 0.5] and the principal
+    point is u0 = (width - 1) / 2, v0 = (height - 1) / 2. AprilTag (and so
+    ViSP's `getPolygon()`) puts pixel (0, 0)'s centre at (0.5, 0.5): subtract
+    0.5 from its corners to compare them with these projections.
+    """
+
+    def __init__(self, fovy_deg_: float, width: int, height: int):
+        if not (0 < fovy_deg_ < 180 and width > 0 and height > 0):
+            raise ValueError(f"camera: fovy {fovy_deg_} deg, {width} x {height} px")
+        f = (height / 2) / math.tan(math.radians(fovy_deg_) / 2)
+        self.px = self.py = f
+        self.u0, self.v0 = (width - 1) / 2, (height - 1) / 2
+        self.width, self.height = int(width), int(height)
+
+    def __repr__(self) -> str:
+        return f"Intrinsics(px={self.px:.3f}, py={self.py:.3f}, u0={self.u0}, v0={self.v0}, {self.width}x{self.height})"
 
 
 def target_points() -> np.ndarray:
@@ -120,15 +148,19 @@ POINT_DTYPE = np.dtype(
 
 
 class Scene:
-    """The target fixed in the base frame, placed from cMo at the initial camera pose."""
+    """The target fixed in the base frame, placed from cMo at the initial
+    camera pose, seen through `intrinsics` (those of the rendered image)."""
 
-    def __init__(self, f_m_c0: np.ndarray):
+    def __init__(self, f_m_c0: np.ndarray, intrinsics: Intrinsics):
         self.f_m_o = f_m_c0 @ pose(C_T_O_M, C_THETAU_O_RAD)
         self.o_points = target_points()
+        self.k = intrinsics
         # What never changes (intrinsics, the target's model), filled once.
         t = wire.SensorSample()
         cam = t.camera
-        cam.px, cam.py, cam.u0, cam.v0, cam.width_px, cam.height_px = PX, PY, U0, V0, WIDTH, HEIGHT
+        k = intrinsics
+        cam.px, cam.py, cam.u0, cam.v0 = k.px, k.py, k.u0, k.v0
+        cam.width_px, cam.height_px = float(k.width), float(k.height)
         t.n_points = len(self.o_points)
         for i, o_p in enumerate(self.o_points):
             t.o_p_points_m[i][:] = [float(v) for v in o_p]
@@ -146,13 +178,15 @@ class Scene:
         front = z != 0.0
         safe_z = np.where(front, z, 1.0)
         x, y = c_p[:, 0] / safe_z, c_p[:, 1] / safe_z
-        u, v = U0 + PX * x, V0 + PY * y
+        k = self.k
+        u, v = k.u0 + k.px * x, k.v0 + k.py * y
         pts["x"] = np.where(front, x, 0.0)
         pts["y"] = np.where(front, y, 0.0)
         pts["u_px"] = np.where(front, u, 0.0)
         pts["v_px"] = np.where(front, v, 0.0)
         pts["z_m"] = np.where(front, z, 0.0)
-        pts["visible"] = front & (z > 0) & (u >= 0) & (u < WIDTH) & (v >= 0) & (v < HEIGHT)
+        inside = (u >= -0.5) & (u < k.width - 0.5) & (v >= -0.5) & (v < k.height - 0.5)
+        pts["visible"] = front & (z > 0) & inside
         out.c_t_o_m[:] = [float(k) for k in c_m_o[:3, 3]]
         out.c_thetau_o_rad[:] = [float(k) for k in thetau(c_m_o[:3, :3])]
         return out
