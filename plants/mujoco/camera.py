@@ -14,13 +14,15 @@ sinks `latency` after exposure:
   it for part of the frame and the 1 kHz loop shows it), published at
   exposure + latency on CLOCK_MONOTONIC, or when done if rendering takes
   longer. An exposure due while the previous frame is still rendering is
-  skipped and counted (`frames_skipped`).
+  skipped and counted (`frames_skipped`). The thread runs at nice 10, so
+  that on a loaded machine rendering yields to the loop.
 
 Sinks are callables taking a `Frame`: the image service publisher
 (`servod.ImagePublisher`) and `FramesOut` (PNG files with a JSON line each).
 """
 
 import json
+import os
 import pathlib
 import queue
 import threading
@@ -29,6 +31,10 @@ import time
 import numpy as np
 
 import png
+
+
+#: Nice value of the real-time render thread (and Mesa's threads under it).
+RENDER_NICE = 10
 
 
 class Frame:
@@ -195,6 +201,9 @@ class ThreadedCamera:
             self.stats.skipped += 1
 
     def _run(self, make_renderer, make_sinks, ready) -> None:
+        # Below the 1 kHz loop: the nice value of this thread is inherited by
+        # the rasteriser threads Mesa starts with the context.
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), RENDER_NICE)
         try:
             renderer, sinks = make_renderer(), make_sinks()
         except Exception as e:  # reported to the constructor's caller

@@ -33,8 +33,10 @@ def probe(name: str) -> str | None:
         return "timed out"
     if out.returncode == 0:
         return None
-    lines = out.stderr.strip().splitlines()
-    return lines[-1] if lines else f"exit status {out.returncode}"
+    # The first exception's message (MuJoCo's `__del__` adds a second one).
+    lines = [t for t in out.stderr.splitlines() if t and not t[0].isspace()]
+    lines = [t for t in lines if not t.startswith(("Traceback", "Exception ignored"))]
+    return lines[0] if lines else f"exit status {out.returncode}"
 
 
 def select(requested: str) -> str:
@@ -50,6 +52,8 @@ def select(requested: str) -> str:
         why = probe(name)
         if why is None:
             os.environ.update(environment(name))
+            if failures:
+                print(f"mujoco-plant: {'; '.join(failures)}: rendering with {name}", file=sys.stderr)
             return name
         failures.append(f"{name}: {why}")
     raise SystemExit(

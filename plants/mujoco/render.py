@@ -15,11 +15,12 @@ same run renders the same bytes, as `--lockstep` asks.
 
 Benchmark (ms per frame, the command plants/mujoco/README.md quotes):
 
-    MUJOCO_GL=egl python plants/mujoco/render.py --gl egl --frames 200
+    python plants/mujoco/render.py --gl egl --frames 200
     python plants/mujoco/render.py --gl osmesa --frames 200 --png view.png
 """
 
 import argparse
+import json
 import math
 import pathlib
 import sys
@@ -169,6 +170,7 @@ def bench(argv=None):
     ap.add_argument("--encoding", default="mono8", choices=ENCODINGS)
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--png", metavar="FILE", help="write the first frame here")
+    ap.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     args = ap.parse_args(argv)
     backend = gl_backend.select(args.gl)
     import numpy as np
@@ -191,6 +193,18 @@ def bench(argv=None):
     cam.close()
     ms = np.array(times) / 1e6
     w, h = args.resolution
+    figures = {
+        "gl": backend,
+        "width": w,
+        "height": h,
+        "encoding": args.encoding,
+        "frames": args.frames,
+        "ms_per_frame": {"median": float(np.median(ms)), "p90": float(np.percentile(ms, 90)), "max": float(ms.max())},
+        "mean_grey": float(first.mean()),
+    }
+    if args.json:
+        print(json.dumps(figures))
+        return
     print(
         f"render {backend} {w}x{h} {args.encoding}: {args.frames} frames, ms/frame "
         f"median {np.median(ms):.2f} p90 {np.percentile(ms, 90):.2f} max {ms.max():.2f} "
