@@ -88,6 +88,21 @@ class FramesOut:
         self.index_file.close()
 
 
+class ImageSink:
+    """Publishes frames on `<namespace>/image` (`servod.image.ImagePublisher`),
+    the exposure stamp and joint seq of the sample they show in the header."""
+
+    def __init__(self, namespace: str, k):
+        from servod import image
+
+        self.pub = image.ImagePublisher(namespace, node_name="mujoco-camera")
+        self.camera = image.intrinsics(k.px, k.py, k.u0, k.v0, k.width, k.height)
+
+    def __call__(self, f: Frame) -> None:
+        if self.pub.publish(f.image, f.stamp_ns, self.camera, joint_seq=f.joint_seq) is None:
+            raise RuntimeError(f"image refused by the publisher: {self.pub.last_refusal}")
+
+
 class Schedule:
     """Exposure instants k/fps on a clock (ns); `due(t)` once per instant reached."""
 
@@ -188,6 +203,8 @@ class ThreadedCamera:
             raise self.error
 
     def after_publish(self, q, js, sensor, sim_time_ns: int) -> None:
+        if self.error is not None:
+            raise RuntimeError(f"render thread failed: {self.error}") from self.error
         if self.schedule is None:
             self.schedule = Schedule(self.options.period_ns, js.stamp_ns)
         if not self.schedule.due(js.stamp_ns):
@@ -229,6 +246,8 @@ class ThreadedCamera:
                 for sink in sinks:
                     sink(frame)
                 self.stats.published += 1
+        except Exception as e:  # handed to the loop by the next after_publish
+            self.error = e
         finally:
             for sink in sinks:
                 getattr(sink, "close", lambda: None)()

@@ -360,6 +360,7 @@ def add_camera_args(ap) -> None:
     g.add_argument("--encoding", choices=render.ENCODINGS, default="mono8")
     g.add_argument("--seed", type=int, default=1, help="seed of the image noise")
     g.add_argument("--frames-out", metavar="DIR", help="also write each frame as PNG with frames.jsonl")
+    g.add_argument("--image-service", choices=("on", "off"), default="on", help="publish frames on <ns>/image")
 
 
 def camera_options(args) -> "render.Options":
@@ -384,6 +385,8 @@ def start_camera(args, options, panda: Panda):
 
     def make_sinks():
         sinks = []
+        if args.image_service == "on":
+            sinks.append(camera.ImageSink(args.namespace, panda.scene.k))
         if args.frames_out:
             sinks.append(camera.FramesOut(args.frames_out))
         return sinks

@@ -1,5 +1,7 @@
-"""What the MuJoCo plant's camera sees: the same pinhole model and target as
-viper-sim (sim_plant/src/scene.rs), with the camera pose read from MuJoCo.
+"""What the MuJoCo plant's camera sees: viper-sim's pinhole model and target
+(sim_plant/src/scene.rs), with the camera pose read from MuJoCo and the
+intrinsics of MuJoCo's renderer (`Intrinsics`: from the camera's fovy and the
+image size), so that exact features and rendered frames (render.py) agree.
 
 Frames: `f` the robot base (panda_link0), `e` the flange (panda_link8, the
 tip servod is given), `c` the camera in the computer-vision convention of

@@ -1,0 +1,290 @@
+//! The MuJoCo plant's rendered flange camera (`plants/mujoco/render.py`,
+//! `--render on`) against the plant's own exact features, through real
+//! processes in lockstep (servod servoing the Panda while the plant renders):
+//! an independent AprilTag detector (the AprilTag 3 C library through
+//! `pupil-apriltags`, `plants/mujoco/detect_frames.py`) finds the tag in
+//! every frame with its corners within a stated tolerance of the exact
+//! projections; the scene is lit (not black, black and white apart); noisy
+//! frames are still detected; two runs render the same bytes; and the render
+//! time per frame is printed for EGL and OSMesa (no threshold: the machine
+//! is shared), with `--gl auto` falling back to OSMesa when EGL has no
+//! driver.
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+use std::sync::{Mutex, MutexGuard};
+use std::time::Duration;
+use tests::{python, temp_file, watch_telemetry, Rig};
+
+const PLANT: &str = "plants/mujoco/plant.py";
+const DETECT: &str = "plants/mujoco/detect_frames.py";
+const BENCH: &str = "plants/mujoco/render.py";
+
+/// Corner error RMS (detected − exact, px) allowed on noise-free 640×480
+/// frames; measured about 0.08 px.
+const CLEAN_RMS_PX: f64 = 0.15;
+/// Worst single corner on noise-free frames, px.
+const CLEAN_MAX_PX: f64 = 0.5;
+/// Mean offset of the corners along u or v, px: 0.5 if the half-pixel
+/// convention of AprilTag and the plant's projections were mixed up.
+const MEAN_OFFSET_PX: f64 = 0.1;
+/// Corner error RMS allowed with Gaussian noise of σ = 4 grey levels, px.
+const NOISY_RMS_PX: f64 = 0.5;
+/// A lit frame: mean grey level at least this (a dark scene is below 30).
+const MIN_MEAN_GREY: f64 = 60.0;
+/// Black and white of the tag apart by at least this (5th to 95th percentile).
+const MIN_CONTRAST: f64 = 150.0;
+
+/// One rendering rig at a time: they share 2 cores.
+fn one_at_a_time() -> MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn servod_args() -> Vec<String> {
+    let root = python::workspace_root();
+    let config = root.join("plants/mujoco/servod-panda.toml");
+    vec![
+        "--robot".into(),
+        format!("urdf:{}", root.join("robots/panda/panda.urdf").display()),
+        "--base".into(),
+        "panda_link0".into(),
+        "--tip".into(),
+        "panda_link8".into(),
+        "--config".into(),
+        config.display().to_string(),
+        "--lockstep".into(),
+        "--scheme".into(),
+        "classic".into(),
+    ]
+}
+
+/// A lockstep run of servod and the rendering plant for `sim_s` simulated
+/// seconds, frames written to `frames`; returns the plant's report.
+fn render_run(label: &str, sim_s: f64, frames: &Path, extra: &[&str]) -> Value {
+    let mut rig = Rig::new(label);
+    let stats = temp_file(&format!("{}.json", rig.ns), "");
+    let mut args: Vec<String> = vec![
+        "--namespace".into(),
+        rig.ns.clone(),
+        "--lockstep".into(),
+        "--duration".into(),
+        sim_s.to_string(),
+        "--render".into(),
+        "on".into(),
+        "--frames-out".into(),
+        frames.display().to_string(),
+        "--stats-out".into(),
+        stats.display().to_string(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    rig.plant = Some(python::spawn(PLANT, &args));
+    let daemon = servod_args();
+    let refs: Vec<&str> = daemon.iter().map(String::as_str).collect();
+    rig.start_daemon(&refs);
+    rig.wait_ready(Duration::from_secs(60));
+    let telemetry = watch_telemetry(&rig.ns);
+    let (first, last) = rig.finish_lockstep_run(&telemetry, Duration::from_secs(300));
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).expect("the plant wrote its report"))
+            .expect("the plant's report is JSON");
+    eprintln!(
+        "{label}: servod {first:.1} px → {:.2} px in {sim_s} s simulated; camera {}",
+        last.error_px, report["camera"]
+    );
+    report
+}
+
+fn detect(frames: &Path) -> Value {
+    let out = python::run_script(DETECT, &[frames.to_str().expect("utf-8 temp path")]);
+    serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("detector report {out:?}: {e}"))
+}
+
+fn f(v: &Value, path: &[&str]) -> f64 {
+    path.iter()
+        .fold(v, |v, k| &v[*k])
+        .as_f64()
+        .unwrap_or_else(|| panic!("{path:?} is a number in {v}"))
+}
+
+fn count(v: &Value, key: &str) -> u64 {
+    v[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{key} is a count in {v}"))
+}
+
+/// Frames exposed at 0, 1/30 s, … and published 20 ms later, within `sim_s`.
+fn expected_frames(sim_s: f64) -> u64 {
+    ((sim_s - 0.020) * 30.0).floor() as u64 + 1
+}
+
+#[test]
+fn rendered_frames_show_the_tag_corners_where_the_plant_projects_them() {
+    let _serial = one_at_a_time();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let sim_s = 2.0;
+    let report = render_run("mj-render", sim_s, dir.path(), &["--image-service", "off"]);
+    let cam = &report["camera"];
+    let published = count(cam, "frames_published");
+    assert_eq!(
+        published,
+        expected_frames(sim_s),
+        "30 Hz for {sim_s} s simulated, 20 ms exposure → publication: {cam}"
+    );
+    let d = detect(dir.path());
+    eprintln!("mujoco-render | clean 640x480 | pupil-apriltags {d}");
+    assert_eq!(count(&d, "frames"), published, "every frame on disk: {d}");
+    assert_eq!(
+        count(&d, "detected"),
+        published,
+        "tag 36h11 id 0 found in every frame (the drawn code word decodes): {d}"
+    );
+    let rms = f(&d, &["corner_error_px", "rms"]);
+    let max = f(&d, &["corner_error_px", "max"]);
+    assert!(
+        rms <= CLEAN_RMS_PX && max <= CLEAN_MAX_PX,
+        "corners within {CLEAN_RMS_PX} px RMS, {CLEAN_MAX_PX} px max of the exact projections: {d}"
+    );
+    for axis in ["mean_u", "mean_v"] {
+        let m = f(&d, &["corner_error_px", axis]);
+        assert!(
+            m.abs() <= MEAN_OFFSET_PX,
+            "no offset along {axis} (pixel-centre conventions agree): {m} px in {d}"
+        );
+    }
+    assert!(
+        f(&d, &["mean_grey", "min"]) >= MIN_MEAN_GREY,
+        "the scene is lit: {d}"
+    );
+    assert!(
+        f(&d, &["contrast_p5_p95", "min"]) >= MIN_CONTRAST,
+        "the tag's black and white are apart: {d}"
+    );
+}
+
+#[test]
+fn noisy_frames_are_still_detected_and_their_corner_error_is_bounded() {
+    let _serial = one_at_a_time();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let report = render_run(
+        "mj-render-noise",
+        1.0,
+        dir.path(),
+        &["--image-service", "off", "--noise", "4", "--seed", "7"],
+    );
+    let d = detect(dir.path());
+    eprintln!("mujoco-render | noise σ=4 640x480 | pupil-apriltags {d}");
+    let published = count(&report["camera"], "frames_published");
+    assert!(published > 0, "frames were published: {report}");
+    assert_eq!(
+        count(&d, "detected"),
+        published,
+        "the tag is found in every noisy frame: {d}"
+    );
+    let rms = f(&d, &["corner_error_px", "rms"]);
+    assert!(
+        rms <= NOISY_RMS_PX,
+        "noisy corners within {NOISY_RMS_PX} px RMS: {d}"
+    );
+}
+
+#[test]
+fn two_lockstep_runs_render_the_same_bytes() {
+    let _serial = one_at_a_time();
+    let a = tempfile::tempdir().expect("temp dir");
+    let b = tempfile::tempdir().expect("temp dir");
+    let extra = ["--image-service", "off", "--noise", "3", "--fps", "60"];
+    render_run("mj-render-det-a", 0.5, a.path(), &extra);
+    render_run("mj-render-det-b", 0.5, b.path(), &extra);
+    let mut names: Vec<_> = std::fs::read_dir(a.path())
+        .expect("frames of run a")
+        .map(|e| e.expect("entry").file_name())
+        .filter(|n| n.to_string_lossy().ends_with(".png"))
+        .collect();
+    names.sort();
+    assert!(
+        names.len() >= 25,
+        "60 Hz for 0.5 s: {} frames",
+        names.len()
+    );
+    for n in &names {
+        let x = std::fs::read(a.path().join(n)).expect("frame of run a");
+        let y = std::fs::read(b.path().join(n))
+            .unwrap_or_else(|e| panic!("run b has {n:?} too: {e}"));
+        assert!(x == y, "{n:?} differs between two lockstep runs");
+    }
+    let seqs = |p: &Path| -> Vec<(u64, u64)> {
+        std::fs::read_to_string(p.join("frames.jsonl"))
+            .expect("frames.jsonl")
+            .lines()
+            .map(|l| {
+                let v: Value = serde_json::from_str(l).expect("a JSON line");
+                (count(&v, "joint_seq"), count(&v, "sim_time_ns"))
+            })
+            .collect()
+    };
+    assert_eq!(
+        seqs(a.path()),
+        seqs(b.path()),
+        "the same frames at the same samples"
+    );
+}
+
+/// `render.py`'s benchmark with `--gl backend`, the environment given.
+fn bench(backend: &str, env: &[(&str, &str)]) -> Value {
+    let root = python::workspace_root();
+    let out = Command::new(python::venv())
+        .arg(root.join(BENCH))
+        .args(["--gl", backend, "--frames", "30", "--json"])
+        .envs(env.iter().copied())
+        .current_dir(&root)
+        .output()
+        .expect("run the render benchmark");
+    assert!(
+        out.status.success(),
+        "render.py --gl {backend} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("bench output {text:?}: {e}"))
+}
+
+#[test]
+fn render_time_per_frame_is_measured_with_egl_and_osmesa_and_auto_falls_back_to_osmesa() {
+    let _serial = one_at_a_time();
+    let egl = bench("egl", &[]);
+    let osmesa = bench("osmesa", &[]);
+    for b in [&egl, &osmesa] {
+        eprintln!(
+            "mujoco-render | {} 640x480 mono8 | render ms/frame median {:.2} p90 {:.2} max {:.2}",
+            b["gl"],
+            f(b, &["ms_per_frame", "median"]),
+            f(b, &["ms_per_frame", "p90"]),
+            f(b, &["ms_per_frame", "max"])
+        );
+        assert!(
+            f(b, &["mean_grey"]) >= MIN_MEAN_GREY,
+            "a lit frame: {b}"
+        );
+    }
+    let diff = (f(&egl, &["mean_grey"]) - f(&osmesa, &["mean_grey"])).abs();
+    assert!(
+        diff < 2.0,
+        "EGL and OSMesa draw the same scene: {egl} vs {osmesa}"
+    );
+    // No EGL vendor library: libglvnd finds no driver, EGL cannot make a context.
+    let fallback = bench(
+        "auto",
+        &[("__EGL_VENDOR_LIBRARY_FILENAMES", "/nonexistent/egl_vendor.json")],
+    );
+    assert_eq!(
+        fallback["gl"], "osmesa",
+        "--gl auto renders with OSMesa where EGL fails: {fallback}"
+    );
+    assert_eq!(
+        bench("auto", &[])["gl"],
+        "egl",
+        "--gl auto prefers EGL where it works"
+    );
+}
