@@ -89,6 +89,8 @@ class Panda:
         self.scene = scene.Scene(self.f_m_c(), k)
         self.sim_time_ns = 0
         self.last_reference = np.zeros(self.n)
+        #: Publish the exact features on `sensor` (off while a detector does).
+        self.publish_exact = True
 
     def teleport(self, q):
         self.data.qpos[: self.n] = q
@@ -111,6 +113,10 @@ class Panda:
             self.data.ctrl[:] = self.servo.torque(self.data, ref, self.model.opt.timestep)
             mujoco.mj_step(self.model, self.data)
         self.sim_time_ns += round(dt * 1e9)
+
+    def sensor_out(self, s):
+        """The sensor sample to publish: None when a vision front end makes them."""
+        return s if self.publish_exact else None
 
     def samples(self, drv: Driver, stamp_ns: int):
         js = drv.joint_state(
@@ -294,7 +300,7 @@ def cycle(panda: Panda, drv: Driver, dq, period_ns: int, stats: Stats, nan=None,
     js, s = panda.samples(drv, transport.now_ns())
     if nan is not None:
         nan.apply(js, js.stamp_ns)
-    seq = drv.publish(js, s)
+    seq = drv.publish(js, panda.sensor_out(s))
     if cam is not None:
         cam.after_publish(panda.data.qpos[: panda.n], js, s, panda.sim_time_ns)
     return seq, js, s
@@ -305,7 +311,7 @@ def run_lockstep(panda: Panda, drv: Driver, period_ns: int, stop, end_sim_ns, st
     (republishing sample k every 5 ms), then steps exactly one period."""
     drv.flags |= int(wire.PlantFlag.LOCKSTEP)
     js, s = panda.samples(drv, transport.now_ns())
-    seq = drv.publish(js, s)
+    seq = drv.publish(js, panda.sensor_out(s))
     if cam is not None:
         cam.after_publish(panda.data.qpos[: panda.n], js, s, panda.sim_time_ns)
     sent_ns = transport.now_ns()
@@ -314,11 +320,11 @@ def run_lockstep(panda: Panda, drv: Driver, period_ns: int, stop, end_sim_ns, st
         if cmd is None or cmd.joint_seq != seq:
             if drv.serve_requests(panda.teleport, lambda: panda.samples(drv, transport.now_ns())[0]):
                 js, s = panda.samples(drv, transport.now_ns())
-                seq = drv.publish(js, s)
+                seq = drv.publish(js, panda.sensor_out(s))
                 sent_ns = transport.now_ns()
             elif transport.now_ns() - sent_ns > REPUBLISH_NS:
                 js.stamp_ns = s.stamp_ns = transport.now_ns()
-                drv.republish(js, s)
+                drv.republish(js, panda.sensor_out(s))
                 sent_ns = transport.now_ns()
             drv.wait_command_event(0.0005)
             continue
@@ -361,6 +367,11 @@ def add_camera_args(ap) -> None:
     g.add_argument("--seed", type=int, default=1, help="seed of the image noise")
     g.add_argument("--frames-out", metavar="DIR", help="also write each frame as PNG with frames.jsonl")
     g.add_argument("--image-service", choices=("on", "off"), default="on", help="publish frames on <ns>/image")
+    g.add_argument(
+        "--exact-features",
+        action="store_true",
+        help="with --render on, publish the exact SensorSamples too (without: servod-vision makes them)",
+    )
 
 
 def camera_options(args) -> "render.Options":
@@ -444,6 +455,7 @@ def main(argv=None):
     end = None if args.duration is None else round(args.duration * 1e9)
     realtime_setup(args.rt_priority, args.lock_memory)
     cam = start_camera(args, cam_options, panda)
+    panda.publish_exact = cam is None or args.exact_features
     print(f"mujoco-plant: Panda, {panda.n} joints, namespace {args.namespace}", file=sys.stderr, flush=True)
     if args.lockstep:
         run_lockstep(panda, drv, period_ns, lambda: bool(stopping), end, stats, cam)

@@ -73,6 +73,8 @@ fn render_run(label: &str, sim_s: f64, frames: &Path, extra: &[&str]) -> Value {
         sim_s.to_string(),
         "--render".into(),
         "on".into(),
+        // servod servoes on the exact features; the frames are checked apart.
+        "--exact-features".into(),
         "--frames-out".into(),
         frames.display().to_string(),
         "--stats-out".into(),
