@@ -17,6 +17,9 @@ reproducible whatever the machine load, as with `viper-sim --lockstep`.
 `--stats` prints, on exit, the plant's cycle period, overrun (lateness
 after the deadline) and work time and the command latency (p50 … max);
 `--stats-out FILE` writes them with the run's other figures as JSON.
+
+`--render on` renders the flange camera (render.py, camera.py) and publishes
+its frames on `<namespace>/image`; see README.md for the camera's options.
 """
 
 import argparse

@@ -205,15 +205,11 @@ fn two_lockstep_runs_render_the_same_bytes() {
         .filter(|n| n.to_string_lossy().ends_with(".png"))
         .collect();
     names.sort();
-    assert!(
-        names.len() >= 25,
-        "60 Hz for 0.5 s: {} frames",
-        names.len()
-    );
+    assert!(names.len() >= 25, "60 Hz for 0.5 s: {} frames", names.len());
     for n in &names {
         let x = std::fs::read(a.path().join(n)).expect("frame of run a");
-        let y = std::fs::read(b.path().join(n))
-            .unwrap_or_else(|e| panic!("run b has {n:?} too: {e}"));
+        let y =
+            std::fs::read(b.path().join(n)).unwrap_or_else(|e| panic!("run b has {n:?} too: {e}"));
         assert!(x == y, "{n:?} differs between two lockstep runs");
     }
     let seqs = |p: &Path| -> Vec<(u64, u64)> {
@@ -265,10 +261,7 @@ fn render_time_per_frame_is_measured_with_egl_and_osmesa_and_auto_falls_back_to_
             f(b, &["ms_per_frame", "p90"]),
             f(b, &["ms_per_frame", "max"])
         );
-        assert!(
-            f(b, &["mean_grey"]) >= MIN_MEAN_GREY,
-            "a lit frame: {b}"
-        );
+        assert!(f(b, &["mean_grey"]) >= MIN_MEAN_GREY, "a lit frame: {b}");
     }
     let diff = (f(&egl, &["mean_grey"]) - f(&osmesa, &["mean_grey"])).abs();
     assert!(
@@ -278,7 +271,10 @@ fn render_time_per_frame_is_measured_with_egl_and_osmesa_and_auto_falls_back_to_
     // No EGL vendor library: libglvnd finds no driver, EGL cannot make a context.
     let fallback = bench(
         "auto",
-        &[("__EGL_VENDOR_LIBRARY_FILENAMES", "/nonexistent/egl_vendor.json")],
+        &[(
+            "__EGL_VENDOR_LIBRARY_FILENAMES",
+            "/nonexistent/egl_vendor.json",
+        )],
     );
     assert_eq!(
         fallback["gl"], "osmesa",
