@@ -27,6 +27,7 @@ import pathlib
 import queue
 import threading
 import time
+import zlib
 
 import numpy as np
 
@@ -57,17 +58,23 @@ def exact_uv(sensor) -> list:
 
 class FramesOut:
     """Writes `frame_NNNNNN.png` and one line of `frames.jsonl` per frame
-    (index, seq of the joint sample, stamps, intrinsics, exact corners)."""
+    (index, seq of the joint sample, stamps, intrinsics, exact corners, CRC-32
+    of the pixels), and on close `frames.json`, the sidecar `servod-vision
+    --source folder:DIR` reads (intrinsics, each file's exposure stamp and
+    joint seq)."""
 
     def __init__(self, folder):
         self.dir = pathlib.Path(folder)
         self.dir.mkdir(parents=True, exist_ok=True)
         self.index_file = (self.dir / "frames.jsonl").open("w")
+        self.sidecar = {"frames": []}
 
     def __call__(self, f: Frame) -> None:
         name = f"frame_{f.index:06d}.png"
         png.write(self.dir / name, f.image)
         k = f.intrinsics
+        self.sidecar.update(px=k.px, py=k.py, u0=k.u0, v0=k.v0)
+        self.sidecar["frames"].append({"file": name, "exposure_ns": f.stamp_ns, "joint_seq": f.joint_seq})
         line = {
             "file": name,
             "index": f.index,
@@ -80,12 +87,15 @@ class FramesOut:
             "exact_uv_px": f.exact_uv,
             "c_m_o": f.c_m_o,
             "render_ms": f.render_ns / 1e6,
+            "crc32": zlib.crc32(np.ascontiguousarray(f.image).tobytes()),
         }
         self.index_file.write(json.dumps(line) + "\n")
         self.index_file.flush()
 
     def close(self) -> None:
         self.index_file.close()
+        if self.sidecar["frames"]:
+            (self.dir / "frames.json").write_text(json.dumps(self.sidecar, indent=1) + "\n")
 
 
 class ImageSink:
