@@ -11,9 +11,13 @@
 //! driver.
 
 use serde_json::Value;
+use shm_types::image::open_image_service;
+use shm_types::{FrameGate, ImageEncoding, ServiceNames};
 use std::path::Path;
 use std::process::Command;
-use std::sync::{Mutex, MutexGuard};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
 use std::time::Duration;
 use tests::{python, temp_file, watch_telemetry, Rig};
 
@@ -60,10 +64,131 @@ fn servod_args() -> Vec<String> {
     ]
 }
 
+/// A frame as a Rust subscriber of `<ns>/image` received it.
+#[derive(Debug, Clone, Copy)]
+struct SeenFrame {
+    seq: u64,
+    joint_seq: u64,
+    exposure_stamp_ns: u64,
+    width_px: u32,
+    height_px: u32,
+    encoding: u32,
+    px: f64,
+    u0: f64,
+    v0: f64,
+    crc32: u32,
+}
+
+/// CRC-32 (IEEE, zlib's), to compare the pixels with the PNG files' record.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut table = [0u32; 256];
+    for (i, t) in table.iter_mut().enumerate() {
+        let mut c = i as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+        }
+        *t = c;
+    }
+    !bytes.iter().fold(!0u32, |c, &b| {
+        table[((c ^ b as u32) & 0xFF) as usize] ^ (c >> 8)
+    })
+}
+
+/// Subscribes to `<ns>/image` with the contract's opener (before the plant
+/// starts, so no frame is missed) and checks every frame with `FrameGate`.
+struct ImageWatch {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<(Vec<SeenFrame>, FrameGate)>>,
+}
+
+impl ImageWatch {
+    fn start(ns: &str) -> Self {
+        use iceoryx2::prelude::*;
+        let names = ServiceNames::new(ns).expect("namespace");
+        let stop = Arc::new(AtomicBool::new(false));
+        let st = stop.clone();
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let thread = std::thread::spawn(move || {
+            set_log_level_from_env_or(LogLevel::Error);
+            let node = NodeBuilder::new()
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<ipc::Service>()
+                .expect("node");
+            let service = open_image_service(&node, &names.image).expect("image service");
+            let sub = service
+                .subscriber_builder()
+                .buffer_size(shm_types::services::qos::IMAGE_BUFFER)
+                .create()
+                .expect("image subscriber");
+            let _ = ready_tx.send(());
+            let (mut seen, mut gate) = (Vec::new(), FrameGate::default());
+            while !st.load(Ordering::Relaxed) {
+                while let Ok(Some(sample)) = sub.receive() {
+                    let f = &*sample;
+                    if gate.check(f).is_ok() {
+                        let h = f.header;
+                        seen.push(SeenFrame {
+                            seq: h.seq,
+                            joint_seq: h.joint_seq,
+                            exposure_stamp_ns: h.exposure_stamp_ns,
+                            width_px: h.width_px,
+                            height_px: h.height_px,
+                            encoding: h.encoding,
+                            px: h.camera.px,
+                            u0: h.camera.u0,
+                            v0: h.camera.v0,
+                            crc32: crc32(f.pixels()),
+                        });
+                    }
+                }
+                std::thread::sleep(Duration::from_micros(500));
+            }
+            (seen, gate)
+        });
+        ready_rx
+            .recv_timeout(Duration::from_secs(20))
+            .expect("subscribed to the image service");
+        Self {
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    fn finish(mut self) -> (Vec<SeenFrame>, FrameGate) {
+        self.stop.store(true, Ordering::Relaxed);
+        self.thread
+            .take()
+            .expect("running")
+            .join()
+            .expect("image watcher")
+    }
+}
+
+impl Drop for ImageWatch {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
 /// A lockstep run of servod and the rendering plant for `sim_s` simulated
 /// seconds, frames written to `frames`; returns the plant's report.
 fn render_run(label: &str, sim_s: f64, frames: &Path, extra: &[&str]) -> Value {
+    render_run_watched(label, sim_s, frames, extra, false).0
+}
+
+/// [`render_run`], with the frames of `<ns>/image` when `watch`.
+fn render_run_watched(
+    label: &str,
+    sim_s: f64,
+    frames: &Path,
+    extra: &[&str],
+    watch: bool,
+) -> (Value, Option<(Vec<SeenFrame>, FrameGate)>) {
     let mut rig = Rig::new(label);
+    let images = watch.then(|| ImageWatch::start(&rig.ns));
     let stats = temp_file(&format!("{}.json", rig.ns), "");
     let mut args: Vec<String> = vec![
         "--namespace".into(),
@@ -95,7 +220,16 @@ fn render_run(label: &str, sim_s: f64, frames: &Path, extra: &[&str]) -> Value {
         "{label}: servod {first:.1} px → {:.2} px in {sim_s} s simulated; camera {}",
         last.error_px, report["camera"]
     );
-    report
+    (report, images.map(ImageWatch::finish))
+}
+
+/// `frames.jsonl`, one JSON value per frame.
+fn frame_lines(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("frames.jsonl"))
+        .expect("frames.jsonl")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect()
 }
 
 fn detect(frames: &Path) -> Value {
@@ -126,7 +260,7 @@ fn rendered_frames_show_the_tag_corners_where_the_plant_projects_them() {
     let _serial = one_at_a_time();
     let dir = tempfile::tempdir().expect("temp dir");
     let sim_s = 2.0;
-    let report = render_run("mj-render", sim_s, dir.path(), &["--image-service", "off"]);
+    let (report, images) = render_run_watched("mj-render", sim_s, dir.path(), &[], true);
     let cam = &report["camera"];
     let published = count(cam, "frames_published");
     assert_eq!(
@@ -163,6 +297,43 @@ fn rendered_frames_show_the_tag_corners_where_the_plant_projects_them() {
         f(&d, &["contrast_p5_p95", "min"]) >= MIN_CONTRAST,
         "the tag's black and white are apart: {d}"
     );
+    // The same frames reached a Rust subscriber of the image service, whole.
+    let (seen, gate) = images.expect("watched");
+    assert_eq!(
+        gate.rejects.total(),
+        0,
+        "no frame refused by FrameGate: {:?}",
+        gate.rejects
+    );
+    let lines = frame_lines(dir.path());
+    assert_eq!(
+        seen.len(),
+        lines.len(),
+        "every frame received on <ns>/image: {} of {}",
+        seen.len(),
+        lines.len()
+    );
+    for (i, (s, l)) in seen.iter().zip(&lines).enumerate() {
+        assert_eq!(s.seq, i as u64 + 1, "frame seq counts frames: {s:?}");
+        assert_eq!(
+            (s.width_px, s.height_px, s.encoding),
+            (640, 480, ImageEncoding::Mono8.code()),
+            "640x480 mono8: {s:?}"
+        );
+        assert_eq!(
+            (s.joint_seq, s.exposure_stamp_ns, u64::from(s.crc32)),
+            (
+                count(l, "joint_seq"),
+                count(l, "exposure_stamp_ns"),
+                count(l, "crc32")
+            ),
+            "the published frame is the one written as PNG, of the same joint sample: {s:?} vs {l}"
+        );
+        assert!(
+            s.px == f(l, &["intrinsics", "px"]) && s.u0 == 319.5 && s.v0 == 239.5,
+            "the header carries the renderer's intrinsics: {s:?}"
+        );
+    }
 }
 
 #[test]
@@ -213,13 +384,9 @@ fn two_lockstep_runs_render_the_same_bytes() {
         assert!(x == y, "{n:?} differs between two lockstep runs");
     }
     let seqs = |p: &Path| -> Vec<(u64, u64)> {
-        std::fs::read_to_string(p.join("frames.jsonl"))
-            .expect("frames.jsonl")
-            .lines()
-            .map(|l| {
-                let v: Value = serde_json::from_str(l).expect("a JSON line");
-                (count(&v, "joint_seq"), count(&v, "sim_time_ns"))
-            })
+        frame_lines(p)
+            .iter()
+            .map(|v| (count(v, "joint_seq"), count(v, "sim_time_ns")))
             .collect()
     };
     assert_eq!(
