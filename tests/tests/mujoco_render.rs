@@ -85,7 +85,11 @@ fn crc32(bytes: &[u8]) -> u32 {
     for (i, t) in table.iter_mut().enumerate() {
         let mut c = i as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
         }
         *t = c;
     }
@@ -451,5 +455,69 @@ fn render_time_per_frame_is_measured_with_egl_and_osmesa_and_auto_falls_back_to_
         bench("auto", &[])["gl"],
         "egl",
         "--gl auto prefers EGL where it works"
+    );
+}
+
+/// The Python side of the image payload: good frames arrive whole at a Rust
+/// reader; frames a reader would refuse are refused by the publisher itself
+/// (counted, nothing sent, no crash).
+const PUBLISHER: &str = r#"
+import json, math, sys
+import numpy as np
+from servod import ImagePublisher
+from servod.image import intrinsics
+pub = ImagePublisher(sys.argv[1])
+k = intrinsics(869.0, 869.0, 319.5, 239.5, 640, 480)
+img = (np.arange(640 * 480) % 251).astype(np.uint8).reshape(480, 640)
+rgb = np.full((720, 1280, 3), 7, dtype=np.uint8)
+k_hd = intrinsics(900.0, 900.0, 639.5, 359.5, 1280, 720)
+reasons = []
+def send(*a, **kw):
+    seq = pub.publish(*a, **kw)
+    if seq is None:
+        reasons.append(pub.last_refusal)
+send(img, 1_000, k, joint_seq=5)
+send(rgb, 2_000, k_hd)
+send(img, 1_500, k)                                     # exposure before the previous
+send(img, 3_000, k_hd)                                  # intrinsics of another size
+send(np.zeros((800, 1400), np.uint8), 3_000, k)         # beyond 1280x720
+send(img, 3_000, intrinsics(math.nan, 869.0, 319.5, 239.5, 640, 480))
+send(img.astype(np.float32), 3_000, k)                  # not uint8
+send(img, 4_000, k, stamp_ns=3_999)                     # published before exposed
+print(json.dumps({"published": pub.published, "refused": pub.refused, "reasons": reasons}))
+"#;
+
+#[test]
+fn the_python_image_publisher_sends_whole_frames_and_refuses_what_a_reader_would() {
+    let ns = tests::unique_namespace("py-image");
+    let watch = ImageWatch::start(&ns);
+    let out = python::run_code(PUBLISHER, &[&ns]);
+    std::thread::sleep(Duration::from_millis(300));
+    let (seen, gate) = watch.finish();
+    let r: Value = serde_json::from_str(out.trim()).expect("the publisher's JSON");
+    assert_eq!(count(&r, "published"), 2, "two good frames: {r}");
+    assert_eq!(count(&r, "refused"), 6, "six bad ones refused: {r}");
+    assert_eq!(
+        gate.rejects.total(),
+        0,
+        "nothing malformed reached the reader"
+    );
+    assert_eq!(seen.len(), 2, "both good frames received: {seen:?}");
+    let mono: Vec<u8> = (0..640 * 480).map(|i| (i % 251) as u8).collect();
+    let (a, b) = (seen[0], seen[1]);
+    assert_eq!(
+        (a.seq, a.joint_seq, a.exposure_stamp_ns, a.crc32),
+        (1, 5, 1_000, crc32(&mono)),
+        "the mono8 frame whole, with its joint seq and exposure stamp: {a:?}"
+    );
+    assert_eq!(
+        (b.width_px, b.height_px, b.encoding, b.crc32),
+        (
+            1280,
+            720,
+            ImageEncoding::Rgb8.code(),
+            crc32(&vec![7u8; 1280 * 720 * 3])
+        ),
+        "the 1280x720 rgb8 frame whole: {b:?}"
     );
 }
