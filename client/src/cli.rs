@@ -166,7 +166,10 @@ pub struct DemoArgs {
     /// both processes' --config unless --config / --plant-config is given;
     /// the files are looked up in the source tree servoctl was built from,
     /// then in robots/ next to the servoctl binary), or urdf:FILE with
-    /// --base and --tip. Both servod and viper-sim get it.
+    /// --base and --tip. Both servod and viper-sim get it. franka-sim: a
+    /// simulated FR3 over its FCI (franka-sim, franka-plant, the virtual
+    /// camera; see plants/franka/README.md); --config and --plant-config
+    /// then name servod's and the camera's files.
     #[arg(long, default_value = "viper850", value_name = "ROBOT")]
     pub robot: String,
     /// Base link of a urdf:FILE robot.

@@ -53,6 +53,9 @@ pub struct DemoPlan {
     /// Where the children's logs go, and whether we made (and may remove) it.
     pub log_dir: PathBuf,
     pub log_dir_is_temporary: bool,
+    /// `--robot franka-sim`: franka-sim, franka-plant and the virtual
+    /// camera instead of viper-sim.
+    pub franka: Option<crate::demo_franka::FrankaSimPlan>,
 }
 
 /// `name` in the directory of the running executable.
@@ -67,7 +70,7 @@ pub fn sibling_binary(name: &str) -> Result<PathBuf> {
 /// Under `cargo run` (cargo sets `CARGO` for the program it runs), builds
 /// `servod` and `viper-sim` in servoctl's own profile first, so the README's
 /// one command works on a fresh checkout and never runs stale binaries.
-pub fn build_siblings_under_cargo() -> Result<()> {
+pub fn build_siblings_under_cargo(extra: &[&str]) -> Result<()> {
     let Some(cargo) = std::env::var_os("CARGO") else {
         return Ok(());
     };
@@ -87,6 +90,9 @@ pub fn build_siblings_under_cargo() -> Result<()> {
         "sim_plant",
         "--bins",
     ]);
+    for p in extra {
+        cmd.args(["-p", p]);
+    }
     match profile {
         "debug" => {}
         "release" => {
@@ -381,6 +387,9 @@ pub fn run(plan: &DemoPlan) -> Result<DemoSummary> {
 }
 
 fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSummary> {
+    if let Some(f) = &plan.franka {
+        return crate::demo_franka::run_with(plan, f, ns, children);
+    }
     let started = Instant::now();
     let mut plant_args = vec!["--namespace".to_string(), ns.to_string()];
     if let Some(c) = &plan.plant_config {
@@ -404,7 +413,34 @@ fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSu
     children.spawn("viper-sim", &plan.viper_sim, &plant_args, plant_log)?;
     ensure_plant_enabled(&session, children)?;
     eprintln!("demo: servod and viper-sim up on namespace {ns}");
-    let mut reader = telemetry::open_telemetry(&session)?;
+    servo_rig(plan, ns, &session, &control, children, started)
+}
+
+/// Waits for servod, enables the plant and servoes a rig whose processes
+/// are started (`servoctl demo --robot franka-sim`).
+pub fn servo_started_rig(
+    plan: &DemoPlan,
+    ns: &str,
+    children: &mut Children,
+) -> Result<DemoSummary> {
+    let started = Instant::now();
+    let session = Session::open(ns)?;
+    let control = session.control()?;
+    wait_for_daemon(&control, children, ns)?;
+    ensure_plant_enabled(&session, children)?;
+    servo_rig(plan, ns, &session, &control, children, started)
+}
+
+/// Sets the target, switches to the scheme, servoes and reports.
+fn servo_rig(
+    plan: &DemoPlan,
+    ns: &str,
+    session: &Session,
+    control: &ControlClient,
+    children: &mut Children,
+    started: Instant,
+) -> Result<DemoSummary> {
+    let mut reader = telemetry::open_telemetry(session)?;
 
     let mut target = ControlRequest::new(RequestCode::SetTarget);
     target.values = plan.target;
@@ -585,7 +621,12 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
         Some(v) => crate::pose_from_user(&v[..3], &v[3..], "--target")?,
     };
     crate::check_scheme(&args.scheme, "--scheme")?;
-    let robot = robot_args(&args.robot, args.base.as_deref(), args.tip.as_deref())?;
+    let franka_sim = args.robot == crate::demo_franka::ROBOT;
+    let robot = if franka_sim {
+        RobotArgs::default()
+    } else {
+        robot_args(&args.robot, args.base.as_deref(), args.tip.as_deref())?
+    };
     for (file, flag) in [
         (&args.config, "--config"),
         (&args.plant_config, "--plant-config"),
@@ -598,11 +639,22 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
     }
     crate::privilege::spawn_allowed("demo")?;
     if args.binaries.servod.is_none() && args.binaries.viper_sim.is_none() {
-        build_siblings_under_cargo()?;
+        let extra: &[&str] = if franka_sim {
+            &["franka_plant", "virtual_camera"]
+        } else {
+            &[]
+        };
+        build_siblings_under_cargo(extra)?;
     }
     let (servod, viper_sim) = resolve_binaries(&args.binaries)?;
     let (log_dir, log_dir_is_temporary) = children::log_dir(args.log_dir.as_deref(), "demo")?;
+    let franka = if franka_sim {
+        Some(crate::demo_franka::plan()?)
+    } else {
+        None
+    };
     Ok(DemoPlan {
+        franka,
         scheme: args.scheme.clone(),
         servod,
         viper_sim,

@@ -12,6 +12,7 @@ mod bench;
 mod children;
 mod cli;
 mod demo;
+mod demo_franka;
 mod experiment;
 mod privilege;
 mod remote;

@@ -25,6 +25,7 @@ pub fn plant_flag_names(bits: u32) -> Vec<&'static str> {
         (plant_flag::WATCHDOG, "watchdog"),
         (plant_flag::LOCKSTEP, "lockstep"),
         (plant_flag::LIMIT_HIT, "limit-hit"),
+        (plant_flag::ROBOT_FAULT, "robot-fault"),
     ]
     .iter()
     .filter(|(b, _)| bits & b != 0)

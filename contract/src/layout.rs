@@ -254,6 +254,7 @@ fn codes() -> Vec<CodeSet> {
                 (u64::from(plant_flag::WATCHDOG), "watchdog"),
                 (u64::from(plant_flag::LOCKSTEP), "lockstep"),
                 (u64::from(plant_flag::LIMIT_HIT), "limit-hit"),
+                (u64::from(plant_flag::ROBOT_FAULT), "robot-fault"),
             ],
         ),
         bit_set(

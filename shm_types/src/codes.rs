@@ -192,6 +192,9 @@ pub mod plant_flag {
     pub const LOCKSTEP: u32 = 1 << 1;
     /// A joint has been stopped at a hard limit since start.
     pub const LIMIT_HIT: u32 = 1 << 2;
+    /// The vendor's controller ended the motion (a reflex, a communication
+    /// abort); the plant reports `Stopped` until an `Enable` recovers.
+    pub const ROBOT_FAULT: u32 = 1 << 3;
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@
 //! The binaries are looked up beside the test executable
 //! (`target/<profile>/`); `cargo test --workspace` builds them first.
 
+pub mod franka;
 pub mod python;
 
 use serde_json::Value;
