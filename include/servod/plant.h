@@ -687,6 +687,7 @@ typedef struct servod_PlantResponse {
 #define SERVOD_PLANT_FLAG_WATCHDOG 1u
 #define SERVOD_PLANT_FLAG_LOCKSTEP 2u
 #define SERVOD_PLANT_FLAG_LIMIT_HIT 4u
+#define SERVOD_PLANT_FLAG_ROBOT_FAULT 8u
 
 /* limit (bits), in JointState.limit_flags[i] */
 #define SERVOD_LIMIT_AT_LOWER 1u

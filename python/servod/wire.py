@@ -133,6 +133,7 @@ class PlantFlag(enum.IntFlag):
     WATCHDOG = 1
     LOCKSTEP = 2
     LIMIT_HIT = 4
+    ROBOT_FAULT = 8
 
 
 class Limit(enum.IntFlag):

@@ -47,7 +47,7 @@ struct Args {
     watchdog_ms: f64,
     /// Wait up to this long in each cycle for servod's answer to its
     /// sample, µs (0: use the newest command at once).
-    #[arg(long, default_value_t = 300.0)]
+    #[arg(long, default_value_t = 200.0)]
     answer_wait_us: f64,
     /// Share of the published FR3 velocity limits used (0, 1].
     #[arg(long, default_value_t = limits::DEFAULT_VELOCITY_SCALE)]
