@@ -181,10 +181,11 @@ fn a_provoked_communication_reflex_is_reported_and_recovered_on_enable() {
     let joints = watch_joints(&ns);
     let cmds = watch_commands(&ns);
     wait_moving(&joints, now_ns());
-    // 150 ms without an answer: the robot aborts after 20 lost cycles.
+    // 400 ms without an answer: the robot aborts after 20 lost cycles
+    // (franka-sim streams at 150–1000 Hz here, so 60–400 of them).
     let plant = r.rig.plant.as_ref().expect("franka-plant");
     plant.signal(libc::SIGSTOP);
-    std::thread::sleep(Duration::from_millis(150));
+    std::thread::sleep(Duration::from_millis(400));
     let t = now_ns();
     plant.signal(libc::SIGCONT);
     let faulted = joints.wait_for(t, Duration::from_secs(5), "the reflex reported", |j| {
