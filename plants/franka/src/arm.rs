@@ -53,6 +53,9 @@ struct Status {
     fault: Option<String>,
     limit_hit: bool,
     seq: u64,
+    /// Seq of the last servod command written (kept through the watchdog:
+    /// servod flags a plant that reports a seq it did not send).
+    applied_seq: u64,
     last: JointState,
 }
 
@@ -63,6 +66,7 @@ impl Default for Status {
             fault: None,
             limit_hit: false,
             seq: 0,
+            applied_seq: 0,
             last: JointState::default(),
         }
     }
@@ -115,7 +119,7 @@ pub fn run(
         } else {
             st.state
         };
-        publish(io, cfg, &mut st, &rs, shown, 0, false);
+        publish(io, cfg, &mut st, &rs, shown, false);
         io.drain_commands(|_| {});
         match serve(io, &st) {
             Ask::Enable => enable = true,
@@ -167,7 +171,7 @@ fn start_motion(
         };
         let target = slot.target(t_read, cfg.watchdog_ns);
         let seq = st.seq + 1;
-        publish(io, cfg, st, &rs, shown, target.seq, target.watchdog && !stopping);
+        publish(io, cfg, st, &rs, shown, target.watchdog && !stopping);
         // The newest command; when servod is locked to our samples its
         // answer to this one comes within tens of µs: wait for it, briefly.
         let deadline = t_read + cfg.answer_wait_ns;
@@ -207,6 +211,9 @@ fn start_motion(
         }
         ctl.write_once(&JointVelocities::new(shaper.v), None)?;
         let t_write = now_ns();
+        if !(stopping || target.watchdog) {
+            st.applied_seq = target.seq;
+        }
         stats.record_cycle(&rs, period.as_secs_f64(), t_read, t_write, &target, answered);
     }
 }
@@ -237,14 +244,12 @@ fn limit_flags(l: &Limits, q: &[f64; N], saturated: &[bool; N]) -> [u8; MAX_JOIN
 }
 
 /// Builds and publishes this cycle's `JointState`.
-#[allow(clippy::too_many_arguments)]
 fn publish(
     io: &mut ArmIo,
     cfg: &LoopConfig,
     st: &mut Status,
     rs: &franka::RobotState,
     shown: PlantState,
-    applied_seq: u64,
     watchdog: bool,
 ) {
     st.seq += 1;
@@ -263,7 +268,7 @@ fn publish(
         dq: [0.0; MAX_JOINTS],
         q_min: [0.0; MAX_JOINTS],
         q_max: [0.0; MAX_JOINTS],
-        applied_command_seq: applied_seq,
+        applied_command_seq: st.applied_seq,
     };
     js.q[..N].copy_from_slice(&rs.q);
     js.dq[..N].copy_from_slice(&rs.dq);
