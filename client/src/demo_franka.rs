@@ -111,7 +111,8 @@ fn start_and_servo(
         .and_then(|l| l.local_addr())
         .context("cannot pick a free port for franka-sim")?
         .port();
-    let mut sim_args = vec![format!("FR3_MJCF={}", f.mjcf.display())];
+    let mjcf = sim_mjcf(&f.mjcf, &plan.log_dir)?;
+    let mut sim_args = vec![format!("FR3_MJCF={}", mjcf.display())];
     sim_args.push(f.server.display().to_string());
     sim_args.extend(
         ["--no-gripper", "--enforce-comm-constraints", "--enforce-motion-limits", "--port"]
@@ -171,6 +172,22 @@ fn start_and_servo(
     )?;
     eprintln!("demo: franka-sim on port {port}, franka-plant, the virtual camera and servod up on {ns}");
     demo::servo_started_rig(plan, ns, children)
+}
+
+/// The project's Panda MJCF with heavier rotor armature (0.4 kg m² on
+/// joints 1–4, 0.2 on 5–7), written into `dir`: franka-sim's explicit
+/// joint-velocity servo, tuned for its FR3 model, is unstable on the light
+/// Panda MJCF (joint 1 chatters at ±0.35 rad/s with a zero command).
+fn sim_mjcf(src: &Path, dir: &Path) -> Result<PathBuf> {
+    let text = std::fs::read_to_string(src).with_context(|| src.display().to_string())?;
+    let meshes = src.parent().unwrap_or(Path::new(".")).join("meshes/");
+    let text = text
+        .replace("armature=\"0.1\"", "armature=\"0.4\"")
+        .replace("armature=\"0.05\"", "armature=\"0.2\"")
+        .replace("file=\"meshes/", &format!("file=\"{}", meshes.display()));
+    let out = dir.join("franka-sim-panda.xml");
+    std::fs::write(&out, text).with_context(|| out.display().to_string())?;
+    Ok(out)
 }
 
 /// Waits until `log` holds `needle` (the child checked meanwhile).

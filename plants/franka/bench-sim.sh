@@ -21,7 +21,12 @@ ns="fbench-$$"
 pids=()
 cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
 trap cleanup EXIT
-FR3_MJCF=plants/mujoco/panda/panda.xml target/franka-venv/bin/run-franka-sim-server \
+# The Panda MJCF with heavier rotor armature: franka-sim's velocity servo is
+# unstable on the light one (see tests/src/franka.rs, sim_mjcf).
+m=$PWD/plants/mujoco/panda
+sed -e 's/armature="0.1"/armature="0.4"/g; s/armature="0.05"/armature="0.2"/g' \
+    -e "s|file=\"meshes/|file=\"$m/meshes/|g" "$m/panda.xml" >"$dir/panda.xml"
+FR3_MJCF="$dir/panda.xml" target/franka-venv/bin/run-franka-sim-server \
     --no-gripper --enforce-comm-constraints --enforce-motion-limits --port "$port" >"$dir/sim.log" 2>&1 &
 pids+=($!)
 until grep -aq "ready for new client" "$dir/sim.log"; do sleep 0.2; done

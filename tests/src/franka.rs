@@ -40,6 +40,26 @@ pub const ABORT_MARKERS: [&str; 4] = [
     "communication_constraints_violation",
 ];
 
+/// The MJCF franka-sim loads: the project's Panda with heavier rotor
+/// armature (0.4 kg m² on joints 1–4, 0.2 on 5–7 instead of 0.1 and 0.05),
+/// written under `target/`. franka-sim's joint-velocity servo (450 Nm s/rad
+/// on joint 1, applied explicitly each 1 ms step) is tuned for its own FR3
+/// model; on the light Panda MJCF it is unstable and joint 1 chatters at
+/// ±0.35 rad/s with a zero command. Meshes stay the shipped ones.
+pub fn sim_mjcf() -> PathBuf {
+    let root = workspace_root();
+    let src = root.join(MJCF);
+    let meshes = src.parent().expect("the MJCF's folder").join("meshes/");
+    let text = fs::read_to_string(&src).expect("the Panda MJCF");
+    let text = text
+        .replace("armature=\"0.1\"", "armature=\"0.4\"")
+        .replace("armature=\"0.05\"", "armature=\"0.2\"")
+        .replace("file=\"meshes/", &format!("file=\"{}", meshes.display()));
+    let out = root.join("target").join(format!("franka-sim-panda-{}.xml", std::process::id()));
+    fs::write(&out, text).expect("write the franka-sim MJCF");
+    out
+}
+
 /// `run-franka-sim-server` of the venv, creating the venv when needed.
 pub fn sim_server() -> PathBuf {
     static SERVER: OnceLock<PathBuf> = OnceLock::new();
@@ -130,7 +150,7 @@ impl FrankaSim {
         let child = Command::new(server)
             .args(["--no-gripper", "--enforce-comm-constraints"])
             .args(["--enforce-motion-limits", "--port", &port.to_string()])
-            .env("FR3_MJCF", workspace_root().join(MJCF))
+            .env("FR3_MJCF", sim_mjcf())
             .env("PYTHONUNBUFFERED", "1")
             .current_dir(workspace_root())
             .stdin(Stdio::null())
@@ -302,9 +322,9 @@ impl Drop for FrankaRig {
     fn drop(&mut self) {
         // servod and the camera first, then the plant (its Drop kills it),
         // then the simulator (a field dropped after this).
-        Rig::kill(&mut self.rig.daemon);
+        self.rig.daemon = None;
         self.camera = None;
-        Rig::kill(&mut self.rig.plant);
+        self.rig.plant = None;
     }
 }
 

@@ -91,22 +91,29 @@ fn killing_servod_ramps_the_arm_to_rest_on_the_plants_watchdog_without_a_reflex(
     wait_moving(&joints, now_ns());
     let t_kill = now_ns();
     tests::Rig::kill(&mut r.rig.daemon);
-    let rest = joints.wait_for(t_kill, Duration::from_secs(5), "the arm at rest", |j| {
-        j.plant_flags & plant_flag::WATCHDOG != 0 && max_abs(&j.dq) < AT_REST
-    });
-    let ramp_s = (rest.stamp_ns - t_kill) as f64 / 1e9;
-    std::thread::sleep(Duration::from_millis(300));
+    // The ramp lasts ~0.1 s of the robot's time; franka-sim may run at a
+    // fraction of real time here, so give it seconds of wall time.
+    std::thread::sleep(Duration::from_secs(4));
     let after = joints.since(t_kill);
+    let rest = after
+        .iter()
+        .find(|j| j.plant_flags & plant_flag::WATCHDOG != 0 && max_abs(&j.dq) < AT_REST);
+    let last = after.last().expect("joint samples after the kill");
+    let ramp_s = rest.map(|j| (j.stamp_ns - t_kill) as f64 / 1e9);
     let aborts = r.sim.aborts();
-    eprintln!("franka-sim: servod killed → arm at rest in {ramp_s:.3} s");
+    eprintln!("franka-sim: servod killed → arm at rest after {ramp_s:?} s; last dq {:?}", last.dq);
+    assert!(
+        last.plant_flags & plant_flag::WATCHDOG != 0,
+        "the plant's watchdog fired: flags {:#x}",
+        last.plant_flags
+    );
     assert!(aborts.is_empty(), "the ramp stayed within the limits: {aborts:#?}");
     assert!(
         after.iter().all(|j| state_of(j) == PlantState::VelocityControl
             && j.plant_flags & plant_flag::ROBOT_FAULT == 0),
         "the motion went on (no reflex, no abort) through the watchdog"
     );
-    let last = after.last().expect("joint samples after the kill");
-    assert!(max_abs(&last.dq) < AT_REST, "still at rest: {:?}", last.dq);
+    assert!(max_abs(&last.dq) < AT_REST, "at rest: {:?}", last.dq);
 }
 
 #[test]
