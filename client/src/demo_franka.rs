@@ -95,7 +95,12 @@ pub fn run_with(
     children: &mut Children,
 ) -> Result<crate::output::DemoSummary> {
     let result = start_and_servo(plan, f, ns, children);
-    for name in ["servod", "servod-virtual-camera", "franka-plant", "franka-sim"] {
+    for name in [
+        "servod",
+        "servod-virtual-camera",
+        "franka-plant",
+        "franka-sim",
+    ] {
         children.stop(name);
     }
     result
@@ -115,12 +120,22 @@ fn start_and_servo(
     let mut sim_args = vec![format!("FR3_MJCF={}", mjcf.display())];
     sim_args.push(f.server.display().to_string());
     sim_args.extend(
-        ["--no-gripper", "--enforce-comm-constraints", "--enforce-motion-limits", "--port"]
-            .map(str::to_string),
+        [
+            "--no-gripper",
+            "--enforce-comm-constraints",
+            "--enforce-motion-limits",
+            "--port",
+        ]
+        .map(str::to_string),
     );
     sim_args.push(port.to_string());
     let sim_log = plan.log_dir.join("franka-sim.log");
-    children.spawn("franka-sim", Path::new("/usr/bin/env"), &sim_args, sim_log.clone())?;
+    children.spawn(
+        "franka-sim",
+        Path::new("/usr/bin/env"),
+        &sim_args,
+        sim_log.clone(),
+    )?;
     wait_for(children, &sim_log, "Server ready for new client connection")?;
 
     let urdf = plan.log_dir.join("fr3.urdf");
@@ -143,7 +158,10 @@ fn start_and_servo(
         children.check_alive()?;
         crate::check_interrupt()?;
         if Instant::now() >= deadline {
-            return Err(anyhow!("franka-plant did not connect within {} s", STARTUP.as_secs()));
+            return Err(anyhow!(
+                "franka-plant did not connect within {} s",
+                STARTUP.as_secs()
+            ));
         }
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -156,21 +174,34 @@ fn start_and_servo(
         "link8".into(),
     ];
     let mut daemon_args = vec!["--namespace".to_string(), ns.to_string()];
-    let config = plan.config.clone().unwrap_or_else(|| f.servod_config.clone());
+    let config = plan
+        .config
+        .clone()
+        .unwrap_or_else(|| f.servod_config.clone());
     daemon_args.extend(["--config".to_string(), config.display().to_string()]);
     daemon_args.extend(robot.iter().cloned());
     let mut camera_args = vec!["--namespace".to_string(), ns.to_string()];
-    let scene = plan.plant_config.clone().unwrap_or_else(|| f.camera_config.clone());
+    let scene = plan
+        .plant_config
+        .clone()
+        .unwrap_or_else(|| f.camera_config.clone());
     camera_args.extend(["--config".to_string(), scene.display().to_string()]);
     camera_args.extend(robot.iter().cloned());
-    children.spawn("servod", &plan.servod, &daemon_args, plan.log_dir.join("servod.log"))?;
+    children.spawn(
+        "servod",
+        &plan.servod,
+        &daemon_args,
+        plan.log_dir.join("servod.log"),
+    )?;
     children.spawn(
         "servod-virtual-camera",
         &f.camera,
         &camera_args,
         plan.log_dir.join("servod-virtual-camera.log"),
     )?;
-    eprintln!("demo: franka-sim on port {port}, franka-plant, the virtual camera and servod up on {ns}");
+    eprintln!(
+        "demo: franka-sim on port {port}, franka-plant, the virtual camera and servod up on {ns}"
+    );
     demo::servo_started_rig(plan, ns, children)
 }
 

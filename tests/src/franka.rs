@@ -55,7 +55,9 @@ pub fn sim_mjcf() -> PathBuf {
         .replace("armature=\"0.1\"", "armature=\"0.4\"")
         .replace("armature=\"0.05\"", "armature=\"0.2\"")
         .replace("file=\"meshes/", &format!("file=\"{}", meshes.display()));
-    let out = root.join("target").join(format!("franka-sim-panda-{}.xml", std::process::id()));
+    let out = root
+        .join("target")
+        .join(format!("franka-sim-panda-{}.xml", std::process::id()));
     fs::write(&out, text).expect("write the franka-sim MJCF");
     out
 }
@@ -88,8 +90,8 @@ fn ensure(root: &Path) -> Result<PathBuf, String> {
         .args(["-m", "pip", "--disable-pip-version-check", "--no-input"])
         .args(["install", "--quiet", "-r", REQUIREMENTS])
         .current_dir(root))?;
-    let mut f = fs::File::create(&stamp)
-        .map_err(|e| format!("cannot write {}: {e}", stamp.display()))?;
+    let mut f =
+        fs::File::create(&stamp).map_err(|e| format!("cannot write {}: {e}", stamp.display()))?;
     f.write_all(want.as_bytes())
         .map_err(|e| format!("cannot write {}: {e}", stamp.display()))?;
     Ok(server)
@@ -166,7 +168,10 @@ impl FrankaSim {
                 name: "franka-sim".into(),
             },
         };
-        sim.wait_log("Server ready for new client connection", Duration::from_secs(60));
+        sim.wait_log(
+            "Server ready for new client connection",
+            Duration::from_secs(60),
+        );
         sim
     }
 
@@ -187,7 +192,10 @@ impl FrankaSim {
             }
             std::thread::sleep(Duration::from_millis(50));
         }
-        panic!("franka-sim: no `{needle}` within {timeout:?}:\n{}", self.log_text());
+        panic!(
+            "franka-sim: no `{needle}` within {timeout:?}:\n{}",
+            self.log_text()
+        );
     }
 
     /// The log lines that mean the real robot would have stopped the arm.
@@ -228,7 +236,12 @@ impl FrankaRig {
     /// Starts franka-sim and franka-plant (motion enabled), waits for the
     /// URDF the plant writes, then the camera (`camera_extra`) and servod
     /// (`daemon_extra`), and waits until servod answers.
-    pub fn start(label: &str, plant_extra: &[&str], camera_extra: &[&str], daemon_extra: &[&str]) -> Self {
+    pub fn start(
+        label: &str,
+        plant_extra: &[&str],
+        camera_extra: &[&str],
+        daemon_extra: &[&str],
+    ) -> Self {
         let sim = FrankaSim::start(label);
         let mut rig = Rig::new(label);
         let urdf = temp_file(&format!("{}-fr3.urdf", rig.ns), "");
@@ -253,7 +266,11 @@ impl FrankaRig {
         while !urdf.exists() {
             if let Some(p) = rig.plant.as_mut() {
                 if let Ok(Some(s)) = p.child.try_wait() {
-                    panic!("franka-plant exited ({s}): {}\nsim log:\n{}", p.stderr(), sim.log_text());
+                    panic!(
+                        "franka-plant exited ({s}): {}\nsim log:\n{}",
+                        p.stderr(),
+                        sim.log_text()
+                    );
                 }
             }
             assert!(
@@ -314,7 +331,10 @@ impl FrankaRig {
             "franka-plant ends cleanly on SIGTERM ({status:?}): {err}"
         );
         let text = fs::read_to_string(&self.stats).unwrap_or_default();
-        (serde_json::from_str(&text).unwrap_or(serde_json::Value::Null), err)
+        (
+            serde_json::from_str(&text).unwrap_or(serde_json::Value::Null),
+            err,
+        )
     }
 }
 
@@ -324,6 +344,17 @@ impl Drop for FrankaRig {
         // then the simulator (a field dropped after this).
         self.rig.daemon = None;
         self.camera = None;
+        if std::thread::panicking() {
+            if let Some(mut p) = self.rig.plant.take() {
+                p.signal(libc::SIGTERM);
+                p.wait_exit(Duration::from_secs(5));
+                eprintln!("franka-plant's stderr:\n{}", p.stderr());
+            }
+            let log = self.sim.log_text();
+            let tail: Vec<&str> = log.lines().rev().take(40).collect();
+            eprintln!("end of franka-sim's log:");
+            tail.iter().rev().for_each(|l| eprintln!("{l}"));
+        }
         self.rig.plant = None;
     }
 }
@@ -331,4 +362,3 @@ impl Drop for FrankaRig {
 fn path(rel: &str) -> String {
     workspace_root().join(rel).display().to_string()
 }
-

@@ -39,7 +39,12 @@ fn request(ns: &str, code: PlantRequestCode) {
             ..Default::default()
         },
     );
-    assert_eq!(r.code, 0, "{code:?} refused: {}", r.message.as_str().unwrap_or(""));
+    assert_eq!(
+        r.code,
+        0,
+        "{code:?} refused: {}",
+        r.message.as_str().unwrap_or("")
+    );
 }
 
 fn start(label: &str) -> FrankaRig {
@@ -76,11 +81,25 @@ fn servod_servoes_the_simulated_fr3_below_half_a_pixel_without_a_limit_violation
         "franka-sim: {:.1} px → {:.3} px in {secs:.1} s; plant {report}",
         first.error_px, done.error_px
     );
-    assert!(first.error_px > 20.0, "the start is away from the goal: {} px", first.error_px);
-    assert!(aborts.is_empty(), "franka-sim saw no violation: {aborts:#?}");
+    assert!(
+        first.error_px > 20.0,
+        "the start is away from the goal: {} px",
+        first.error_px
+    );
+    assert!(
+        aborts.is_empty(),
+        "franka-sim saw no violation: {aborts:#?}"
+    );
     let stats = &report["stats"];
-    assert!(stats["cycles"].as_u64().unwrap_or(0) > 1000, "the FCI loop ran: {report}");
-    assert_eq!(stats["motions"].as_u64(), Some(1), "one motion, never aborted: {report}");
+    assert!(
+        stats["cycles"].as_u64().unwrap_or(0) > 1000,
+        "the FCI loop ran: {report}"
+    );
+    assert_eq!(
+        stats["motions"].as_u64(),
+        Some(1),
+        "one motion, never aborted: {report}"
+    );
 }
 
 #[test]
@@ -101,16 +120,24 @@ fn killing_servod_ramps_the_arm_to_rest_on_the_plants_watchdog_without_a_reflex(
     let last = after.last().expect("joint samples after the kill");
     let ramp_s = rest.map(|j| (j.stamp_ns - t_kill) as f64 / 1e9);
     let aborts = r.sim.aborts();
-    eprintln!("franka-sim: servod killed → arm at rest after {ramp_s:?} s; last dq {:?}", last.dq);
+    eprintln!(
+        "franka-sim: servod killed → arm at rest after {ramp_s:?} s; last dq {:?}",
+        last.dq
+    );
     assert!(
         last.plant_flags & plant_flag::WATCHDOG != 0,
         "the plant's watchdog fired: flags {:#x}",
         last.plant_flags
     );
-    assert!(aborts.is_empty(), "the ramp stayed within the limits: {aborts:#?}");
     assert!(
-        after.iter().all(|j| state_of(j) == PlantState::VelocityControl
-            && j.plant_flags & plant_flag::ROBOT_FAULT == 0),
+        aborts.is_empty(),
+        "the ramp stayed within the limits: {aborts:#?}"
+    );
+    assert!(
+        after
+            .iter()
+            .all(|j| state_of(j) == PlantState::VelocityControl
+                && j.plant_flags & plant_flag::ROBOT_FAULT == 0),
         "the motion went on (no reflex, no abort) through the watchdog"
     );
     assert!(max_abs(&last.dq) < AT_REST, "at rest: {:?}", last.dq);
@@ -145,7 +172,10 @@ fn stop_e_stop_and_enable_work_and_stop_ramps_within_the_limits() {
     });
     let stop_s = (stopped.stamp_ns - t) as f64 / 1e9;
     let aborts = r.sim.aborts();
-    assert!(aborts.is_empty(), "Stop ramps within the limits: {aborts:#?}");
+    assert!(
+        aborts.is_empty(),
+        "Stop ramps within the limits: {aborts:#?}"
+    );
 
     let t = now_ns();
     request(&ns, PlantRequestCode::Enable);
@@ -168,16 +198,22 @@ fn stop_e_stop_and_enable_work_and_stop_ramps_within_the_limits() {
     joints.wait_for(t, Duration::from_secs(5), "enabled after the e-stop", |j| {
         state_of(j) == PlantState::VelocityControl
     });
-    cmds.wait_for(t, Duration::from_secs(10), "servoing resumes after the e-stop", |c| {
-        c.fault == 0 && max_abs(&c.dq) > 0.0
-    });
+    cmds.wait_for(
+        t,
+        Duration::from_secs(10),
+        "servoing resumes after the e-stop",
+        |c| c.fault == 0 && max_abs(&c.dq) > 0.0,
+    );
     eprintln!("franka-sim: Stop → rest in {stop_s:.3} s; e-stop → rest in {estop_s:.3} s");
     let log = r.sim.log_text();
     let violations: Vec<_> = aborts_in(&log)
         .into_iter()
         .filter(|l| l.contains("motion limit violated"))
         .collect();
-    assert!(violations.is_empty(), "no limit violation at any point: {violations:#?}");
+    assert!(
+        violations.is_empty(),
+        "no limit violation at any point: {violations:#?}"
+    );
 }
 
 #[test]
@@ -204,20 +240,37 @@ fn a_provoked_communication_reflex_is_reported_and_recovered_on_enable() {
             || log.contains("communication_constraints_violation"),
         "franka-sim aborted the motion for lost cycles:\n{log}"
     );
-    cmds.wait_for(t, Duration::from_secs(2), "servod sees the stopped plant", |c| {
-        c.fault & fault::PLANT_NOT_READY != 0 && max_abs(&c.dq) == 0.0
-    });
+    cmds.wait_for(
+        t,
+        Duration::from_secs(2),
+        "servod sees the stopped plant",
+        |c| c.fault & fault::PLANT_NOT_READY != 0 && max_abs(&c.dq) == 0.0,
+    );
     let t = now_ns();
     request(&ns, PlantRequestCode::Enable);
     joints.wait_for(t, Duration::from_secs(10), "recovered and enabled", |j| {
         state_of(j) == PlantState::VelocityControl && j.plant_flags & plant_flag::ROBOT_FAULT == 0
     });
-    cmds.wait_for(t, Duration::from_secs(10), "servoing resumes after the reflex", |c| {
-        c.fault == 0 && max_abs(&c.dq) > 0.0
-    });
+    cmds.wait_for(
+        t,
+        Duration::from_secs(10),
+        "servoing resumes after the reflex",
+        |c| c.fault == 0 && max_abs(&c.dq) > 0.0,
+    );
     wait_moving(&joints, t);
     let (report, _) = r.stop_plant();
-    eprintln!("franka-sim: reflex reported at seq {}; plant {report}", faulted.seq);
-    assert_eq!(report["stats"]["recoveries"].as_u64(), Some(1), "one recovery: {report}");
-    assert_eq!(report["stats"]["motions"].as_u64(), Some(2), "a second motion: {report}");
+    eprintln!(
+        "franka-sim: reflex reported at seq {}; plant {report}",
+        faulted.seq
+    );
+    assert_eq!(
+        report["stats"]["recoveries"].as_u64(),
+        Some(1),
+        "one recovery: {report}"
+    );
+    assert_eq!(
+        report["stats"]["motions"].as_u64(),
+        Some(2),
+        "a second motion: {report}"
+    );
 }

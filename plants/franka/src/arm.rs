@@ -187,7 +187,9 @@ fn start_motion(
                 tracing::warn!("emergency stop: motion cancelled");
                 return Ok(()); // dropping `ctl` cancels the motion (StopMove)
             }
-            Ask::Enable | Ask::Nothing => {}
+            // Enable during a stop's ramp: back to velocity control.
+            Ask::Enable => stopping = false,
+            Ask::Nothing => {}
         }
         if stop.load(Ordering::Relaxed) || cfg.end_ns.is_some_and(|e| now_ns() >= e) {
             stopping = true;
@@ -220,7 +222,14 @@ fn start_motion(
         if !(stopping || target.watchdog) {
             st.applied_seq = target.seq;
         }
-        stats.record_cycle(&rs, period.as_secs_f64(), t_read, t_write, &target, answered);
+        stats.record_cycle(
+            &rs,
+            period.as_secs_f64(),
+            t_read,
+            t_write,
+            &target,
+            answered,
+        );
     }
 }
 
@@ -280,7 +289,11 @@ fn publish(
     js.dq[..N].copy_from_slice(&rs.dq);
     js.q_min[..N].copy_from_slice(&cfg.limits.q_min);
     js.q_max[..N].copy_from_slice(&cfg.limits.q_max);
-    if js.limit_flags.iter().any(|f| f & (limit::AT_LOWER | limit::AT_UPPER) != 0) {
+    if js
+        .limit_flags
+        .iter()
+        .any(|f| f & (limit::AT_LOWER | limit::AT_UPPER) != 0)
+    {
         st.limit_hit = true;
     }
     if watchdog {
@@ -321,7 +334,11 @@ fn serve(io: &mut ArmIo, st: &Status) -> Ask {
 
 fn answer(req: &PlantRequest, st: &Status) -> (ResponseCode, String, Ask) {
     if req.format_version != FORMAT_VERSION {
-        return (ResponseCode::Malformed, "format_version mismatch".into(), Ask::Nothing);
+        return (
+            ResponseCode::Malformed,
+            "format_version mismatch".into(),
+            Ask::Nothing,
+        );
     }
     let fault = st.fault.as_deref().unwrap_or("");
     match PlantRequestCode::try_from(req.code) {

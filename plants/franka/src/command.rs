@@ -101,7 +101,10 @@ mod tests {
         let t = s.target(105, 10);
         assert!(!t.watchdog && t.seq == 2 && t.dq[0] == 0.3, "{t:?}");
         let late = s.target(112, 10);
-        assert!(late.watchdog && late.dq == [0.0; N], "stale → zero: {late:?}");
+        assert!(
+            late.watchdog && late.dq == [0.0; N],
+            "stale → zero: {late:?}"
+        );
     }
 
     #[test]
@@ -115,6 +118,9 @@ mod tests {
         assert_eq!(s.refused, 2);
         let t = s.target(103, 10);
         assert_eq!((t.seq, t.dq[0]), (1, 0.2), "the valid one stays");
-        assert!(s.target(111, 10).watchdog, "refused commands do not feed the watchdog");
+        assert!(
+            s.target(111, 10).watchdog,
+            "refused commands do not feed the watchdog"
+        );
     }
 }

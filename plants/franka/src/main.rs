@@ -89,7 +89,11 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     sim_plant::io::quiet_iceoryx2_logs();
-    let limits = Limits::scaled(args.velocity_scale, args.acceleration_scale, args.jerk_scale);
+    let limits = Limits::scaled(
+        args.velocity_scale,
+        args.acceleration_scale,
+        args.jerk_scale,
+    );
     if let Err(e) = limits.validate() {
         eprintln!("franka-plant: {e}");
         return ExitCode::from(2);

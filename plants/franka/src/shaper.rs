@@ -158,7 +158,11 @@ mod tests {
             flags = s.step(&target, &lo, &hi, &l, DT);
         }
         assert!(flags.saturated[2] && !flags.saturated[0], "{flags:?}");
-        assert!((s.v[2] - 0.1).abs() < 1e-6, "held at the envelope: {}", s.v[2]);
+        assert!(
+            (s.v[2] - 0.1).abs() < 1e-6,
+            "held at the envelope: {}",
+            s.v[2]
+        );
         assert!(s.v[4].abs() < 1e-12, "NaN target → zero: {}", s.v[4]);
         assert!((s.v[0] - 0.5).abs() < 1e-6);
     }

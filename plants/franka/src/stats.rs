@@ -98,7 +98,9 @@ impl CycleStats {
         self.success_sum += if rate.is_finite() { rate } else { 0.0 };
         self.answered_in_cycle += u64::from(answered);
         self.watchdog_cycles += u64::from(target.watchdog);
-        let _ = self.work.record(t_write.saturating_sub(t_read).clamp(1, HIGHEST_NS));
+        let _ = self
+            .work
+            .record(t_write.saturating_sub(t_read).clamp(1, HIGHEST_NS));
         if target.joint_stamp_ns != 0 && target.joint_stamp_ns <= t_write {
             let d = (t_write - target.joint_stamp_ns).clamp(1, HIGHEST_NS);
             let _ = self.sample_to_command.record(d);

@@ -20,7 +20,10 @@ pub struct Camera {
 impl Camera {
     /// From a viper-sim configuration's text; `robot` (spec, base, tip)
     /// overrides its `robot`, `base_link`, `tip_link`.
-    pub fn from_toml(text: &str, robot: Option<(&str, Option<&str>, Option<&str>)>) -> anyhow::Result<Self> {
+    pub fn from_toml(
+        text: &str,
+        robot: Option<(&str, Option<&str>, Option<&str>)>,
+    ) -> anyhow::Result<Self> {
         let mut cfg: PlantConfig = toml::from_str(text)?;
         if let Some((spec, base, tip)) = robot {
             cfg.robot = spec.to_string();
@@ -63,14 +66,17 @@ mod tests {
     use std::path::Path;
 
     fn shipped(rel: &str) -> String {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel);
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(rel);
         std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
     }
 
     #[test]
     fn the_shipped_camera_mount_is_servods() {
         let cam: toml::Value = toml::from_str(&shipped("plants/franka/camera-fr3.toml")).unwrap();
-        let servod: toml::Value = toml::from_str(&shipped("plants/franka/servod-fr3.toml")).unwrap();
+        let servod: toml::Value =
+            toml::from_str(&shipped("plants/franka/servod-fr3.toml")).unwrap();
         for key in ["e_t_c_m", "e_thetau_c_rad"] {
             assert_eq!(
                 cam["camera"][key], servod["camera"][key],
@@ -86,8 +92,11 @@ mod tests {
         let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/panda/panda.urdf");
         let spec = format!("urdf:{}", urdf.display());
         let text = shipped("plants/franka/camera-fr3.toml");
-        let mut cam = Camera::from_toml(&text, Some((&spec, Some("panda_link0"), Some("panda_link8"))))
-            .expect("the shipped scene on the Panda");
+        let mut cam = Camera::from_toml(
+            &text,
+            Some((&spec, Some("panda_link0"), Some("panda_link8"))),
+        )
+        .expect("the shipped scene on the Panda");
         let q0 = [0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785];
         let mut s = SensorSample::default();
         cam.observe(&q0, &mut s);
@@ -95,12 +104,18 @@ mod tests {
         for (got, want) in s.c_t_o_m.iter().zip([0.03, 0.02, 0.6]) {
             assert!((got - want).abs() < 1e-9, "cMo translation {:?}", s.c_t_o_m);
         }
-        assert!(s.points().iter().all(|p| p.visible == 1), "all four points in view");
+        assert!(
+            s.points().iter().all(|p| p.visible == 1),
+            "all four points in view"
+        );
         let u0 = s.points[0].u_px;
         let mut q = q0;
         q[0] += 0.05;
         cam.observe(&q, &mut s);
-        assert!((s.points[0].u_px - u0).abs() > 1.0, "a joint motion moves the image");
+        assert!(
+            (s.points[0].u_px - u0).abs() > 1.0,
+            "a joint motion moves the image"
+        );
         assert!((s.c_t_o_m[2] - 0.6).abs() < 0.05, "the target stays ahead");
     }
 }
