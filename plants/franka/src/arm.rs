@@ -213,7 +213,7 @@ fn start_motion(
         }
         ctl.write_once(&JointVelocities::new(shaper.v), None)?;
         let t_write = now_ns();
-        if stats.cycles % 250 == 0 {
+        if stats.cycles.is_multiple_of(250) {
             tracing::debug!(
                 "cycle {}: written dq1 {:.4}, measured {:.4}, robot dq_d {:.4}, target {:.4}, watchdog {}, dt {:.4}",
                 stats.cycles, shaper.v[0], rs.dq[0], rs.dq_d[0], dq[0], target.watchdog, dt

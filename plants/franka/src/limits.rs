@@ -77,6 +77,7 @@ impl Limits {
 
     /// Checks the shares and the time constant.
     pub fn validate(&self) -> Result<(), String> {
+        #[allow(clippy::needless_range_loop)] // five arrays, one joint index
         for i in 0..N {
             let ok = |v: f64, max: f64| v.is_finite() && v > 0.0 && v <= max;
             if !ok(self.velocity[i], FR3_MAX_VELOCITY[i])

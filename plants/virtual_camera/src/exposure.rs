@@ -119,8 +119,10 @@ mod tests {
     fn frames_are_published_after_the_latency_in_order() {
         let mut e = Exposure::new(100.0, 25 * MS);
         for k in 0..3u64 {
-            let mut s = SensorSample::default();
-            s.joint_seq = k + 1;
+            let s = SensorSample {
+                joint_seq: k + 1,
+                ..Default::default()
+            };
             e.push(k * 10 * MS, s);
         }
         assert!(e.pop_due(24 * MS).is_none(), "not before the latency");
