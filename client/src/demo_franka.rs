@@ -148,6 +148,7 @@ fn start_and_servo(
         "ignore",
         "--urdf-out",
         &urdf.display().to_string(),
+        "--enable",
     ]
     .map(str::to_string)
     .to_vec();
