@@ -30,7 +30,7 @@ pub fn sibling_binary(name: &str) -> Result<PathBuf> {
 /// Under `cargo run` (cargo sets `CARGO` for the program it runs), builds
 /// `servod` and `viper-sim` in servoctl's own profile first, so the README's
 /// one command works on a fresh checkout and never runs stale binaries.
-pub fn build_siblings_under_cargo() -> Result<()> {
+pub fn build_siblings_under_cargo(extra: &[&str]) -> Result<()> {
     let Some(cargo) = std::env::var_os("CARGO") else {
         return Ok(());
     };
@@ -50,6 +50,9 @@ pub fn build_siblings_under_cargo() -> Result<()> {
         "sim_plant",
         "--bins",
     ]);
+    for p in extra {
+        cmd.args(["-p", p]);
+    }
     match profile {
         "debug" => {}
         "release" => {

@@ -55,6 +55,9 @@ pub struct DemoPlan {
     pub log_dir_is_temporary: bool,
     /// `--camera rendered`: servod-vision, started between servod and the plant.
     pub vision: Option<PathBuf>,
+    /// `--robot franka-sim`: franka-sim, franka-plant and the virtual
+    /// camera instead of viper-sim.
+    pub franka: Option<crate::demo_franka::FrankaSimPlan>,
 }
 
 /// Decides when the error has settled: `error_px < threshold_px` on every
@@ -300,6 +303,9 @@ pub fn run(plan: &DemoPlan) -> Result<DemoSummary> {
 }
 
 fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSummary> {
+    if let Some(f) = &plan.franka {
+        return crate::demo_franka::run_with(plan, f, ns, children);
+    }
     let started = Instant::now();
     let mut plant_args = vec!["--namespace".to_string(), ns.to_string()];
     if let Some(c) = &plan.plant_config {
@@ -338,7 +344,34 @@ fn run_with(plan: &DemoPlan, ns: &str, children: &mut Children) -> Result<DemoSu
     children.spawn("viper-sim", &plan.viper_sim, &plant_args, plant_log)?;
     ensure_plant_enabled(&session, children)?;
     eprintln!("demo: servod and viper-sim up on namespace {ns}");
-    let mut reader = telemetry::open_telemetry(&session)?;
+    servo_rig(plan, ns, &session, &control, children, started)
+}
+
+/// Waits for servod, enables the plant and servoes a rig whose processes
+/// are started (`servoctl demo --robot franka-sim`).
+pub fn servo_started_rig(
+    plan: &DemoPlan,
+    ns: &str,
+    children: &mut Children,
+) -> Result<DemoSummary> {
+    let started = Instant::now();
+    let session = Session::open(ns)?;
+    let control = session.control()?;
+    wait_for_daemon(&control, children, ns)?;
+    ensure_plant_enabled(&session, children)?;
+    servo_rig(plan, ns, &session, &control, children, started)
+}
+
+/// Sets the target, switches to the scheme, servoes and reports.
+fn servo_rig(
+    plan: &DemoPlan,
+    ns: &str,
+    session: &Session,
+    control: &ControlClient,
+    children: &mut Children,
+    started: Instant,
+) -> Result<DemoSummary> {
+    let mut reader = telemetry::open_telemetry(session)?;
 
     let mut target = ControlRequest::new(RequestCode::SetTarget);
     target.values = plan.target;
@@ -519,7 +552,12 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
         Some(v) => crate::args::pose_from_user(&v[..3], &v[3..], "--target")?,
     };
     crate::args::check_scheme(&args.scheme, "--scheme")?;
-    let robot = robot_args(&args.robot, args.base.as_deref(), args.tip.as_deref())?;
+    let franka_sim = args.robot == crate::demo_franka::ROBOT;
+    let robot = if franka_sim {
+        RobotArgs::default()
+    } else {
+        robot_args(&args.robot, args.base.as_deref(), args.tip.as_deref())?
+    };
     for (file, flag) in [
         (&args.config, "--config"),
         (&args.plant_config, "--plant-config"),
@@ -532,7 +570,12 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
     }
     crate::privilege::spawn_allowed("demo")?;
     if args.binaries.servod.is_none() && args.binaries.viper_sim.is_none() {
-        build_siblings_under_cargo()?;
+        let extra: &[&str] = if franka_sim {
+            &["franka_plant", "virtual_camera"]
+        } else {
+            &[]
+        };
+        build_siblings_under_cargo(extra)?;
     }
     let (servod, viper_sim) = resolve_binaries(&args.binaries)?;
     let (log_dir, log_dir_is_temporary) = children::log_dir(args.log_dir.as_deref(), "demo")?;
@@ -540,7 +583,13 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
         "rendered" => Some(crate::demo_camera::vision_binary()?),
         _ => None,
     };
+    let franka = if franka_sim {
+        Some(crate::demo_franka::plan()?)
+    } else {
+        None
+    };
     Ok(DemoPlan {
+        franka,
         scheme: args.scheme.clone(),
         servod,
         viper_sim,

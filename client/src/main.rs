@@ -16,6 +16,7 @@ mod children;
 mod cli;
 mod demo;
 mod demo_camera;
+mod demo_franka;
 mod experiment;
 mod interrupt;
 mod local;
