@@ -5,7 +5,9 @@
 // exits 0. Exits 1 with the reason on an error or after TIMEOUT_S.
 //
 //   node client.mjs PORT TOPIC MESSAGES TIMEOUT_S
-import { FoxgloveClient } from "@foxglove/ws-protocol";
+// The package is CommonJS: its named exports come through the default one.
+import wsProtocol from "@foxglove/ws-protocol";
+const { FoxgloveClient } = wsProtocol;
 import WebSocket from "ws";
 
 const [port, topic, wanted, timeoutS] = process.argv.slice(2);
