@@ -1,7 +1,7 @@
 //! A validated command (`Action`) and what running it produced (`Outcome`).
 
-use crate::{bench, demo, experiment};
 use crate::cli::PlantAction;
+use crate::{bench, demo, experiment};
 use client::output::{AckReport, DemoSummary, JointsReport, ParamRow, PlantReport, StatusReport};
 use shm_types::ControlRequest;
 

@@ -47,10 +47,10 @@ pub struct FrankaSimPlan {
 /// Finds franka-sim's server and the shipped files.
 pub fn plan() -> Result<FrankaSimPlan> {
     let server = sim_server()?;
-    let franka_plant = demo::sibling_binary("franka-plant")?;
-    let camera = demo::sibling_binary("servod-virtual-camera")?;
-    demo::check_binary(&franka_plant, "(build it: cargo build -p franka_plant)")?;
-    demo::check_binary(&camera, "(build it: cargo build -p virtual_camera)")?;
+    let franka_plant = crate::binaries::sibling_binary("franka-plant")?;
+    let camera = crate::binaries::sibling_binary("servod-virtual-camera")?;
+    crate::binaries::check_binary(&franka_plant, "(build it: cargo build -p franka_plant)")?;
+    crate::binaries::check_binary(&camera, "(build it: cargo build -p virtual_camera)")?;
     Ok(FrankaSimPlan {
         server,
         franka_plant,
@@ -93,7 +93,7 @@ pub fn run_with(
     f: &FrankaSimPlan,
     ns: &str,
     children: &mut Children,
-) -> Result<crate::output::DemoSummary> {
+) -> Result<client::output::DemoSummary> {
     let result = start_and_servo(plan, f, ns, children);
     for name in [
         "servod",
@@ -111,7 +111,7 @@ fn start_and_servo(
     f: &FrankaSimPlan,
     ns: &str,
     children: &mut Children,
-) -> Result<crate::output::DemoSummary> {
+) -> Result<client::output::DemoSummary> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .context("cannot pick a free port for franka-sim")?
@@ -157,7 +157,7 @@ fn start_and_servo(
     let deadline = Instant::now() + STARTUP;
     while !urdf.is_file() {
         children.check_alive()?;
-        crate::check_interrupt()?;
+        crate::interrupt::check_interrupt()?;
         if Instant::now() >= deadline {
             return Err(anyhow!(
                 "franka-plant did not connect within {} s",
@@ -227,7 +227,7 @@ fn wait_for(children: &mut Children, log: &Path, needle: &str) -> Result<()> {
     let deadline = Instant::now() + STARTUP;
     loop {
         children.check_alive()?;
-        crate::check_interrupt()?;
+        crate::interrupt::check_interrupt()?;
         if std::fs::read_to_string(log).is_ok_and(|t| t.contains(needle)) {
             return Ok(());
         }

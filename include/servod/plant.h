@@ -21,6 +21,7 @@
 #define SERVOD_MAX_MARKERS 32u
 #define SERVOD_MAX_WEIGHTS 103u
 #define SERVOD_LIMIT_FLAGS_PAD 1u
+#define SERVOD_MAX_STAMP_AHEAD_NS 1000000u
 #define SERVOD_MAX_IMAGE_WIDTH 1280u
 #define SERVOD_MAX_IMAGE_HEIGHT 720u
 #define SERVOD_MAX_IMAGE_BYTES 2764800u
@@ -120,6 +121,10 @@ typedef struct servod_JointState {
    */
   uint8_t limit_flags[SERVOD_MAX_JOINTS];
   uint8_t _pad[SERVOD_LIMIT_FLAGS_PAD];
+  /*
+   Padding to `q`, the next 8-byte field (write zero).
+   */
+  uint32_t _pad2;
   /*
    Joint positions (rad for revolute joints, m for prismatic ones).
    */
@@ -482,6 +487,10 @@ typedef struct servod_ControlRequest {
    */
   struct servod_FixedText_48 name;
   /*
+   Padding to the next 8-byte field (write zero).
+   */
+  uint32_t _pad0;
+  /*
    Scalar argument (`SetGain`, `SetParam`).
    */
   double value;
@@ -518,11 +527,16 @@ typedef struct servod_StatusSnapshot {
    1 in lockstep mode.
    */
   uint32_t lockstep;
+  /*
+   Padding to the next 8-byte field (write zero).
+   */
+  uint32_t _pad0;
   uint64_t ticks;
   uint64_t missed_deadlines;
   uint64_t worst_compute_ns;
   /*
-   Samples rejected as malformed or non-finite since start.
+   Samples refused since start (malformed, non-finite, stamped in the
+   future), each counted once however many ticks held it.
    */
   uint64_t rejected_samples;
   /*
@@ -592,6 +606,10 @@ typedef struct servod_ParamInfo {
    Help text; for a choice parameter it ends with the choice names.
    */
   struct servod_FixedText_160 help;
+  /*
+   Padding to the next 8-byte field (write zero).
+   */
+  uint32_t _pad;
   double value;
   /*
    Default value (`default` is a C and C++ keyword).
@@ -633,6 +651,10 @@ typedef struct servod_ControlResponse {
    Human-readable outcome; on error, what was wrong and how to fix it.
    */
   struct servod_FixedText_240 message;
+  /*
+   Padding to the next 8-byte field (write zero).
+   */
+  uint32_t _pad;
   struct servod_StatusSnapshot status;
   struct servod_ParamInfo param;
 } servod_ControlResponse;
@@ -670,6 +692,10 @@ typedef struct servod_PlantResponse {
   uint32_t code;
   uint64_t id;
   struct servod_FixedText_160 message;
+  /*
+   Padding to the next 8-byte field (write zero).
+   */
+  uint32_t _pad;
   struct servod_JointState joint_state;
 } servod_PlantResponse;
 
@@ -744,6 +770,8 @@ typedef struct servod_PlantResponse {
 #define SERVOD_FAULT_LAW_NON_FINITE 16384u
 #define SERVOD_FAULT_DESIRED_POSE_INVALID 32768u
 #define SERVOD_FAULT_RECORDING_FAILED 65536u
+#define SERVOD_FAULT_STAMP_FUTURE 131072u
+#define SERVOD_FAULT_SECOND_PLANT 262144u
 
 /* plant_flag (bits), in JointState.plant_flags */
 #define SERVOD_PLANT_FLAG_WATCHDOG 1u

@@ -16,6 +16,7 @@ MAX_POINTS = 16
 MAX_MARKERS = 32
 MAX_WEIGHTS = 103
 LIMIT_FLAGS_PAD = 1
+MAX_STAMP_AHEAD_NS = 1000000
 MAX_IMAGE_WIDTH = 1280
 MAX_IMAGE_HEIGHT = 720
 MAX_IMAGE_BYTES = 2764800
@@ -139,6 +140,8 @@ class Fault(enum.IntFlag):
     LAW_NON_FINITE = 16384
     DESIRED_POSE_INVALID = 32768
     RECORDING_FAILED = 65536
+    STAMP_FUTURE = 131072
+    SECOND_PLANT = 262144
 
 
 class PlantFlag(enum.IntFlag):
@@ -309,6 +312,7 @@ class JointState(ctypes.Structure):
         ("plant_flags", ctypes.c_uint32),
         ("limit_flags", (ctypes.c_uint8) * 7),
         ("_pad", (ctypes.c_uint8) * 1),
+        ("_pad2", ctypes.c_uint32),
         ("q", (ctypes.c_double) * 7),
         ("dq", (ctypes.c_double) * 7),
         ("q_min", (ctypes.c_double) * 7),
@@ -468,6 +472,7 @@ class ControlRequest(ctypes.Structure):
         ("code", ctypes.c_uint32),
         ("id", ctypes.c_uint64),
         ("name", FixedText_48),
+        ("_pad0", ctypes.c_uint32),
         ("value", ctypes.c_double),
         ("index", ctypes.c_uint32),
         ("_pad", ctypes.c_uint32),
@@ -489,6 +494,7 @@ class StatusSnapshot(ctypes.Structure):
         ("scheme", FixedText_16),
         ("fault", ctypes.c_uint32),
         ("lockstep", ctypes.c_uint32),
+        ("_pad0", ctypes.c_uint32),
         ("ticks", ctypes.c_uint64),
         ("missed_deadlines", ctypes.c_uint64),
         ("worst_compute_ns", ctypes.c_uint64),
@@ -524,6 +530,7 @@ class ParamInfo(ctypes.Structure):
         ("name", FixedText_48),
         ("unit", FixedText_16),
         ("help", FixedText_160),
+        ("_pad", ctypes.c_uint32),
         ("value", ctypes.c_double),
         ("default_value", ctypes.c_double),
         ("min", ctypes.c_double),
@@ -547,6 +554,7 @@ class ControlResponse(ctypes.Structure):
         ("id", ctypes.c_uint64),
         ("applied_tick", ctypes.c_uint64),
         ("message", FixedText_240),
+        ("_pad", ctypes.c_uint32),
         ("status", StatusSnapshot),
         ("param", ParamInfo),
     ]
@@ -584,6 +592,7 @@ class PlantResponse(ctypes.Structure):
         ("code", ctypes.c_uint32),
         ("id", ctypes.c_uint64),
         ("message", FixedText_160),
+        ("_pad", ctypes.c_uint32),
         ("joint_state", JointState),
     ]
 

@@ -22,7 +22,8 @@
 use crate::command::CommandSlot;
 use crate::io::ArmIo;
 use crate::limits::Limits;
-use crate::shaper::{Shaper, N};
+use crate::limits::N;
+use crate::shaper::Shaper;
 use crate::stats::CycleStats;
 use franka::{motion_finished, FrankaError, JointVelocities, MoveControllerMode, Robot, RobotMode};
 use realtime::clock::now_ns;
@@ -279,6 +280,7 @@ fn publish(
         plant_flags: 0,
         limit_flags: st.last.limit_flags,
         _pad: [0; LIMIT_FLAGS_PAD],
+        _pad2: 0,
         q: [0.0; MAX_JOINTS],
         dq: [0.0; MAX_JOINTS],
         q_min: [0.0; MAX_JOINTS],
@@ -322,6 +324,7 @@ fn serve(io: &mut ArmIo, st: &Status) -> Ask {
             code: code.code(),
             id: req.id,
             message: FixedText::new(&msg),
+            _pad: 0,
             joint_state: st.last,
         };
         if a == Ask::EStop {

@@ -8,7 +8,7 @@
 //! (not servod's stamp), so a daemon that stops publishing, or publishes
 //! only refused commands, stops the arm after `watchdog_ns`.
 
-use crate::shaper::N;
+use crate::limits::N;
 use shm_types::JointVelocityCommand;
 
 /// Default watchdog of franka-plant, ms: no valid command for longer → the

@@ -13,7 +13,8 @@
 //! the robot's own checks, which differentiate the commanded signal over the
 //! cycles they observe, have margin.
 
-use crate::shaper::N;
+/// Number of joints of a Franka arm.
+pub const N: usize = 7;
 
 /// Franka's published FR3 maximum joint velocities, rad/s.
 pub const FR3_MAX_VELOCITY: [f64; N] = [2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26];

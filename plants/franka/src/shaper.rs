@@ -16,10 +16,7 @@
 //! reports (1 ms, more after a lost cycle), so the written sequence keeps
 //! its acceleration across a gap, as the FCI's own extrapolation does.
 
-use crate::limits::Limits;
-
-/// Number of joints of a Franka arm.
-pub const N: usize = 7;
+use crate::limits::{Limits, N};
 
 /// Shaper state: the last velocity and acceleration written.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
