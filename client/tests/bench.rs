@@ -137,10 +137,14 @@ fn a_two_second_bench_reports_every_figure_with_consistent_numbers() {
     let rate = &report["rate"];
     let hz = rate["rate_hz"].as_f64().expect("rate_hz");
     assert!(hz > 500.0 && hz < 1100.0, "a 1 kHz loop, got {hz} Hz");
-    assert_eq!(
-        rate["deadline_drift_ns"].as_i64(),
-        Some(0),
-        "absolute deadlines do not drift: {rate}"
+    // Locked to the plant, servod's own grid slews its phase toward the
+    // plant's samples (at most 0.5 % of a period per tick, rt/locked.rs);
+    // the plant's own grid does not drift, so once locked servod's moves by
+    // well under a quarter period over the window (any drift wraps at ±½).
+    let drift = rate["deadline_drift_ns"].as_i64().expect("deadline_drift_ns");
+    assert!(
+        drift.unsigned_abs() <= 250_000,
+        "the grid follows the plant's phase, it does not wander: {rate}"
     );
     let within = rate["within_1_percent"]
         .as_bool()
