@@ -141,7 +141,9 @@ fn a_two_second_bench_reports_every_figure_with_consistent_numbers() {
     // plant's samples (at most 0.5 % of a period per tick, rt/locked.rs);
     // the plant's own grid does not drift, so once locked servod's moves by
     // well under a quarter period over the window (any drift wraps at ±½).
-    let drift = rate["deadline_drift_ns"].as_i64().expect("deadline_drift_ns");
+    let drift = rate["deadline_drift_ns"]
+        .as_i64()
+        .expect("deadline_drift_ns");
     assert!(
         drift.unsigned_abs() <= 250_000,
         "the grid follows the plant's phase, it does not wander: {rate}"
