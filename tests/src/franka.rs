@@ -13,11 +13,10 @@
 //! it serves is its bundled FR3 model, which `franka-plant --urdf-out`
 //! writes for servod and the camera.
 
-use crate::python::workspace_root;
+use crate::python::{run, workspace_root, FileLock};
 use crate::{temp_file, Proc, Rig};
 use std::fs;
 use std::io::Write;
-use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::OnceLock;
@@ -73,7 +72,7 @@ pub fn sim_server() -> PathBuf {
 fn ensure(root: &Path) -> Result<PathBuf, String> {
     let target = root.join("target");
     fs::create_dir_all(&target).map_err(|e| format!("cannot create {}: {e}", target.display()))?;
-    let _lock = lock(&target.join("franka-venv.lock"))?;
+    let _lock = FileLock::acquire(&target.join("franka-venv.lock"))?;
     let dir = target.join("franka-venv");
     let server = dir.join("bin").join("run-franka-sim-server");
     let stamp = dir.join("servod-stamp.txt");
@@ -95,36 +94,6 @@ fn ensure(root: &Path) -> Result<PathBuf, String> {
     f.write_all(want.as_bytes())
         .map_err(|e| format!("cannot write {}: {e}", stamp.display()))?;
     Ok(server)
-}
-
-fn run(cmd: &mut Command) -> Result<(), String> {
-    let out = cmd
-        .output()
-        .map_err(|e| format!("cannot run {cmd:?}: {e} (is python3 with venv installed?)"))?;
-    if out.status.success() {
-        return Ok(());
-    }
-    Err(format!(
-        "{cmd:?} failed ({}):\n{}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    ))
-}
-
-/// An exclusive `flock` held while the returned file lives.
-fn lock(path: &Path) -> Result<fs::File, String> {
-    let f = fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(path)
-        .map_err(|e| format!("cannot open {}: {e}", path.display()))?;
-    // SAFETY: flock on a descriptor we own; released when `f` is closed.
-    if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX) } != 0 {
-        return Err(format!("cannot lock {}", path.display()));
-    }
-    Ok(f)
 }
 
 /// A TCP port nobody listens on now (the kernel's pick).

@@ -77,7 +77,8 @@ fn ensure(root: &Path) -> Result<PathBuf, String> {
     Ok(python)
 }
 
-fn run(cmd: &mut Command) -> Result<(), String> {
+/// Runs `cmd`; its output in the error when it fails.
+pub(crate) fn run(cmd: &mut Command) -> Result<(), String> {
     let out = cmd
         .output()
         .map_err(|e| format!("cannot run {cmd:?}: {e} (is python3 with venv installed?)"))?;
@@ -93,10 +94,10 @@ fn run(cmd: &mut Command) -> Result<(), String> {
 }
 
 /// An exclusive `flock`, released when dropped (or when the process dies).
-struct FileLock(fs::File);
+pub(crate) struct FileLock(fs::File);
 
 impl FileLock {
-    fn acquire(path: &Path) -> Result<Self, String> {
+    pub(crate) fn acquire(path: &Path) -> Result<Self, String> {
         let f = fs::OpenOptions::new()
             .create(true)
             .truncate(false)
