@@ -131,31 +131,6 @@ impl Run {
     }
 }
 
-/// Ticks per second the kernel's real-time throttling takes from a
-/// SCHED_FIFO process that never sleeps (the spin wait): it is stopped for
-/// `sched_rt_period_us − sched_rt_runtime_us` of every period (50 ms of
-/// each second by default; none on a rig with the throttling off, where an
-/// isolated core is given to the spin). The other waits sleep: none.
-fn throttled_hz(wait: &str) -> f64 {
-    let read = |f: &str| -> Option<f64> {
-        std::fs::read_to_string(format!("/proc/sys/kernel/{f}"))
-            .ok()?
-            .trim()
-            .parse()
-            .ok()
-    };
-    match (
-        wait,
-        read("sched_rt_runtime_us"),
-        read("sched_rt_period_us"),
-    ) {
-        ("spin", Some(run), Some(period)) if run >= 0.0 && period > 0.0 => {
-            NOMINAL_HZ * (1.0 - run / period)
-        }
-        _ => 0.0,
-    }
-}
-
 /// One attack on one wait, measured side by side with a clock-timed
 /// servod against a plant with true stamps on another namespace (the
 /// baseline: the same machine load at the same time). The attacked
@@ -201,13 +176,7 @@ fn attack(wait: &str, name: &str, plants: &[(&str, u64)], named: Option<u32>) ->
         "{wait}/{name}: {} ticks in one second, more than the grid allows",
         r.max_per_s
     );
-    // The spin wait misses the 1 % under SCHED_FIFO on a throttled kernel
-    // (issue 20 stays open for it): a spinning servod loses the throttled
-    // time and its wake-ups behind the plant's RT threads, measured 939–978
-    // Hz on this 2-core VM; twice the throttle bounds that without hiding a
-    // schedule that follows the stamps (63 or 2 000 ticks/s).
-    let throttle = if wait == "spin" { 2.0 } else { 1.0 } * throttled_hz(wait);
-    let margin = 0.01 * NOMINAL_HZ + (rb.whole_hz - NOMINAL_HZ).abs() + throttle;
+    let margin = 0.01 * NOMINAL_HZ + (rb.whole_hz - NOMINAL_HZ).abs();
     assert!(
         (r.whole_hz - NOMINAL_HZ).abs() <= margin,
         "{wait}/{name}: {:.1} Hz is more than {margin:.1} Hz from {NOMINAL_HZ} Hz \

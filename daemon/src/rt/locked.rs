@@ -32,7 +32,8 @@
 //! The plant publishes its joint and camera samples, then notifies
 //! `sample_event`. The loop waits on that event's socket with `ppoll` until
 //! its deadline (nothing allocates: no WaitSet, one `pollfd` on the stack),
-//! or, with [`SampleWait::Spin`], busy-polls the joint subscriber, or, with
+//! or, with [`SampleWait::Spin`], sleeps until the tick's window opens and
+//! busy-polls the joint subscriber inside it, or, with
 //! [`SampleWait::Hybrid`], waits on the event until shortly before the next
 //! sample is due and busy-polls only across that instant (a wake-up from the
 //! event costs tens of µs on a VM; a short spin costs a few % of a core).
@@ -76,7 +77,8 @@ pub enum SampleWait {
     /// `ppoll` on the socket of the `sample_event` listener.
     #[default]
     Event,
-    /// Busy-poll the joint subscriber (burns a core; for an isolated CPU).
+    /// Sleep until the tick's window opens, then busy-poll the joint
+    /// subscriber (about half a core; for an isolated CPU).
     Spin,
     /// Wait on the event, but busy-poll from `window_ns` before the instant
     /// the next sample is due (a period after the last one) until
@@ -341,13 +343,22 @@ enum Step {
     Block(u64),
     /// Poll the subscribers once, without sleeping.
     Poll,
+    /// Sleep on the clock until this instant (the spin before its window).
+    Sleep(u64),
 }
 
 /// The wait step of `wait` at `now_ns`. `expected_ns` is the instant the
-/// next sample is due (none before the first sample or after a fallback).
-fn step(wait: SampleWait, now_ns: u64, expected_ns: Option<u64>, deadline_ns: u64) -> Step {
+/// next sample is due (none before the first sample or after a fallback);
+/// the window of the tick is `[earliest_ns, deadline_ns]`.
+fn step(wait: SampleWait, now_ns: u64, expected_ns: Option<u64>, window: (u64, u64)) -> Step {
+    let (earliest_ns, deadline_ns) = window;
     match (wait, expected_ns) {
         (SampleWait::Event, _) | (SampleWait::Hybrid { .. }, None) => Step::Block(deadline_ns),
+        // Before the window no sample can lock the tick: the spin sleeps
+        // there. This also keeps a SCHED_FIFO spinner well under the
+        // kernel's real-time throttle (95 % of each second by default),
+        // which would otherwise stop it for 50 ms of every second.
+        (SampleWait::Spin, _) if now_ns < earliest_ns => Step::Sleep(earliest_ns),
         (SampleWait::Spin, _) => Step::Poll,
         (SampleWait::Hybrid { window_ns }, Some(due)) => {
             let from = due.saturating_sub(window_ns);
@@ -394,10 +405,14 @@ fn wait_for_tick(
                 WaitStrategy::Sleep.wait(earliest);
                 Step::Poll
             }
-            _ => step(wait, now, sched.expected_ns(), deadline),
+            _ => step(wait, now, sched.expected_ns(), (earliest, deadline)),
         };
-        if let Step::Block(until) = s {
-            events.wait_sample_event(until);
+        match s {
+            Step::Block(until) => events.wait_sample_event(until),
+            Step::Sleep(until) => {
+                WaitStrategy::Sleep.wait(until);
+            }
+            Step::Poll => {}
         }
         let (read, n) = drain_samples(ports, st, max_age_ns);
         let lockable = st
@@ -411,7 +426,7 @@ fn wait_for_tick(
             // as it is; polling may see the joint sample alone.
             let woken = match s {
                 Step::Block(until) => until == deadline || read < until,
-                Step::Poll => false,
+                Step::Poll | Step::Sleep(_) => false,
             };
             pending = lockable.then(|| Pending {
                 arrival_ns: pending.map_or(read, |p| p.arrival_ns),
@@ -456,7 +471,7 @@ pub(super) fn run_locked(
         let t0 = now_ns();
         ctl.step(wake, st.latest.joint.as_ref(), st.latest.sensor.as_ref());
         let compute = now_ns() - t0;
-        let (published, ok) = publish_command(ctl, ports);
+        let (published, ok) = publish_command(ctl, ports, read);
         st.failed_sends += !ok as u64;
         serve_requests(ctl, ports, st);
         let end = now_ns();
@@ -482,9 +497,16 @@ pub(super) fn run_locked(
 
 /// Publishes the tick's command stamped with its publication time, then
 /// notifies the plant. Returns the stamp and whether the send worked.
-pub(super) fn publish_command(ctl: &Controller, ports: &Ports) -> (u64, bool) {
+pub(super) fn publish_command(ctl: &Controller, ports: &Ports, read_ns: u64) -> (u64, bool) {
     let mut cmd = ctl.command;
     cmd.stamp_ns = now_ns();
+    // A command computed on samples that are stale by now (servod was
+    // stopped or preempted between the read and here) is never sent: it
+    // goes out as zero, `joint-stale`.
+    if cmd.stamp_ns.saturating_sub(read_ns) > ctl.config.max_sample_age_ns {
+        cmd.dq = [0.0; shm_types::MAX_JOINTS];
+        cmd.fault |= shm_types::fault::JOINT_STALE;
+    }
     let ok = publish(&ports.command, &cmd);
     ports.events.command_published();
     (cmd.stamp_ns, ok)
@@ -568,47 +590,49 @@ mod tests {
     #[test]
     fn hybrid_blocks_until_the_window_polls_across_the_due_instant_then_blocks_again() {
         let h = SampleWait::Hybrid { window_ns: 50 };
-        let (due, deadline) = (1_000, 1_500);
+        let (due, window) = (1_000, (500, 1_500));
+        let deadline = window.1;
         assert_eq!(
-            step(h, 0, Some(due), deadline),
+            step(h, 0, Some(due), window),
             Step::Block(950),
             "before the window"
         );
+        assert_eq!(step(h, 950, Some(due), window), Step::Poll, "window opens");
         assert_eq!(
-            step(h, 950, Some(due), deadline),
-            Step::Poll,
-            "window opens"
-        );
-        assert_eq!(
-            step(h, 1_049, Some(due), deadline),
+            step(h, 1_049, Some(due), window),
             Step::Poll,
             "window still open"
         );
         assert_eq!(
-            step(h, 1_050, Some(due), deadline),
+            step(h, 1_050, Some(due), window),
             Step::Block(deadline),
             "a late sample is waited for on the event"
         );
         assert_eq!(
-            step(h, 0, None, deadline),
+            step(h, 0, None, window),
             Step::Block(deadline),
             "nothing due (first sample, after a fallback): the event alone"
         );
-        assert_eq!(step(h, 1_020, Some(1_480), 1_500), Step::Block(1_430));
+        assert_eq!(step(h, 1_020, Some(1_480), window), Step::Block(1_430));
         assert_eq!(
-            step(h, 1_499, Some(1_480), 1_500),
+            step(h, 1_499, Some(1_480), window),
             Step::Poll,
             "the window ends at the deadline at the latest"
         );
         assert_eq!(
-            step(SampleWait::Event, 990, Some(due), deadline),
+            step(SampleWait::Event, 990, Some(due), window),
             Step::Block(deadline),
             "event mode never polls"
         );
         assert_eq!(
-            step(SampleWait::Spin, 0, None, deadline),
+            step(SampleWait::Spin, 0, None, window),
+            Step::Sleep(500),
+            "spin sleeps until the window opens"
+        );
+        assert_eq!(
+            step(SampleWait::Spin, 500, None, window),
             Step::Poll,
-            "spin always polls"
+            "spin polls throughout its window"
         );
     }
 

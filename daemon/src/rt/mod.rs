@@ -295,7 +295,7 @@ fn run_periodic(
         let t0 = now_ns();
         ctl.step(t0, st.latest.joint.as_ref(), st.latest.sensor.as_ref());
         let compute = now_ns() - t0;
-        let (published, ok) = locked::publish_command(ctl, ports);
+        let (published, ok) = locked::publish_command(ctl, ports, wake);
         st.failed_sends += !ok as u64;
         serve_requests(ctl, ports, st);
         let end = now_ns();

@@ -89,6 +89,16 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     sim_plant::io::quiet_iceoryx2_logs();
+    for (flag, share) in [
+        ("--velocity-scale", args.velocity_scale),
+        ("--acceleration-scale", args.acceleration_scale),
+        ("--jerk-scale", args.jerk_scale),
+    ] {
+        if !(share.is_finite() && share > 0.0 && share <= 1.0) {
+            eprintln!("franka-plant: {flag} must be in (0, 1], got {share}");
+            return ExitCode::from(2);
+        }
+    }
     let limits = Limits::scaled(
         args.velocity_scale,
         args.acceleration_scale,
