@@ -33,7 +33,8 @@
 //! `sample_event`. The loop waits on that event's socket with `ppoll` until
 //! its deadline (nothing allocates: no WaitSet, one `pollfd` on the stack),
 //! or, with [`SampleWait::Spin`], sleeps until the tick's window opens and
-//! busy-polls the joint subscriber inside it, or, with
+//! busy-polls the joint subscriber inside it (every 50 µs only, while no
+//! sample is due: before the first one, or when none can lock), or, with
 //! [`SampleWait::Hybrid`], waits on the event until shortly before the next
 //! sample is due and busy-polls only across that instant (a wake-up from the
 //! event costs tens of µs on a VM; a short spin costs a few % of a core).
@@ -78,7 +79,8 @@ pub enum SampleWait {
     #[default]
     Event,
     /// Sleep until the tick's window opens, then busy-poll the joint
-    /// subscriber (about half a core; for an isolated CPU).
+    /// subscriber (about half a core; for an isolated CPU); while no sample
+    /// is due, poll every 50 µs.
     Spin,
     /// Wait on the event, but busy-poll from `window_ns` before the instant
     /// the next sample is due (a period after the last one) until
@@ -347,6 +349,9 @@ enum Step {
     Sleep(u64),
 }
 
+/// Poll period of the spin wait while no sample is due, ns.
+const SPIN_IDLE_NS: u64 = 50_000;
+
 /// The wait step of `wait` at `now_ns`. `expected_ns` is the instant the
 /// next sample is due (none before the first sample or after a fallback);
 /// the window of the tick is `[earliest_ns, deadline_ns]`.
@@ -359,7 +364,11 @@ fn step(wait: SampleWait, now_ns: u64, expected_ns: Option<u64>, window: (u64, u
         // kernel's real-time throttle (95 % of each second by default),
         // which would otherwise stop it for 50 ms of every second.
         (SampleWait::Spin, _) if now_ns < earliest_ns => Step::Sleep(earliest_ns),
-        (SampleWait::Spin, _) => Step::Poll,
+        // Not locked (the first sample, or samples that cannot lock a tick:
+        // a wrong stamp): nothing is due, so the spin polls every
+        // `SPIN_IDLE_NS` instead of burning the whole period.
+        (SampleWait::Spin, None) => Step::Sleep((now_ns + SPIN_IDLE_NS).min(deadline_ns)),
+        (SampleWait::Spin, Some(_)) => Step::Poll,
         (SampleWait::Hybrid { window_ns }, Some(due)) => {
             let from = due.saturating_sub(window_ns);
             let until = due.saturating_add(window_ns).min(deadline_ns);
@@ -630,9 +639,19 @@ mod tests {
             "spin sleeps until the window opens"
         );
         assert_eq!(
-            step(SampleWait::Spin, 500, None, window),
+            step(SampleWait::Spin, 500, Some(due), window),
             Step::Poll,
-            "spin polls throughout its window"
+            "spin polls throughout its window when a sample is due"
+        );
+        assert_eq!(
+            step(SampleWait::Spin, 500, None, window),
+            Step::Sleep(1_500),
+            "with none due it polls at the idle period, never past the deadline"
+        );
+        assert_eq!(
+            step(SampleWait::Spin, 500, None, (500, 10_000_000)),
+            Step::Sleep(500 + SPIN_IDLE_NS),
+            "the idle period"
         );
     }
 
