@@ -1,7 +1,7 @@
 //! A validated command (`Action`) and what running it produced (`Outcome`).
 
 use crate::cli::PlantAction;
-use crate::{bench, demo, experiment};
+use crate::{demo_plan, forward};
 use client::output::{AckReport, DemoSummary, JointsReport, ParamRow, PlantReport, StatusReport};
 use shm_types::ControlRequest;
 
@@ -24,9 +24,9 @@ pub enum Action {
     /// One `plant_control` request.
     Plant(PlantAction),
     Completions(clap_complete::Shell),
-    Demo(demo::DemoPlan),
-    Bench(bench::BenchPlan),
-    Experiment(experiment::ExperimentPlan),
+    Demo(demo_plan::DemoPlan),
+    /// `bench`, `experiment`: run by a tool of their own.
+    Forward(forward::ForwardPlan),
 }
 
 /// What a run produced, for `report`.

@@ -1,7 +1,7 @@
 //! Checks of what a user typed, made before anything is sent or started.
 
+use crate::rpc::Refused;
 use anyhow::Result;
-use client::rpc::Refused;
 
 /// Checks a name that travels in a `FixedText<N>`.
 pub fn check_name(name: &str, capacity: usize, what: &str) -> Result<(), Refused> {
@@ -21,12 +21,11 @@ pub fn check_name(name: &str, capacity: usize, what: &str) -> Result<(), Refused
 /// A scheme name servod knows (checked here, before anything is started).
 pub fn check_scheme(name: &str, flag: &str) -> Result<(), Refused> {
     check_name(name, 48, flag)?;
-    let registry = servo::registry::Registry::new(daemon::controller::DIMS);
-    if registry.index_of(name).is_none() {
+    if !shm_types::SCHEME_NAMES.contains(&name) {
         return Err(Refused::local(format!(
             "{flag} {}: unknown scheme; available: {}",
             shorten(name),
-            registry.names_joined()
+            shm_types::SCHEME_NAMES.join(", ")
         )));
     }
     Ok(())

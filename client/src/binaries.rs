@@ -1,9 +1,9 @@
 //! The servod and viper-sim binaries `demo` and `bench` start: the flags
 //! that name them, and where they are found (next to servoctl).
 
+use crate::rpc::Refused;
 use anyhow::{anyhow, Context, Result};
 use clap::Args;
-use client::rpc::Refused;
 use std::path::{Path, PathBuf};
 
 /// The binaries of the pair `demo` and `bench` start, one spelling for
@@ -31,6 +31,20 @@ pub fn sibling_binary(name: &str) -> Result<PathBuf> {
 /// `servod` and `viper-sim` in servoctl's own profile first, so the README's
 /// one command works on a fresh checkout and never runs stale binaries.
 pub fn build_siblings_under_cargo(extra: &[&str]) -> Result<()> {
+    let mut packages = vec!["daemon", "sim_plant"];
+    packages.extend_from_slice(extra);
+    cargo_build(&packages, "servod and viper-sim")
+}
+
+/// Under `cargo run`, builds the binaries of `package` (the tool `what`) in
+/// servoctl's own profile first.
+pub fn build_package_under_cargo(package: &str, what: &str) -> Result<()> {
+    cargo_build(&[package], what)
+}
+
+/// `cargo build --bins` of `packages` in the running executable's profile,
+/// when run by cargo; nothing otherwise.
+fn cargo_build(packages: &[&str], what: &str) -> Result<()> {
     let Some(cargo) = std::env::var_os("CARGO") else {
         return Ok(());
     };
@@ -41,16 +55,8 @@ pub fn build_siblings_under_cargo(extra: &[&str]) -> Result<()> {
         .and_then(|n| n.to_str())
         .unwrap_or("debug");
     let mut cmd = std::process::Command::new(cargo);
-    cmd.args([
-        "build",
-        "--quiet",
-        "-p",
-        "daemon",
-        "-p",
-        "sim_plant",
-        "--bins",
-    ]);
-    for p in extra {
+    cmd.args(["build", "--quiet", "--bins"]);
+    for p in packages {
         cmd.args(["-p", p]);
     }
     match profile {
@@ -62,16 +68,26 @@ pub fn build_siblings_under_cargo(extra: &[&str]) -> Result<()> {
             cmd.args(["--profile", other]);
         }
     }
-    eprintln!("demo: building servod and viper-sim ({profile})…");
+    eprintln!("building {what} ({profile})…");
     let status = cmd
         .status()
-        .context("cannot run cargo to build servod and viper-sim")?;
+        .with_context(|| format!("cannot run cargo to build {what}"))?;
     if !status.success() {
-        return Err(anyhow!(
-            "cargo build of servod and viper-sim failed ({status})"
-        ));
+        return Err(anyhow!("cargo build of {what} failed ({status})"));
     }
     Ok(())
+}
+
+/// Checks that the tool `path` of `package` was built next to servoctl.
+pub fn check_tool(path: &Path, package: &str) -> Result<()> {
+    if path.is_file() {
+        return Ok(());
+    }
+    Err(anyhow!(
+        "{} not found (looked for {}): build it next to servoctl (`cargo build -p {package}`)",
+        path.file_name().and_then(|n| n.to_str()).unwrap_or("tool"),
+        path.display()
+    ))
 }
 
 /// Checks that a binary exists, with a hint on how to get it.

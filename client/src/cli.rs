@@ -1,8 +1,8 @@
 //! Command-line types of `servoctl` (clap derive). The `///` comments are the
 //! `--help` text; examples live in `after_help`. Nothing here talks to a daemon.
 
-use crate::binaries::PairBinaries;
 use clap::{Args, Parser, Subcommand};
+use client::binaries::PairBinaries;
 use std::path::PathBuf;
 
 const MAIN_EXAMPLES: &str = "\
@@ -50,6 +50,8 @@ pub struct Cli {
 }
 
 /// The subcommands.
+// Parsed once per run: the size of `Demo`'s options costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Show the daemon state: scheme, faults, ticks, deadlines, gain, error.
@@ -140,10 +142,16 @@ pub enum Command {
     Demo(DemoArgs),
 
     /// Measure the real-time loop: end-to-end latency, tick times, jitter, rate, baselines.
-    Bench(crate::bench::BenchArgs),
+    ///
+    /// Run by `servod-bench` (next to servoctl): `servoctl bench --help` is its help.
+    #[command(disable_help_flag = true)]
+    Bench(crate::forward::ForwardArgs),
 
     /// Run one of the papers' experiments in lockstep; write CSV, PNG figures and report.md.
-    Experiment(crate::experiment::ExperimentArgs),
+    ///
+    /// Run by `servod-experiment` (next to servoctl): `servoctl experiment --help` is its help.
+    #[command(disable_help_flag = true)]
+    Experiment(crate::forward::ForwardArgs),
 }
 
 /// Options of `watch`.

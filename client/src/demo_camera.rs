@@ -71,8 +71,8 @@ pub fn vision_binary() -> Result<PathBuf> {
             return Err(anyhow!("cargo build of servod-vision failed ({status})"));
         }
     }
-    let path = crate::binaries::sibling_binary("servod-vision")?;
-    crate::binaries::check_binary(
+    let path = client::binaries::sibling_binary("servod-vision")?;
+    client::binaries::check_binary(
         &path,
         "--camera rendered (servod-vision, `cargo build -p vision`)",
     )?;

@@ -16,9 +16,9 @@
 //! stop in reverse order: servod, the camera, franka-plant (which ramps the
 //! arm to rest and ends its motion), franka-sim.
 
-use crate::children::Children;
-use crate::demo::{self, DemoPlan};
+use crate::demo_plan::{shipped_file, DemoPlan, FrankaSimPlan};
 use anyhow::{anyhow, Context, Result};
+use client::children::Children;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -33,31 +33,20 @@ pub const MJCF: &str = "plants/mujoco/panda/panda.xml";
 /// How long franka-sim and franka-plant get to come up.
 const STARTUP: Duration = Duration::from_secs(30);
 
-/// What the franka-sim demo starts besides servod.
-#[derive(Debug, Clone)]
-pub struct FrankaSimPlan {
-    pub server: PathBuf,
-    pub franka_plant: PathBuf,
-    pub camera: PathBuf,
-    pub servod_config: PathBuf,
-    pub camera_config: PathBuf,
-    pub mjcf: PathBuf,
-}
-
 /// Finds franka-sim's server and the shipped files.
 pub fn plan() -> Result<FrankaSimPlan> {
     let server = sim_server()?;
-    let franka_plant = crate::binaries::sibling_binary("franka-plant")?;
-    let camera = crate::binaries::sibling_binary("servod-virtual-camera")?;
-    crate::binaries::check_binary(&franka_plant, "(build it: cargo build -p franka_plant)")?;
-    crate::binaries::check_binary(&camera, "(build it: cargo build -p virtual_camera)")?;
+    let franka_plant = client::binaries::sibling_binary("franka-plant")?;
+    let camera = client::binaries::sibling_binary("servod-virtual-camera")?;
+    client::binaries::check_binary(&franka_plant, "(build it: cargo build -p franka_plant)")?;
+    client::binaries::check_binary(&camera, "(build it: cargo build -p virtual_camera)")?;
     Ok(FrankaSimPlan {
         server,
         franka_plant,
         camera,
-        servod_config: demo::shipped_file(SERVOD_CONFIG)?,
-        camera_config: demo::shipped_file(CAMERA_CONFIG)?,
-        mjcf: demo::shipped_file(MJCF)?,
+        servod_config: shipped_file(SERVOD_CONFIG)?,
+        camera_config: shipped_file(CAMERA_CONFIG)?,
+        mjcf: shipped_file(MJCF)?,
     })
 }
 
@@ -157,7 +146,7 @@ fn start_and_servo(
     let deadline = Instant::now() + STARTUP;
     while !urdf.is_file() {
         children.check_alive()?;
-        crate::interrupt::check_interrupt()?;
+        client::interrupt::check_interrupt()?;
         if Instant::now() >= deadline {
             return Err(anyhow!(
                 "franka-plant did not connect within {} s",
@@ -203,7 +192,7 @@ fn start_and_servo(
     eprintln!(
         "demo: franka-sim on port {port}, franka-plant, the virtual camera and servod up on {ns}"
     );
-    demo::servo_started_rig(plan, ns, children)
+    crate::demo_servo::servo_started_rig(plan, ns, children)
 }
 
 /// The project's Panda MJCF with heavier rotor armature (0.4 kg m² on
@@ -227,7 +216,7 @@ fn wait_for(children: &mut Children, log: &Path, needle: &str) -> Result<()> {
     let deadline = Instant::now() + STARTUP;
     loop {
         children.check_alive()?;
-        crate::interrupt::check_interrupt()?;
+        client::interrupt::check_interrupt()?;
         if std::fs::read_to_string(log).is_ok_and(|t| t.contains(needle)) {
             return Ok(());
         }

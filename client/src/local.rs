@@ -2,10 +2,10 @@
 
 use crate::action::{Action, Outcome};
 use crate::cli::Cli;
-use crate::interrupt::interrupted;
-use crate::{bench, demo, experiment};
+use crate::{demo, forward};
 use anyhow::Result;
 use clap::CommandFactory;
+use client::interrupt::interrupted;
 use client::output::{
     self, AckReport, JointsReport, ParamRow, PlantReport, StatusReport, TelemetryRecord,
 };
@@ -30,7 +30,7 @@ pub fn run(action: Action, ns: &str, json: bool) -> Result<Outcome> {
             Outcome::Params(params.iter().map(ParamRow::from).collect())
         }
         Action::Watch { rate_hz, count } => {
-            crate::interrupt::install_stop_handler();
+            client::interrupt::install_stop_handler();
             // Text is decimated to 10 Hz unless told; JSON keeps every sample unless told.
             let rate = rate_hz.or(if json { None } else { Some(10.0) });
             watch(&Session::open(ns)?, rate, count, json)?;
@@ -70,16 +70,11 @@ pub fn run(action: Action, ns: &str, json: bool) -> Result<Outcome> {
             Outcome::Printed
         }
         Action::Demo(plan) => {
-            crate::interrupt::install_stop_handler();
+            client::interrupt::install_stop_handler();
             Outcome::Demo(demo::run(&plan)?)
         }
-        Action::Bench(plan) => {
-            crate::interrupt::install_stop_handler();
-            bench::run(&plan, ns, json)?;
-            Outcome::Printed
-        }
-        Action::Experiment(plan) => {
-            experiment::run(&plan, json)?;
+        Action::Forward(plan) => {
+            forward::run(&plan, ns, json)?;
             Outcome::Printed
         }
     })

@@ -9,43 +9,32 @@
 //! 130 interrupted.
 
 mod action;
-mod args;
-mod bench;
-mod binaries;
-mod children;
 mod cli;
 mod demo;
 mod demo_camera;
 mod demo_franka;
-mod experiment;
-mod interrupt;
+mod demo_plan;
+mod demo_servo;
+mod forward;
 mod local;
-mod privilege;
 mod remote;
+
+// The rig helpers (args, binaries, children, interrupt, privilege) live in
+// the library: `servod-bench` shares them.
+use client::args;
 
 use action::{Action, Outcome};
 use anyhow::Result;
 use args::*;
 use clap::Parser;
 use cli::{Cli, Command, WatchArgs};
+use client::exit::{finish, EXIT_NOT_CONVERGED, EXIT_OK};
 use client::output;
 use client::rpc::{self, Refused};
-use interrupt::Interrupted;
 use serde::Serialize;
 use shm_types::{ControlRequest, FixedText, RequestCode};
 use std::io::Write;
 use std::process::ExitCode;
-
-/// Exit code: success.
-const EXIT_OK: u8 = 0;
-/// Exit code: no daemon / plant, transport or I/O error.
-const EXIT_ERROR: u8 = 1;
-/// Exit code: the request was refused (by servod or by argument validation).
-const EXIT_REFUSED: u8 = 2;
-/// Exit code: the demo did not converge in time.
-const EXIT_NOT_CONVERGED: u8 = 3;
-/// Exit code: stopped by Ctrl-C / SIGTERM.
-const EXIT_INTERRUPTED: u8 = 130;
 
 /// Arguments → `Action`, refusing what the daemon would refuse anyway.
 fn validate(command: Command) -> Result<Action> {
@@ -139,8 +128,8 @@ fn validate(command: Command) -> Result<Action> {
         Command::Plant { action } => Action::Plant(action),
         Command::Completions { shell } => Action::Completions(shell),
         Command::Demo(args) => Action::Demo(demo::plan(&args)?),
-        Command::Bench(args) => Action::Bench(bench::plan(&args)?),
-        Command::Experiment(args) => Action::Experiment(experiment::plan(&args)?),
+        Command::Bench(args) => Action::Forward(forward::plan(forward::BENCH, args)?),
+        Command::Experiment(args) => Action::Forward(forward::plan(forward::EXPERIMENT, args)?),
     })
 }
 
@@ -186,17 +175,6 @@ fn report(outcome: Outcome, json: bool) -> Result<u8> {
     Ok(EXIT_OK)
 }
 
-/// The exit code of an error, by kind.
-fn exit_code(error: &anyhow::Error) -> u8 {
-    if error.is::<Refused>() {
-        EXIT_REFUSED
-    } else if error.is::<Interrupted>() {
-        EXIT_INTERRUPTED
-    } else {
-        EXIT_ERROR
-    }
-}
-
 fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
@@ -225,16 +203,7 @@ fn main() -> ExitCode {
             None => local::run(action, &cli.namespace, json),
         })
         .and_then(|outcome| report(outcome, json));
-    match result {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            match e.downcast_ref::<Refused>() {
-                Some(r) => eprintln!("error: {r}"),
-                None => eprintln!("error: {e:#}"),
-            }
-            ExitCode::from(exit_code(&e))
-        }
-    }
+    finish(result)
 }
 
 #[cfg(test)]
@@ -312,26 +281,5 @@ mod tests {
             action(&["switch", &long]).is_err(),
             "name beyond FixedText<48>"
         );
-    }
-
-    #[test]
-    fn refusals_map_to_exit_code_two_and_others_to_one() {
-        assert_eq!(
-            exit_code(&Refused::local("bad").into()),
-            EXIT_REFUSED,
-            "refused → 2"
-        );
-        assert_eq!(
-            exit_code(&anyhow::anyhow!("no daemon")),
-            EXIT_ERROR,
-            "other → 1"
-        );
-        assert_eq!(
-            exit_code(&Interrupted.into()),
-            EXIT_INTERRUPTED,
-            "Ctrl-C → 130"
-        );
-        let wrapped = anyhow::Error::from(Refused::local("bad")).context("while switching");
-        assert_eq!(exit_code(&wrapped), EXIT_REFUSED, "context keeps the kind");
     }
 }

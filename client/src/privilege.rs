@@ -6,7 +6,7 @@
 //! The operator commands (status, switch, gain, target, set, watch…) spawn
 //! nothing and work through sudo as `packaging/README.md` describes.
 
-use client::rpc::Refused;
+use crate::rpc::Refused;
 
 /// Refuses `command` when servoctl runs through sudo or setuid.
 pub fn spawn_allowed(command: &str) -> Result<(), Refused> {

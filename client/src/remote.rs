@@ -62,7 +62,7 @@ pub fn run(action: Action, remote: &Remote, json: bool) -> Result<Outcome> {
             Outcome::Params(params.iter().map(ParamRow::from).collect())
         }
         Action::Watch { rate_hz, count } => {
-            crate::interrupt::install_stop_handler();
+            client::interrupt::install_stop_handler();
             let rate = rate_hz.or(if json { None } else { Some(10.0) });
             watch(Helper::spawn(remote, "watch")?, remote, rate, count, json)?;
             Outcome::Printed
@@ -269,7 +269,7 @@ fn watch(
         if let Some(t) = next_sample(&mut helper, telemetry::POLL * 100)? {
             break t;
         }
-        if crate::interrupt::interrupted() {
+        if client::interrupt::interrupted() {
             return Ok(());
         }
         if Instant::now() >= first_deadline {
@@ -310,7 +310,7 @@ fn watch(
                 }
             }
         }
-        if crate::interrupt::interrupted() {
+        if client::interrupt::interrupted() {
             break Ok(());
         }
         if last_sample.elapsed() >= telemetry::STALL_TIMEOUT {

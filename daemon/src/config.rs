@@ -151,7 +151,7 @@ pub struct Resolved {
     pub task: TaskConfig,
     pub rt: crate::rt::options::RtOptions,
     pub spin_us: u64,
-    pub timing: crate::rt::locked::Timing,
+    pub timing: crate::rt::timing::Timing,
     pub lock_slack_ns: u64,
     pub log_level: String,
     /// (scheme, parameter, value) to apply after the registry is built.
@@ -448,8 +448,8 @@ impl DaemonConfig {
         &self,
         period_us: u64,
         bad: &mut impl FnMut(&str, String),
-    ) -> (crate::rt::locked::Timing, u64) {
-        use crate::rt::locked::Timing;
+    ) -> (crate::rt::timing::Timing, u64) {
+        use crate::rt::timing::Timing;
         let name = self.timing.as_deref().unwrap_or(DEFAULT_TIMING);
         let wait = self.sample_wait.as_deref().unwrap_or(DEFAULT_SAMPLE_WAIT);
         let timing = Timing::parse(name, "event").unwrap_or_else(|| {
@@ -470,7 +470,7 @@ impl DaemonConfig {
                 t
             }
         };
-        if let Timing::Locked(crate::rt::locked::SampleWait::Hybrid { window_ns }) = timing {
+        if let Timing::Locked(crate::rt::timing::SampleWait::Hybrid { window_ns }) = timing {
             if window_ns > period_us * 500 {
                 bad(
                     "sample_wait",
@@ -842,12 +842,12 @@ mod tests {
 
     #[test]
     fn timing_defaults_to_locked_and_bad_timing_keys_are_named() {
-        use crate::rt::locked::{SampleWait, Timing};
+        use crate::rt::timing::{SampleWait, Timing};
         let r = parse("").expect("parses").resolve().expect("valid");
         assert_eq!(
             r.timing,
             Timing::Locked(SampleWait::Hybrid {
-                window_ns: crate::rt::locked::DEFAULT_HYBRID_WINDOW_NS
+                window_ns: crate::rt::timing::DEFAULT_HYBRID_WINDOW_NS
             }),
             "default timing"
         );

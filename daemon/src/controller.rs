@@ -92,15 +92,11 @@ pub struct Controller {
     pub start_ns: u64,
     pub last_now_ns: u64,
     /// Timing mode and counters, kept by the loop (`rt`).
-    pub timing: crate::rt::locked::TimingStatus,
+    pub timing: crate::rt::timing::TimingStatus,
 }
 
 /// Sizes every law is built for.
-pub const DIMS: Dims = Dims {
-    max_task: MAX_TASK,
-    max_constraints: MAX_CONSTRAINTS,
-    dof: MAX_DOF,
-};
+pub const DIMS: Dims = servo::task::TASK_DIMS;
 
 /// Why the controller could not be built.
 #[derive(Debug, thiserror::Error)]

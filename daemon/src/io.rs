@@ -50,7 +50,7 @@ pub struct Ports {
     pub telemetry: Publisher<Ipc, Telemetry, ()>,
     pub server: Server<Ipc, ControlRequest, (), ControlResponse, ()>,
     /// `sample_event` listener and `command_event` notifier.
-    pub events: crate::rt::locked::Events,
+    pub events: crate::rt::events::Events,
 }
 
 impl Ports {
@@ -91,7 +91,7 @@ impl Ports {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .context("control server")?;
-        let events = crate::rt::locked::Events::open(&node, names)?;
+        let events = crate::rt::events::Events::open(&node, names)?;
         Ok(Self {
             events,
             node,

@@ -146,7 +146,7 @@ mod tests {
     use servo::registry::Registry;
 
     fn registry() -> Registry {
-        Registry::new(crate::controller::DIMS)
+        Registry::new(servo::task::TASK_DIMS)
     }
 
     #[test]

@@ -126,14 +126,7 @@ fn every_scheme_ticks_without_allocating_for_8_14_and_96_features_at_6_and_7_joi
             let mut resp = ControlResponse::default();
             let mut v = Vec::new();
             let mut probe = probe;
-            for name in [
-                "hold",
-                "classic",
-                "gpm",
-                "directional",
-                "fusion",
-                "weighted",
-            ] {
+            for name in shm_types::SCHEME_NAMES {
                 let mut req = ControlRequest::new(RequestCode::Switch);
                 req.name = shm_types::FixedText::new(name);
                 probe.handle(&req, &mut resp);

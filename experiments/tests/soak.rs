@@ -25,14 +25,7 @@ use sim_plant::{PlantConfig, TargetLayout};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 /// Schemes drawn at random (every scheme of the registry).
-const SCHEMES: [&str; 6] = [
-    "hold",
-    "classic",
-    "gpm",
-    "directional",
-    "fusion",
-    "weighted",
-];
+const SCHEMES: [&str; 6] = shm_types::SCHEME_NAMES;
 
 /// Relative tolerance on the speed limits (rounding of the uniform scaling).
 const SPEED_TOLERANCE: f64 = 1e-9;

@@ -39,6 +39,13 @@ impl TaskKind {
 /// Sizes of the builder's buffers.
 pub const MAX_TASK: usize = 2 * MAX_POINTS;
 pub const MAX_CONSTRAINTS: usize = MAX_DOF + 2 * MAX_POINTS + 2 * MAX_MARKERS;
+/// The sizes of any task this builder makes: a law built for them takes
+/// every task, at every supported joint count.
+pub const TASK_DIMS: crate::Dims = crate::Dims {
+    max_task: MAX_TASK,
+    max_constraints: MAX_CONSTRAINTS,
+    dof: MAX_DOF,
+};
 
 /// What the builder needs besides the samples.
 #[derive(Debug, Clone, PartialEq)]

@@ -3,6 +3,19 @@
 use crate::{all_finite, FixedText, MalformedSample, RequestCode, FORMAT_VERSION};
 use iceoryx2::prelude::ZeroCopySend;
 
+/// The scheme names a `Switch` request accepts, in servod's registry order
+/// (`servo::registry`; `daemon/tests/scheme_names.rs` checks the two agree).
+/// Clients check a name here before they start anything, without linking a
+/// control law.
+pub const SCHEME_NAMES: [&str; 6] = [
+    "hold",
+    "classic",
+    "gpm",
+    "directional",
+    "fusion",
+    "weighted",
+];
+
 /// A request on `<ns>/control`. `code` is a `RequestCode`; the other fields
 /// are read according to it.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]

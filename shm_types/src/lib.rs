@@ -20,7 +20,7 @@ pub mod text;
 
 pub use codes::*;
 pub use command::JointVelocityCommand;
-pub use control::{ControlRequest, ControlResponse, ParamInfo, StatusSnapshot};
+pub use control::{ControlRequest, ControlResponse, ParamInfo, StatusSnapshot, SCHEME_NAMES};
 pub use image::{
     FrameGate, ImageEncoding, ImageFrame, ImageHeader, MalformedImage, MAX_IMAGE_BYTES,
     MAX_IMAGE_HEIGHT, MAX_IMAGE_WIDTH,

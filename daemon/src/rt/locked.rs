@@ -48,172 +48,14 @@
 //! arrival. Missed deadlines are counted on the grid: a tick that ended
 //! after the next deadline, and every slot skipped after an overrun.
 
-use super::{record_tick, serve_requests, LoopConfig, TickState};
+use super::events::Events;
+use super::tick::{record_tick, serve_requests, LoopConfig, TickState};
+use super::timing::{LockConfig, SampleWait};
 use crate::controller::Controller;
 use crate::io::{publish, Ports};
-use anyhow::{Context, Result};
 use core::sync::atomic::{AtomicBool, Ordering};
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::prelude::*;
-use realtime::clock::{now_ns, wait_readable, WaitStrategy};
-use shm_types::services::qos;
-use shm_types::{tick_cause, timing_mode, JointState, ServiceNames};
-
-type Ipc = ipc::Service;
-
-/// How the loop is timed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Timing {
-    /// Own absolute deadlines, at any phase to the plant.
-    #[default]
-    Clock,
-    /// Locked to the plant's samples, deadline as fallback.
-    Locked(SampleWait),
-}
-
-/// How a locked loop waits for the plant's samples.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum SampleWait {
-    /// `ppoll` on the socket of the `sample_event` listener.
-    #[default]
-    Event,
-    /// Sleep until the tick's window opens, then busy-poll the joint
-    /// subscriber (about half a core; for an isolated CPU); while no sample
-    /// is due, poll every 50 µs.
-    Spin,
-    /// Wait on the event, but busy-poll from `window_ns` before the instant
-    /// the next sample is due (a period after the last one) until
-    /// `window_ns` after it; back to the event when the sample is later.
-    Hybrid { window_ns: u64 },
-}
-
-/// Spin window of `hybrid` without `:US`, ns: about twice the event
-/// wake-up of the 2-core VM measured in BENCHMARKS.md.
-pub const DEFAULT_HYBRID_WINDOW_NS: u64 = 50_000;
-
-impl SampleWait {
-    /// Parses `event`, `spin`, `hybrid` or `hybrid:US` (US ≥ 1).
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "event" => Some(Self::Event),
-            "spin" => Some(Self::Spin),
-            "hybrid" => Some(Self::Hybrid {
-                window_ns: DEFAULT_HYBRID_WINDOW_NS,
-            }),
-            _ => {
-                let us: u64 = s.strip_prefix("hybrid:")?.parse().ok()?;
-                let window_ns = us.checked_mul(1000).filter(|&ns| ns > 0)?;
-                Some(Self::Hybrid { window_ns })
-            }
-        }
-    }
-}
-
-impl Timing {
-    /// The names `--timing` accepts.
-    pub const NAMES: [&'static str; 2] = ["clock", "locked"];
-    /// The names `--sample-wait` accepts.
-    pub const WAITS: [&'static str; 3] = ["event", "spin", "hybrid[:US]"];
-
-    /// Parses `--timing` and `--sample-wait` (the wait matters only when locked).
-    pub fn parse(timing: &str, wait: &str) -> Option<Self> {
-        let wait = SampleWait::parse(wait)?;
-        match timing {
-            "clock" => Some(Self::Clock),
-            "locked" => Some(Self::Locked(wait)),
-            _ => None,
-        }
-    }
-
-    /// `shm_types::timing_mode` code of this timing (lockstep is apart).
-    pub fn code(self) -> u32 {
-        match self {
-            Self::Clock => timing_mode::CLOCK,
-            Self::Locked(SampleWait::Event) => timing_mode::LOCKED,
-            Self::Locked(SampleWait::Spin) => timing_mode::LOCKED_SPIN,
-            Self::Locked(SampleWait::Hybrid { .. }) => timing_mode::LOCKED_HYBRID,
-        }
-    }
-}
-
-/// Settings of a locked loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct LockConfig {
-    pub wait: SampleWait,
-    /// How long after the expected instant of the next sample the fallback
-    /// deadline falls, ns (default: half a period).
-    pub slack_ns: u64,
-}
-
-/// Timing counters the status reports (kept by the loop in the controller).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct TimingStatus {
-    pub mode: u32,
-    pub phase_ns: i64,
-    pub sample_ticks: u64,
-    pub deadline_ticks: u64,
-}
-
-/// The event ports of the loop: the plant's `sample_event` (listened to
-/// when locked) and `command_event` (notified after every command, so the
-/// plant can apply it on arrival, in every timing mode).
-pub struct Events {
-    samples: Listener<Ipc>,
-    commands: Notifier<Ipc>,
-}
-
-fn open_event(
-    node: &Node<Ipc>,
-    name: &str,
-) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>> {
-    let service: ServiceName = name
-        .try_into()
-        .with_context(|| format!("service name {name}"))?;
-    node.service_builder(&service)
-        .event()
-        .max_notifiers(qos::EVENT_MAX_NOTIFIERS)
-        .max_listeners(qos::EVENT_MAX_LISTENERS)
-        .max_nodes(qos::MAX_NODES)
-        .open_or_create()
-        .with_context(|| format!("cannot open event service {name}"))
-}
-
-impl Events {
-    pub fn open(node: &Node<Ipc>, names: &ServiceNames) -> Result<Self> {
-        let samples = open_event(node, &names.sample_event)?
-            .listener_builder()
-            .create()
-            .context("sample_event listener")?;
-        let commands = open_event(node, &names.command_event)?
-            .notifier_builder()
-            .create()
-            .context("command_event notifier")?;
-        Ok(Self { samples, commands })
-    }
-
-    /// Tells the plant a command was published (a failure only delays the
-    /// command to the plant's next cycle, where it drains its subscriber).
-    pub fn command_published(&self) {
-        let _ = self.commands.notify();
-    }
-
-    /// Waits until the sample event fires or `deadline_ns` passes, then
-    /// consumes the notifications. Allocates nothing.
-    fn wait_sample_event(&self, deadline_ns: u64) {
-        let now = now_ns();
-        if now < deadline_ns {
-            // SAFETY: the descriptor belongs to the listener, which outlives this call.
-            let fd = unsafe { self.samples.file_descriptor().native_handle() };
-            let left = core::time::Duration::from_nanos(deadline_ns - now);
-            if !wait_readable(fd, left) {
-                // ppoll failed (should not happen): keep the deadline.
-                WaitStrategy::Sleep.wait(deadline_ns);
-            }
-        }
-        let _ = self.samples.try_wait(|_| {});
-    }
-}
+use realtime::clock::{now_ns, WaitStrategy};
+use shm_types::{tick_cause, JointState};
 
 /// A grid correction is at most this fraction of a period per tick (0.5 %).
 pub const MAX_SLEW_DIVISOR: u64 = 200;
@@ -325,8 +167,8 @@ fn may_lock(j: &JointState, read_ns: u64, max_age_ns: u64) -> bool {
 /// many joint samples arrived.
 fn drain_samples(ports: &Ports, st: &mut TickState, window_ns: u64) -> (u64, u32) {
     let now = now_ns();
-    let n = super::drain_joint(ports, &mut st.latest, now, window_ns);
-    super::drain_sensor(ports, &mut st.latest, now, window_ns);
+    let n = super::tick::drain_joint(ports, &mut st.latest, now, window_ns);
+    super::tick::drain_sensor(ports, &mut st.latest, now, window_ns);
     (now_ns(), n)
 }
 
@@ -468,7 +310,7 @@ pub(super) fn run_locked(
 ) {
     let events = &ports.events;
     let period = cfg.period_ns;
-    let mode = Timing::Locked(lock.wait).code();
+    let mode = super::timing::Timing::Locked(lock.wait).code();
     ctl.timing.mode = mode;
     let max_age = ctl.config.max_sample_age_ns;
     let mut sched = Schedule::new(now_ns(), period, lock.slack_ns);
@@ -555,46 +397,6 @@ pub(super) fn note_tick(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn timing_names_parse_and_unknown_ones_are_refused() {
-        assert_eq!(Timing::parse("clock", "event"), Some(Timing::Clock));
-        assert_eq!(
-            Timing::parse("locked", "event"),
-            Some(Timing::Locked(SampleWait::Event))
-        );
-        assert_eq!(
-            Timing::parse("locked", "spin"),
-            Some(Timing::Locked(SampleWait::Spin))
-        );
-        assert_eq!(
-            Timing::parse("locked", "hybrid"),
-            Some(Timing::Locked(SampleWait::Hybrid {
-                window_ns: DEFAULT_HYBRID_WINDOW_NS
-            }))
-        );
-        assert_eq!(
-            Timing::parse("locked", "hybrid:30"),
-            Some(Timing::Locked(SampleWait::Hybrid { window_ns: 30_000 })),
-            "a window in µs"
-        );
-        assert_eq!(Timing::parse("pll", "event"), None, "unknown timing");
-        assert_eq!(Timing::parse("locked", "futex"), None, "unknown wait");
-        for bad in [
-            "hybrid:0",
-            "hybrid:-5",
-            "hybrid:",
-            "hybrid:1e3",
-            "hybrid:99999999999999999",
-        ] {
-            assert_eq!(Timing::parse("locked", bad), None, "{bad} refused");
-        }
-        assert_eq!(
-            Timing::Locked(SampleWait::Spin).code(),
-            timing_mode::LOCKED_SPIN,
-            "spin has its own code"
-        );
-    }
 
     #[test]
     fn hybrid_blocks_until_the_window_polls_across_the_due_instant_then_blocks_again() {

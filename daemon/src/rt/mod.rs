@@ -32,30 +32,26 @@
 //! resumes servoing (with the controller's ramp).
 
 pub mod clock;
+pub mod events;
 pub mod locked;
 pub mod options;
 pub mod requests;
+pub mod tick;
+pub mod timing;
 
 use crate::controller::Controller;
 use crate::io::{publish, Ports};
 use crate::record::Recorder;
-use clock::{now_ns, WaitStrategy};
+use clock::now_ns;
 use core::sync::atomic::{AtomicBool, Ordering};
-use locked::{LockConfig, Timing};
-use requests::{RequestQueue, REQUESTS_PER_TICK};
-use shm_types::{ControlResponse, JointState, JointVelocityCommand, SensorSample};
+use requests::RequestQueue;
+use shm_types::ControlResponse;
+use tick::{
+    drain_joint, drain_sensor, publish_zero, record_tick, serve_requests, Latest, TickState,
+};
+use timing::{LockConfig, Timing};
 
-/// How the loop runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct LoopConfig {
-    pub period_ns: u64,
-    pub wait: WaitStrategy,
-    pub lockstep: bool,
-    /// Real time: on own deadlines, or locked to the plant's samples.
-    pub timing: Timing,
-    /// Locked: fallback deadline this long after the next sample's expected instant, ns.
-    pub lock_slack_ns: u64,
-}
+pub use tick::{LoopConfig, SECOND_PLANT_HOLD_NS};
 
 /// Totals printed when the loop ends.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -76,128 +72,6 @@ pub struct LoopSummary {
 /// it sent the camera sample of the first.
 pub const REPUBLISHED_COPIES: u32 = 3;
 
-/// The samples the loop keeps between ticks.
-#[derive(Default)]
-struct Latest {
-    joint: Option<JointState>,
-    sensor: Option<SensorSample>,
-    answered_seq: Option<u64>,
-    /// Lockstep: the newest joint seq received, and how and when it came.
-    arrival: Arrival,
-    /// The publishers of the joint and camera samples.
-    joint_source: Source,
-    sensor_source: Source,
-}
-
-impl Latest {
-    /// Hands the `second-plant` bit (either service, seen within
-    /// [`SECOND_PLANT_HOLD_NS`] of `now_ns`) to the controller's next tick.
-    fn set_source_fault(&self, ctl: &mut Controller, now_ns: u64) {
-        let two = self.joint_source.conflict(now_ns) || self.sensor_source.conflict(now_ns);
-        ctl.source_fault = if two {
-            shm_types::fault::SECOND_PLANT
-        } else {
-            0
-        };
-    }
-}
-
-/// How long `second-plant` stays set after two publishers were last seen
-/// (so that status, polled a few times a second, sees it), ns.
-pub const SECOND_PLANT_HOLD_NS: u64 = 500_000_000;
-
-/// Who publishes the samples of one service: iceoryx2 stamps each sample
-/// with its publisher's unique id. Samples of two publishers within the
-/// window (`max_sample_age`: both current) are two plants on the
-/// namespace; a plant that restarted (its predecessor silent for longer) is
-/// not.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-struct Source {
-    /// Publisher id and wall time of the last sample.
-    last: Option<(u128, u64)>,
-    /// When two publishers were last seen together.
-    conflict_ns: Option<u64>,
-}
-
-impl Source {
-    fn note(&mut self, publisher: u128, now_ns: u64, window_ns: u64) {
-        if let Some((id, seen_ns)) = self.last {
-            if id != publisher && now_ns.saturating_sub(seen_ns) <= window_ns {
-                self.conflict_ns = Some(now_ns);
-            }
-        }
-        self.last = Some((publisher, now_ns));
-    }
-
-    fn conflict(&self, now_ns: u64) -> bool {
-        self.conflict_ns
-            .is_some_and(|t| now_ns.saturating_sub(t) <= SECOND_PLANT_HOLD_NS)
-    }
-}
-
-/// Drains `sub` into `latest`, noting each sample's publisher. Returns how
-/// many samples arrived; receive errors count as no sample.
-fn drain_noting<T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy>(
-    sub: &iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, T, ()>,
-    latest: &mut Option<T>,
-    source: &mut Source,
-    now_ns: u64,
-    window_ns: u64,
-) -> u32 {
-    let mut n = 0;
-    while let Ok(Some(sample)) = sub.receive() {
-        source.note(sample.header().publisher_id().value(), now_ns, window_ns);
-        *latest = Some(*sample.payload());
-        n += 1;
-    }
-    n
-}
-
-/// Drains the joint samples (see [`drain_noting`]).
-fn drain_joint(ports: &Ports, latest: &mut Latest, now_ns: u64, window_ns: u64) -> u32 {
-    drain_noting(
-        &ports.joint,
-        &mut latest.joint,
-        &mut latest.joint_source,
-        now_ns,
-        window_ns,
-    )
-}
-
-/// Drains the camera samples (see [`drain_noting`]).
-fn drain_sensor(ports: &Ports, latest: &mut Latest, now_ns: u64, window_ns: u64) -> u32 {
-    drain_noting(
-        &ports.sensor,
-        &mut latest.sensor,
-        &mut latest.sensor_source,
-        now_ns,
-        window_ns,
-    )
-}
-
-/// Lockstep: copies received of the newest joint sample (by seq).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-struct Arrival {
-    seq: u64,
-    /// Wall time the first copy was drained, ns.
-    first_ns: u64,
-    copies: u32,
-}
-
-impl Arrival {
-    fn note(&mut self, seq: u64, now_ns: u64) {
-        if self.copies > 0 && self.seq == seq {
-            self.copies = self.copies.saturating_add(1);
-        } else {
-            *self = Self {
-                seq,
-                first_ns: now_ns,
-                copies: 1,
-            };
-        }
-    }
-}
-
 /// Why a lockstep tick runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Due {
@@ -213,15 +87,6 @@ impl Due {
             Self::Pair(s) | Self::SensorMissing(s) => s,
         }
     }
-}
-
-/// What a tick needs besides the controller and the ports.
-struct TickState<'r> {
-    latest: Latest,
-    resp: ControlResponse,
-    requests: RequestQueue,
-    failed_sends: u64,
-    recorder: Option<&'r mut Recorder>,
 }
 
 /// Runs until `stop` is set, then publishes zero velocity.
@@ -357,25 +222,6 @@ fn drain_joints(ports: &Ports, latest: &mut Latest, window_ns: u64) {
     }
 }
 
-/// Hands the tick just computed at `now_ns` to the recorder (one copy into
-/// its ring; a full ring drops the record and counts it). A failed writer
-/// is named in status and this tick's telemetry (`recording-failed`); the
-/// arm keeps servoing, the recording being a diagnostic.
-fn record_tick(ctl: &mut Controller, st: &mut TickState, now_ns: u64) {
-    if let Some(rec) = st.recorder.as_deref_mut() {
-        rec.tick(
-            now_ns,
-            st.latest.joint.as_ref(),
-            st.latest.sensor.as_ref(),
-            ctl,
-        );
-        if rec.failed() {
-            ctl.external_fault |= shm_types::fault::RECORDING_FAILED;
-            ctl.telemetry.fault |= shm_types::fault::RECORDING_FAILED;
-        }
-    }
-}
-
 /// In lockstep, whether the newest joint sample is to be answered now: with
 /// the camera sample of its instant if the loop holds it, else once the
 /// grace has passed and a republication showed the plant sent no camera
@@ -395,46 +241,11 @@ fn lockstep_due(latest: &Latest, grace_ns: u64, now_ns: u64) -> Option<Due> {
     given_up.then_some(Due::SensorMissing(j.seq))
 }
 
-/// Answers up to [`REQUESTS_PER_TICK`] requests, oldest first; the rest
-/// stay parked for the next ticks (see [`requests`]). Each is recorded with
-/// the tick it is applied before.
-fn serve_requests(ctl: &mut Controller, ports: &Ports, st: &mut TickState) {
-    st.requests.take(&ports.server);
-    for _ in 0..REQUESTS_PER_TICK {
-        let Some(active) = st.requests.pop_oldest() else {
-            break;
-        };
-        let applied_tick = ctl.tick_index();
-        ctl.handle(active.payload(), &mut st.resp);
-        if let Some(rec) = st.recorder.as_deref_mut() {
-            rec.request(applied_tick, now_ns(), active.payload());
-        }
-        let _ = active.send_copy(st.resp);
-    }
-}
-
-/// Zero velocity, published a few times so a plant that drops one sample
-/// still sees it, before the daemon exits.
-fn publish_zero(ctl: &Controller, ports: &Ports, latest: &Latest) {
-    let mut cmd = JointVelocityCommand {
-        dq: [0.0; shm_types::MAX_JOINTS],
-        ..ctl.command
-    };
-    cmd.seq = ctl.command.seq + 1;
-    if let Some(j) = &latest.joint {
-        cmd.joint_seq = j.seq;
-        cmd.joint_stamp_ns = j.stamp_ns;
-    }
-    for _ in 0..3 {
-        cmd.stamp_ns = now_ns();
-        publish(&ports.command, &cmd);
-        std::thread::sleep(core::time::Duration::from_micros(500));
-    }
-}
-
 #[cfg(test)]
 mod tests {
+    use super::tick::Arrival;
     use super::*;
+    use shm_types::{JointState, SensorSample};
 
     const GRACE: u64 = 20_000_000;
     const T0: u64 = 1_000_000_000;

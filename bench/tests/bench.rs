@@ -1,8 +1,8 @@
-//! `servoctl bench` against the real binaries: a 2 s run started on a private
+//! `servod-bench` (what `servoctl bench` runs) against the real binaries: a 2 s run started on a private
 //! namespace must produce one JSON document with every figure the issue
 //! asks for, with consistent numbers, plus the CSV files and the plot.
 //!
-//! servod and viper-sim are looked up beside servoctl (`target/<profile>/`);
+//! servod and viper-sim are looked up beside servod-bench (`target/<profile>/`);
 //! `cargo test --workspace` builds them (alone: `cargo build -p daemon -p sim_plant`).
 
 use serde_json::Value;
@@ -10,13 +10,13 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn servoctl() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_servoctl"))
+fn servod_bench() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_servod-bench"))
 }
 
 /// Fails with a remedy when a sibling binary was not built.
 fn require_sibling(name: &str) {
-    let path = servoctl().with_file_name(name);
+    let path = servod_bench().with_file_name(name);
     assert!(
         path.is_file(),
         "{} not found: build it first (`cargo build -p daemon -p sim_plant`, or `cargo test --workspace`)",
@@ -63,9 +63,8 @@ fn a_two_second_bench_reports_every_figure_with_consistent_numbers() {
     let csv = dir.join("csv");
     let png = dir.join("latency.png");
     let started = Instant::now();
-    let out = Command::new(servoctl())
+    let out = Command::new(servod_bench())
         .args([
-            "bench",
             "--duration",
             "2",
             "--warmup",
@@ -80,7 +79,7 @@ fn a_two_second_bench_reports_every_figure_with_consistent_numbers() {
         .arg("--plot")
         .arg(&png)
         .output()
-        .expect("servoctl runs");
+        .expect("servod-bench runs");
     let took = started.elapsed();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -242,10 +241,10 @@ fn assert_png(path: &Path) {
 
 #[test]
 fn a_bench_with_a_bad_argument_is_refused_before_starting_anything() {
-    let out = Command::new(servoctl())
-        .args(["bench", "--points", "40"])
+    let out = Command::new(servod_bench())
+        .args(["--points", "40"])
         .output()
-        .expect("servoctl runs");
+        .expect("servod-bench runs");
     assert_eq!(out.status.code(), Some(2), "refused arguments exit with 2");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -254,14 +253,13 @@ fn a_bench_with_a_bad_argument_is_refused_before_starting_anything() {
     );
 }
 
-/// Runs `servoctl bench` with `args` and returns its JSON document.
+/// Runs `servod-bench` with `args` and returns its JSON document.
 fn bench_json(args: &[&str]) -> Value {
-    let out = Command::new(servoctl())
-        .arg("bench")
+    let out = Command::new(servod_bench())
         .args(args)
         .arg("--json")
         .output()
-        .expect("servoctl runs");
+        .expect("servod-bench runs");
     assert!(
         out.status.success(),
         "exit {:?}; stderr:\n{}",

@@ -1,5 +1,5 @@
 //! What a benchmark starts `servod` and `viper-sim` with (the children
-//! themselves are `crate::children::Children`): the pass-through real-time
+//! themselves are `client::children::Children`): the pass-through real-time
 //! options, the plant's target chosen by `--points`, the grace time before
 //! SIGKILL, and the plant's run report (`viper-sim --latency-out`) read back
 //! when it stops.

@@ -22,7 +22,7 @@
 //!
 //! `--csv DIR` writes the histograms, `--plot FILE.png` draws them.
 //! Module map: `rig` (what the children are started with; they run under
-//! `crate::children`), `collect` (streams → figures), `floor` (bare loop),
+//! `client::children`), `collect` (streams → figures), `floor` (bare loop),
 //! `svd` (compare-svd), `stats` (HDR summaries, CSV), `plot`, `machine`,
 //! `report` (JSON struct, table, warnings).
 
@@ -36,11 +36,11 @@ mod rig;
 mod stats;
 mod svd;
 
-use crate::binaries::PairBinaries;
-use crate::children::{self, Children};
-use crate::interrupt::check_interrupt;
 use anyhow::{anyhow, Context, Result};
 use clap::Args;
+use client::binaries::PairBinaries;
+use client::children::{self, Children};
+use client::interrupt::check_interrupt;
 use client::rpc::{self, Refused, Session};
 use collect::{Collector, Sub};
 use daemon::rt::clock::{now_ns, WaitStrategy};
@@ -187,7 +187,7 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
     let kind = TaskKind::parse(&args.task).ok_or_else(|| {
         bad(format!(
             "--task {}: use {}",
-            crate::args::shorten(&args.task),
+            client::args::shorten(&args.task),
             TaskKind::NAMES.join(" or ")
         ))
     })?;
@@ -205,7 +205,7 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
         }
     }
     if let Some(s) = &args.scheme {
-        crate::args::check_scheme(s, "--scheme")?;
+        client::args::check_scheme(s, "--scheme")?;
     }
     for (path, flag) in [
         (&args.csv, "--csv"),
@@ -215,7 +215,7 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
         (&args.log_dir, "--log-dir"),
     ] {
         if let Some(p) = path {
-            crate::args::check_path(p, flag)?;
+            client::args::check_path(p, flag)?;
         }
     }
     if let Some(us) = args.spin_us {
@@ -235,8 +235,8 @@ pub fn plan(args: &BenchArgs) -> Result<BenchPlan> {
     let (servod, viper_sim) = if args.attach {
         (PathBuf::new(), PathBuf::new())
     } else {
-        crate::privilege::spawn_allowed("bench")?;
-        crate::binaries::resolve_binaries(&args.binaries)?
+        client::privilege::spawn_allowed("bench")?;
+        client::binaries::resolve_binaries(&args.binaries)?
     };
     Ok(BenchPlan {
         args: args.clone(),

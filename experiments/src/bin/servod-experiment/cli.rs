@@ -1,4 +1,4 @@
-//! `servoctl experiment`: runs one of the papers' experiments (a named,
+//! `servod-experiment` (what `servoctl experiment` runs): runs one of the papers' experiments (a named,
 //! versioned scenario of `experiments::scenarios`) in lockstep, in-process,
 //! and writes its CSV, PNG figures and `report.md` to the output folder.
 //!
@@ -60,13 +60,13 @@ pub fn plan(args: &ExperimentArgs) -> Result<ExperimentPlan> {
     let Some(s) = scenarios::find(name) else {
         return Err(client::rpc::Refused::local(format!(
             "unknown scenario {}; known: {} (servoctl experiment --list)",
-            crate::args::shorten(name),
+            client::args::shorten(name),
             scenarios::names()
         ))
         .into());
     };
     if let Some(out) = &args.out {
-        crate::args::check_path(out, "--out")?;
+        client::args::check_path(out, "--out")?;
     }
     let threads = match args.threads {
         Some(n) if !(1..=MAX_THREADS).contains(&n) => {
