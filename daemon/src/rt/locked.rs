@@ -33,8 +33,8 @@
 //! `sample_event`. The loop waits on that event's socket with `ppoll` until
 //! its deadline (nothing allocates: no WaitSet, one `pollfd` on the stack),
 //! or, with [`SampleWait::Spin`], sleeps until the tick's window opens and
-//! busy-polls the joint subscriber inside it (every 50 µs only, while no
-//! sample is due: before the first one, or when none can lock), or, with
+//! busy-polls the joint subscriber inside it (while no sample is due,
+//! before the first one or when none can lock, it waits on the event), or, with
 //! [`SampleWait::Hybrid`], waits on the event until shortly before the next
 //! sample is due and busy-polls only across that instant (a wake-up from the
 //! event costs tens of µs on a VM; a short spin costs a few % of a core).
@@ -191,9 +191,6 @@ enum Step {
     Sleep(u64),
 }
 
-/// Poll period of the spin wait while no sample is due, ns.
-const SPIN_IDLE_NS: u64 = 50_000;
-
 /// The wait step of `wait` at `now_ns`. `expected_ns` is the instant the
 /// next sample is due (none before the first sample or after a fallback);
 /// the window of the tick is `[earliest_ns, deadline_ns]`.
@@ -207,9 +204,9 @@ fn step(wait: SampleWait, now_ns: u64, expected_ns: Option<u64>, window: (u64, u
         // which would otherwise stop it for 50 ms of every second.
         (SampleWait::Spin, _) if now_ns < earliest_ns => Step::Sleep(earliest_ns),
         // Not locked (the first sample, or samples that cannot lock a tick:
-        // a wrong stamp): nothing is due, so the spin polls every
-        // `SPIN_IDLE_NS` instead of burning the whole period.
-        (SampleWait::Spin, None) => Step::Sleep((now_ns + SPIN_IDLE_NS).min(deadline_ns)),
+        // a wrong stamp): nothing is due, so the spin waits on the event as
+        // the event wait does instead of burning the whole period.
+        (SampleWait::Spin, None) => Step::Block(deadline_ns),
         (SampleWait::Spin, Some(_)) => Step::Poll,
         (SampleWait::Hybrid { window_ns }, Some(due)) => {
             let from = due.saturating_sub(window_ns);
@@ -447,13 +444,8 @@ mod tests {
         );
         assert_eq!(
             step(SampleWait::Spin, 500, None, window),
-            Step::Sleep(1_500),
-            "with none due it polls at the idle period, never past the deadline"
-        );
-        assert_eq!(
-            step(SampleWait::Spin, 500, None, (500, 10_000_000)),
-            Step::Sleep(500 + SPIN_IDLE_NS),
-            "the idle period"
+            Step::Block(deadline),
+            "with none due it waits on the event"
         );
     }
 

@@ -22,7 +22,7 @@ pub enum SampleWait {
     Event,
     /// Sleep until the tick's window opens, then busy-poll the joint
     /// subscriber (about half a core; for an isolated CPU); while no sample
-    /// is due, poll every 50 µs.
+    /// is due, wait on the event.
     Spin,
     /// Wait on the event, but busy-poll from `window_ns` before the instant
     /// the next sample is due (a period after the last one) until
