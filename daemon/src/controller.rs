@@ -80,8 +80,8 @@ pub struct Controller {
     pub source_fault: u32,
     /// (seq, stamp) of the last refused joint / sensor sample, so that a
     /// sample held over several ticks is counted once in `rejected_samples`.
-    rejected_joint: Option<(u64, u64)>,
-    rejected_sensor: Option<(u64, u64)>,
+    rejected_joint: Option<Refusal>,
+    rejected_sensor: Option<Refusal>,
     plausible: Plausibility,
     /// This tick's `plant-watchdog` / `foreign-command` bits.
     plant_fault: u32,
@@ -246,13 +246,13 @@ impl Controller {
             } else {
                 0
             };
-        count_refused(
+        let j_bits = refuse(
             &mut self.counters,
             &mut self.rejected_joint,
             j_bits,
             (j.seq, j.stamp_ns),
         );
-        count_refused(
+        let s_bits = refuse(
             &mut self.counters,
             &mut self.rejected_sensor,
             s_bits,
@@ -747,13 +747,33 @@ fn sample_bits(r: Result<(), MalformedSample>) -> u32 {
     }
 }
 
-/// Counts a refused sample (`bits` ≠ 0) once, however many ticks hold it:
-/// `rejected_samples` counts samples, not ticks.
-fn count_refused(c: &mut Counters, last: &mut Option<(u64, u64)>, bits: u32, id: (u64, u64)) {
-    if bits != 0 && *last != Some(id) {
-        c.rejected_samples += 1;
-        *last = Some(id);
+/// Counts a refused sample (`bits` ≠ 0) once, however many ticks hold it
+/// (`rejected_samples` counts samples, not ticks), and keeps it refused
+/// while held; returns the sample's refusal bits.
+fn refuse(c: &mut Counters, last: &mut Option<Refusal>, bits: u32, id: (u64, u64)) -> u32 {
+    match last {
+        // The sample refused last, held: it stays refused (a stamp that
+        // was ahead of the clock is not made good by the clock catching
+        // up while the plant is silent).
+        Some(r) if r.id == id => {
+            r.bits |= bits;
+            r.bits
+        }
+        _ => {
+            if bits != 0 {
+                c.rejected_samples += 1;
+                *last = Some(Refusal { id, bits });
+            }
+            bits
+        }
     }
+}
+
+/// The last sample refused on one service: its (seq, stamp) and why.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Refusal {
+    id: (u64, u64),
+    bits: u32,
 }
 
 /// Scales `dq` uniformly so that no joint exceeds its maximum speed (the
@@ -884,6 +904,25 @@ mod tests {
         j.stamp_ns = NOW_NS + shm_types::MAX_STAMP_AHEAD_NS;
         ctl.step(NOW_NS, Some(&j), Some(&s));
         assert_eq!(ctl.fault(), 0, "within the stated tolerance");
+    }
+
+    #[test]
+    fn a_sample_refused_as_stamp_future_stays_refused_when_the_clock_catches_up() {
+        let mut ctl = controller("classic", false);
+        let (mut j, s) = samples();
+        j.stamp_ns = NOW_NS + 15_000_000;
+        ctl.step(NOW_NS, Some(&j), Some(&s));
+        assert_eq!(ctl.fault(), fault::STAMP_FUTURE, "refused");
+        // The plant falls silent: 14.5 ms later the held sample's stamp is
+        // within the tolerance and not yet old.
+        let dq = ctl.step(NOW_NS + 14_500_000, Some(&j), Some(&s)).dq;
+        assert_ne!(ctl.fault() & fault::STAMP_FUTURE, 0, "still refused");
+        assert_eq!(dq, [0.0; MAX_DOF], "never used");
+        assert_eq!(ctl.counters.rejected_samples, 1, "one sample");
+        j.seq += 1;
+        j.stamp_ns = NOW_NS + 15_000_000;
+        ctl.step(NOW_NS + 15_000_000, Some(&j), Some(&s));
+        assert_eq!(ctl.fault(), 0, "a good sample after it is used");
     }
 
     #[test]
