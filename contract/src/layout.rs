@@ -442,7 +442,7 @@ fn payloads() -> Vec<Payload> {
                 c_thetau_o_rad,
                 occluder,
                 n_markers,
-                _pad,
+                frame_period_ns,
                 fixed_camera,
                 f_m_fc,
                 e_p_markers_m,

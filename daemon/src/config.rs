@@ -9,6 +9,7 @@ use crate::robot::{with_limits, ConfiguredRobot, LimitsConfig, RobotError};
 use kinematics::twist;
 use kinematics::{Robot, RobotSpec, RobotSpecError, UrdfRobot};
 use serde::Deserialize;
+use servo::prediction::FeaturePrediction;
 use servo::registry::Registry;
 use servo::task::{TaskConfig, TaskKind};
 use shm_types::RobotCode;
@@ -36,6 +37,12 @@ pub struct DaemonConfig {
     pub lock_slack_us: Option<u64>,
     pub period_us: Option<u64>,
     pub max_sample_age_ms: Option<f64>,
+    /// Missed camera frames after which a camera sample stating its frame
+    /// period is stale (1..=100, default 3).
+    pub stale_frames: Option<u32>,
+    /// Between camera frames: "joint" (features moved with the camera's
+    /// motion since the exposure) or "none" (held).
+    pub feature_prediction: Option<String>,
     pub blend_s: Option<f64>,
     pub log_level: Option<String>,
     /// Robot servoed: a built-in model (`viper850`, …) or `urdf:FILE`;
@@ -270,6 +277,29 @@ impl DaemonConfig {
                 format!("{age} is outside (0, {MAX_SAMPLE_AGE_MS}] ms"),
             );
         }
+        let stale_frames = self
+            .stale_frames
+            .unwrap_or(crate::controller::DEFAULT_STALE_FRAMES);
+        if !(1..=MAX_STALE_FRAMES).contains(&stale_frames) {
+            bad(
+                "stale_frames",
+                format!("{stale_frames} is outside [1, {MAX_STALE_FRAMES}] frames"),
+            );
+        }
+        let prediction_name = self
+            .feature_prediction
+            .clone()
+            .unwrap_or_else(|| "joint".into());
+        let prediction = FeaturePrediction::parse(&prediction_name).unwrap_or_else(|| {
+            bad(
+                "feature_prediction",
+                format!(
+                    "{prediction_name:?} is not one of {:?}",
+                    FeaturePrediction::NAMES
+                ),
+            );
+            FeaturePrediction::Joint
+        });
         let blend_s = self.blend_s.unwrap_or(0.1);
         if !(blend_s.is_finite() && (0.0..=10.0).contains(&blend_s)) {
             bad("blend_s", format!("{blend_s} is outside [0, 10] s"));
@@ -371,6 +401,8 @@ impl DaemonConfig {
             controller: ControllerConfig {
                 period_ns: period_us * 1000,
                 max_sample_age_ns: (age * 1e6) as u64,
+                stale_frames,
+                prediction,
                 blend_s,
                 lockstep: self.lockstep.unwrap_or(false),
                 initial_scheme: scheme,
@@ -501,6 +533,8 @@ impl DaemonConfig {
 
 /// Largest staleness threshold, ms: beyond it staleness would never trip.
 pub const MAX_SAMPLE_AGE_MS: f64 = 10_000.0;
+/// Largest `stale_frames`.
+pub const MAX_STALE_FRAMES: u32 = 100;
 /// Largest camera mount offset from the flange, m.
 pub const MAX_MOUNT_M: f64 = 10.0;
 /// Largest desired target distance, m (the daemon's plausible scene).

@@ -6,6 +6,8 @@
 use crate::plausible::Plausibility;
 use crate::wire_task::WireTask;
 use core::fmt::Write;
+use servo::history::JointHistory;
+use servo::prediction::FeaturePrediction;
 use servo::registry::Registry;
 use servo::task::{TaskBuilder, TaskConfig, MAX_CONSTRAINTS, MAX_TASK};
 use servo::{norm, ControlLaw, Dims, LawError, TickReport, MAX_DOF};
@@ -22,8 +24,14 @@ pub struct ControllerConfig {
     pub period_ns: u64,
     /// Samples older than this are stale, ns. In lockstep, where samples
     /// carry simulated time, it is the wall-time grace before a joint sample
-    /// without its camera sample is answered with zero velocity.
+    /// without its camera sample is answered with zero velocity. A camera
+    /// sample that states its frame period is dated by `stale_frames`.
     pub max_sample_age_ns: u64,
+    /// A camera sample with a frame period T is stale once it has been the
+    /// newest for more than `stale_frames` · T (K missed frames).
+    pub stale_frames: u32,
+    /// How the ticks between two camera frames are filled.
+    pub prediction: FeaturePrediction,
     /// Blend time of a scheme switch and of the ramp after a fault, s.
     pub blend_s: f64,
     /// Lockstep: no wall-clock staleness, time from the plant's sim time.
@@ -37,11 +45,24 @@ impl Default for ControllerConfig {
         Self {
             period_ns: 1_000_000,
             max_sample_age_ns: 20_000_000,
+            stale_frames: DEFAULT_STALE_FRAMES,
+            prediction: FeaturePrediction::Joint,
             blend_s: 0.1,
             lockstep: false,
             initial_scheme: "hold".into(),
         }
     }
+}
+
+/// Missed frames after which a camera sample is stale (`--stale-frames`).
+pub const DEFAULT_STALE_FRAMES: u32 = 3;
+
+/// The camera sample held, and when servod first saw it (the staleness
+/// clock: wall time, or simulated time in lockstep), ns.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct SensorArrival {
+    id: (u64, u64),
+    first_seen_ns: u64,
 }
 
 /// Counters kept across ticks (read by status and telemetry).
@@ -83,6 +104,12 @@ pub struct Controller {
     rejected_joint: Option<(u64, u64)>,
     rejected_sensor: Option<(u64, u64)>,
     plausible: Plausibility,
+    /// The joint samples of the last 512 ms, to pair a camera frame with
+    /// the joint state of its exposure.
+    history: JointHistory,
+    sensor_arrival: Option<SensorArrival>,
+    /// q at the exposure of this tick's camera sample.
+    q_exposure: [f64; MAX_DOF],
     /// This tick's `plant-watchdog` / `foreign-command` bits.
     plant_fault: u32,
     tick: u64,
@@ -141,6 +168,9 @@ impl Controller {
             rejected_joint: None,
             rejected_sensor: None,
             plausible: Plausibility::default(),
+            history: JointHistory::new(),
+            sensor_arrival: None,
+            q_exposure: [0.0; MAX_DOF],
             plant_fault: 0,
             tick: 0,
             rt_requested: 0,
@@ -269,23 +299,11 @@ impl Controller {
             self.plant_fault = p & (fault::PLANT_WATCHDOG | fault::FOREIGN_COMMAND);
             bits |= p & !self.plant_fault;
         }
-        let max_age = self.config.max_sample_age_ns;
-        if self.config.lockstep {
-            // Lockstep has no wall clock: a sensor sample is current only
-            // if it was taken with this joint sample (a frozen camera keeps
-            // an old `joint_seq`).
-            if s.joint_seq != j.seq {
-                bits |= fault::SENSOR_STALE;
-            }
-        } else {
-            let age = |stamp: u64| now_ns.saturating_sub(stamp);
-            if age(j.stamp_ns) > max_age {
-                bits |= fault::JOINT_STALE;
-            }
-            if age(s.stamp_ns) > max_age {
-                bits |= fault::SENSOR_STALE;
-            }
+        if j_bits == 0 {
+            let n = (j.n_joints as usize).min(MAX_DOF);
+            self.history.push(j.seq, j.stamp_ns, &j.q[..n]);
         }
+        bits |= self.staleness(now_ns, j, s);
         if bits == 0 && j.plant_state != PlantState::VelocityControl.code() {
             bits |= fault::PLANT_NOT_READY;
         }
@@ -293,6 +311,80 @@ impl Controller {
             return Err(bits | self.plant_fault);
         }
         Ok((j, s))
+    }
+
+    /// `JOINT_STALE` / `SENSOR_STALE` bits of the samples.
+    ///
+    /// A camera sample stating its frame period T is stale once it has been
+    /// the newest for more than K·T (K = `stale_frames`: K missed frames),
+    /// measured on servod's clock (simulated time in lockstep) from when it
+    /// was first seen, so its latency plays no part. Without a period the
+    /// older rules hold: older than `max_sample_age`, or in lockstep not
+    /// taken with this joint sample (a frozen camera keeps an old
+    /// `joint_seq`).
+    fn staleness(&mut self, now_ns: u64, j: &JointState, s: &SensorSample) -> u32 {
+        let clock = if self.config.lockstep {
+            j.sim_time_ns
+        } else {
+            now_ns
+        };
+        let id = (s.seq, s.stamp_ns);
+        let arrival = match self.sensor_arrival {
+            Some(a) if a.id == id => a,
+            _ => SensorArrival {
+                id,
+                first_seen_ns: clock,
+            },
+        };
+        self.sensor_arrival = Some(arrival);
+        let max_age = self.config.max_sample_age_ns;
+        let age = |stamp: u64| now_ns.saturating_sub(stamp);
+        let mut bits = 0;
+        if !self.config.lockstep && age(j.stamp_ns) > max_age {
+            bits |= fault::JOINT_STALE;
+        }
+        let stale = if s.frame_period_ns > 0 {
+            let held = clock.saturating_sub(arrival.first_seen_ns);
+            held > u64::from(self.config.stale_frames) * u64::from(s.frame_period_ns)
+        } else if self.config.lockstep {
+            s.joint_seq != j.seq
+        } else {
+            age(s.stamp_ns) > max_age
+        };
+        if stale {
+            bits |= fault::SENSOR_STALE;
+        }
+        bits
+    }
+
+    /// Fills `q_exposure` with the joint state at the camera sample's
+    /// exposure: this joint sample when it names it, else the history's
+    /// sample of its `joint_seq`, else q interpolated at its stamp (a camera
+    /// process of its own). Returns whether it is this tick's joint state.
+    /// A sample stating a frame period that cannot be paired is stale; one
+    /// without (an older plant) falls back to this joint state.
+    fn pair_exposure(&mut self, j: &JointState, s: &SensorSample) -> Result<bool, u32> {
+        let n = (j.n_joints as usize).min(MAX_DOF);
+        let current = |q: &mut [f64; MAX_DOF]| {
+            q[..n].copy_from_slice(&j.q[..n]);
+            Ok(true)
+        };
+        if s.joint_seq == j.seq {
+            return current(&mut self.q_exposure);
+        }
+        let by_seq = s.joint_seq != 0
+            && self
+                .history
+                .by_seq(s.joint_seq, &mut self.q_exposure[..n])
+                .is_ok();
+        if by_seq || self.history.at(s.stamp_ns, &mut self.q_exposure[..n]).is_ok() {
+            return Ok(false);
+        }
+        if s.frame_period_ns > 0 {
+            Err(fault::SENSOR_STALE)
+        } else {
+            current(&mut self.q_exposure)
+        }
     }
 
     /// Faults of finite, well-formed samples (see `plausible`).
@@ -310,8 +402,20 @@ impl Controller {
 
     /// Builds the task and runs the active law into `dq_law`.
     fn compute(&mut self, joint: &JointState, sensor: &SensorSample) -> u32 {
-        if let Err(bits) = self.task.build(joint, sensor) {
+        let current = match self.pair_exposure(joint, sensor) {
+            Ok(current) => current,
+            Err(bits) => return bits,
+        };
+        let n = (joint.n_joints as usize).min(MAX_DOF);
+        if let Err(bits) = self.task.build(joint, &self.q_exposure[..n], sensor) {
             return bits;
+        }
+        if !current {
+            // Latency compensation: L and J of the exposure instant, the
+            // robot state (and, predicting, the features) of now.
+            self.task
+                .builder
+                .advance_to(&joint.q[..n], self.config.prediction);
         }
         let n = self.task.builder.dof();
         let time_s = if self.config.lockstep {

@@ -70,6 +70,14 @@ struct Args {
     /// In lockstep: how long to wait for a missing camera sample.
     #[arg(long)]
     max_sample_age_ms: Option<f64>,
+    /// A camera sample stating its frame period is stale (zero velocity)
+    /// after this many missed frames, 1..=100 [default: 3].
+    #[arg(long, value_name = "K")]
+    stale_frames: Option<u32>,
+    /// Between camera frames: joint (move the features with the camera's
+    /// motion since the exposure) or none (hold them) [default: joint].
+    #[arg(long, value_name = "HOW")]
+    feature_prediction: Option<String>,
     /// Blend time of a scheme switch (and of the ramp after a fault), s [default: 0.1].
     #[arg(long)]
     blend_s: Option<f64>,
@@ -317,6 +325,8 @@ fn overlay(cfg: &mut DaemonConfig, a: &Args) {
     set(&mut cfg.sample_wait, &a.sample_wait);
     set(&mut cfg.lock_slack_us, &a.lock_slack_us);
     set(&mut cfg.max_sample_age_ms, &a.max_sample_age_ms);
+    set(&mut cfg.stale_frames, &a.stale_frames);
+    set(&mut cfg.feature_prediction, &a.feature_prediction);
     set(&mut cfg.blend_s, &a.blend_s);
     set(&mut cfg.log_level, &a.log_level);
     set(&mut cfg.robot, &a.robot);

@@ -80,13 +80,20 @@ impl WireTask {
         self.robots.get(code)
     }
 
-    /// Builds the task from validated samples. Returns fault bits when the
-    /// samples cannot make a task (then nothing may be computed).
-    pub fn build(&mut self, joint: &JointState, sensor: &SensorSample) -> Result<(), u32> {
+    /// Builds the task from validated samples, at the joint positions `q`
+    /// (those of the camera sample's exposure; `joint` gives the robot and
+    /// its limits). Returns fault bits when the samples cannot make a task
+    /// (then nothing may be computed).
+    pub fn build(
+        &mut self,
+        joint: &JointState,
+        q: &[f64],
+        sensor: &SensorSample,
+    ) -> Result<(), u32> {
         let code = RobotCode::try_from(joint.robot).map_err(|_| fault::MALFORMED)?;
-        let n = (joint.n_joints as usize).min(joint.q.len());
+        let n = (joint.n_joints as usize).min(joint.q.len()).min(q.len());
         let joints = Joints {
-            q: &joint.q[..n],
+            q: &q[..n],
             q_min: &joint.q_min[..n],
             q_max: &joint.q_max[..n],
         };

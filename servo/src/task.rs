@@ -10,6 +10,7 @@
 //!   every eye-in-hand point, then u, v of every eye-to-hand marker.
 
 use crate::observation::{Joints, Observation, TaskError, MAX_MARKERS, MAX_POINTS};
+use crate::prediction::{predict_first_order, FeaturePrediction};
 use crate::{ConstraintKind, Constraints, OccluderView, RobotState, Task, TickInput};
 use faer::Mat;
 use kinematics::nalgebra::{Isometry3, Matrix3, Point3, SMatrix, Vector3};
@@ -94,6 +95,8 @@ pub struct TaskBuilder {
     j_points: Mat<f64>,
     points_xy: [f64; MAX_TASK],
     px_per_unit: f64,
+    /// Focal lengths (px) of the eye-in-hand camera of the last build.
+    focal_px: [f64; 2],
     /// Current and desired image points in pixels, for telemetry.
     pub points_px: [[f64; 2]; MAX_POINTS],
     pub desired_px: [[f64; 2]; MAX_POINTS],
@@ -127,6 +130,7 @@ impl TaskBuilder {
             j_points: Mat::zeros(MAX_TASK, MAX_DOF),
             points_xy: [0.0; MAX_TASK],
             px_per_unit: f64::NAN,
+            focal_px: [f64::NAN; 2],
             points_px: [[0.0; 2]; MAX_POINTS],
             desired_px: [[0.0; 2]; MAX_POINTS],
             n_points: 0,
@@ -226,6 +230,7 @@ impl TaskBuilder {
             self.desired_px[i] = [d.u, d.v];
         }
         self.px_per_unit = 0.5 * (cam.px + cam.py);
+        self.focal_px = [cam.px, cam.py];
         Ok(())
     }
 
@@ -385,6 +390,59 @@ impl TaskBuilder {
             copy_block(&l, 2, self.n, &mut self.j_points, 2 * i);
         }
         self.occluder = Some([c.x, c.y]);
+    }
+
+    /// Moves a task built at the joint state of a camera frame's exposure
+    /// to the joint state now: the robot state and the joint constraints
+    /// take `q_now`; with `Joint` prediction every feature with a Jacobian
+    /// (the task, the constrained image features, the occluder's view)
+    /// moves by J (q_now − q_exp) (see `prediction`). L and J stay those of
+    /// the exposure instant. Entries of `q_now` beyond the task's joints are
+    /// ignored.
+    pub fn advance_to(&mut self, q_now: &[f64], prediction: FeaturePrediction) {
+        let n = self.n.min(q_now.len());
+        let mut dq = [0.0; MAX_DOF];
+        for i in 0..n {
+            dq[i] = q_now[i] - self.q[i];
+            self.q[i] = q_now[i];
+            // The joint constraints are the first n rows (build_constraints).
+            self.c_s[i] = q_now[i];
+        }
+        if prediction == FeaturePrediction::None {
+            return;
+        }
+        let dq = &dq[..n];
+        let (m, p) = (self.m, self.p);
+        predict_first_order(&mut self.e[..m], self.j.as_ref().submatrix(0, 0, m, n), dq);
+        if p > n {
+            let rows = self.c_j.as_ref().submatrix(n, 0, p - n, n);
+            predict_first_order(&mut self.c_s[n..p], rows, dq);
+        }
+        if let Some(x_o) = self.occluder.as_mut() {
+            predict_first_order(x_o, self.j_o.as_ref().submatrix(0, 0, 2, n), dq);
+            let k = 2 * self.n_points;
+            let j_points = self.j_points.as_ref().submatrix(0, 0, k, n);
+            predict_first_order(&mut self.points_xy[..k], j_points, dq);
+        }
+        if self.config.kind == TaskKind::Ibvs {
+            self.predicted_px();
+        }
+    }
+
+    /// Telemetry's pixels from the predicted IBVS error: u − u* = px (x − x*).
+    fn predicted_px(&mut self) {
+        let k = self.n_points;
+        if k == 0 {
+            return;
+        }
+        let mut sq = 0.0;
+        for i in 0..k {
+            let du = self.focal_px[0] * self.e[2 * i];
+            let dv = self.focal_px[1] * self.e[2 * i + 1];
+            self.points_px[i] = [self.desired_px[i][0] + du, self.desired_px[i][1] + dv];
+            sq += du * du + dv * dv;
+        }
+        self.error_px = (sq / k as f64).sqrt();
     }
 
     /// The law's view of the last build.

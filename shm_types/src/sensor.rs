@@ -58,9 +58,12 @@ pub struct SensorSample {
     /// Number of target points in `points`.
     pub n_points: u32,
     pub seq: u64,
-    /// Monotonic clock when the image was taken, ns.
+    /// Monotonic clock at the exposure instant (when the image was taken,
+    /// not when it was published), ns: servod pairs the sample with its
+    /// joint history at this instant.
     pub stamp_ns: u64,
-    /// Seq of the `JointState` taken at the same instant.
+    /// Seq of the `JointState` taken at the same instant; 0 when the
+    /// camera is a process of its own (then `stamp_ns` pairs it).
     pub joint_seq: u64,
     /// Eye-in-hand camera intrinsics.
     pub camera: CameraIntrinsics,
@@ -76,7 +79,10 @@ pub struct SensorSample {
     pub occluder: Occluder,
     /// Number of end-effector markers seen by the eye-to-hand camera.
     pub n_markers: u32,
-    pub _pad: u32,
+    /// Time between two frames of this camera, ns (≤ 4.29 s); 0 = unknown,
+    /// then the sample is stale after servod's `max_sample_age`, else after
+    /// `stale_frames` frame periods without a new one.
+    pub frame_period_ns: u32,
     /// Eye-to-hand camera intrinsics.
     pub fixed_camera: CameraIntrinsics,
     /// Eye-to-hand camera pose in the robot base frame, row-major 3×4 [R | t].
@@ -102,7 +108,7 @@ impl Default for SensorSample {
             c_thetau_o_rad: [0.0; 3],
             occluder: Occluder::default(),
             n_markers: 0,
-            _pad: 0,
+            frame_period_ns: 0,
             fixed_camera: CameraIntrinsics::default(),
             f_m_fc: [0.0; 12],
             e_p_markers_m: [[0.0; 3]; MAX_MARKERS],

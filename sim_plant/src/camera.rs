@@ -15,9 +15,8 @@
 //! - Lockstep: the frame is rendered and published before the loop waits
 //!   for the command, with no latency (simulated time stands still while
 //!   the daemon answers); the noise is seeded by the frame seq, so a run is
-//!   reproducible. Until servod fuses samples of two rates (issue 23), a
-//!   lockstep camera should run at the plant rate: a joint sample without a
-//!   frame of its instant is answered only after the daemon's grace, stale.
+//!   reproducible. (The exact-feature camera, `frames`, emulates latency in
+//!   lockstep too.)
 //!
 //! Intrinsics at another resolution than the configuration's are scaled
 //! (px·s, (u0 + ½)·s − ½: the same field of view, pixel centres at integers).
@@ -62,11 +61,14 @@ pub struct CameraArgs {
     /// Rendered image height, px.
     #[arg(long, value_name = "PX", default_value_t = 480)]
     pub image_height: u32,
-    /// Frames per second of simulated time (lockstep: use the plant rate
-    /// until servod fuses two rates).
-    #[arg(long, value_name = "HZ", default_value_t = 30.0)]
-    pub camera_rate_hz: f64,
-    /// Real time: exposure → publication delay, ms (lockstep: none).
+    /// Frames per second of simulated time [rendered: 30; exact features:
+    /// one with every joint sample]. Exact features (`--camera-render off`)
+    /// are then exposed at this rate, stamped with the exposure and state
+    /// their frame period, in real time and in lockstep.
+    #[arg(long, value_name = "HZ")]
+    pub camera_rate_hz: Option<f64>,
+    /// Exposure → publication delay, ms of simulated time (rendered
+    /// frames: real time only).
     #[arg(long, value_name = "MS", default_value_t = 0.0)]
     pub camera_latency_ms: f64,
     /// Gaussian image noise, standard deviation in grey levels (0–255 scale).
@@ -83,6 +85,28 @@ pub struct CameraArgs {
     pub image_seed: u64,
 }
 
+/// Frames per second of the rendered camera when `--camera-rate-hz` is absent.
+pub const DEFAULT_RENDER_RATE_HZ: f64 = 30.0;
+
+impl CameraArgs {
+    /// The exact-feature camera's timing (`--camera-render off`): `None`
+    /// when neither its rate nor a latency is given (a sample with every
+    /// joint sample, as before); without a rate, one frame per plant
+    /// period, `--camera-latency-ms` late.
+    pub fn exact_timing(
+        &self,
+        plant_period_s: f64,
+    ) -> Result<Option<crate::frames::FrameTiming>, String> {
+        if self.camera_render != RenderKind::Off
+            || (self.camera_rate_hz.is_none() && self.camera_latency_ms == 0.0)
+        {
+            return Ok(None);
+        }
+        let rate = self.camera_rate_hz.unwrap_or(1.0 / plant_period_s);
+        crate::frames::FrameTiming::new(rate, self.camera_latency_ms).map(Some)
+    }
+}
+
 fn parse_encoding(s: &str) -> Result<ImageEncoding, String> {
     ImageEncoding::ALL
         .iter()
@@ -97,7 +121,7 @@ impl CameraArgs {
             kind: self.camera_render,
             width_px: self.image_width,
             height_px: self.image_height,
-            rate_hz: self.camera_rate_hz,
+            rate_hz: self.camera_rate_hz.unwrap_or(DEFAULT_RENDER_RATE_HZ),
             latency_ms: self.camera_latency_ms,
             noise_sigma: self.image_noise,
             tag_id: self.tag_id,

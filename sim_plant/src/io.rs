@@ -219,14 +219,17 @@ impl PlantIo {
     }
 
     /// Publishes the samples of one instant and notifies `sample_event`.
+    /// The camera sample goes first: a daemon that drains the joint sample
+    /// then the camera samples holds every frame sent with it (lockstep
+    /// with a camera at its own rate relies on it).
     pub fn publish(&mut self, out: &Outputs) {
-        if let Some(j) = out.joint {
-            if self.joint_pub.send_copy(j).is_err() {
+        if let Some(s) = out.sensor.filter(|_| self.camera.is_none()) {
+            if self.sensor_pub.send_copy(s).is_err() {
                 self.counters.publish_errors += 1;
             }
         }
-        if let Some(s) = out.sensor.filter(|_| self.camera.is_none()) {
-            if self.sensor_pub.send_copy(s).is_err() {
+        if let Some(j) = out.joint {
+            if self.joint_pub.send_copy(j).is_err() {
                 self.counters.publish_errors += 1;
             }
         }

@@ -18,6 +18,7 @@
 //!   latch offset, or at its tick).
 //! - `latency`: HDR latency histograms.
 //! - `camera`: the rendered eye-in-hand camera (`--camera-render`, `<ns>/image`).
+//! - `frames`: the exact-feature camera at its own rate and latency.
 //!
 //! The clock, absolute sleeps and real-time options come from the `realtime`
 //! crate, shared with `servod`.
@@ -26,6 +27,7 @@ pub mod apply;
 pub mod camera;
 pub mod config;
 pub mod faults;
+pub mod frames;
 pub mod io;
 pub mod latency;
 pub mod plant;

@@ -208,6 +208,9 @@ fn config(args: &Args) -> anyhow::Result<PlantConfig> {
             .validate(&cfg)
             .map_err(anyhow::Error::msg)?;
     }
+    args.camera
+        .exact_timing(cfg.period_s)
+        .map_err(anyhow::Error::msg)?;
     Ok(cfg)
 }
 
@@ -274,6 +277,18 @@ fn run(args: &Args, mut plant: Plant) -> anyhow::Result<()> {
         tracing::info!(camera = ?cam.options(), "rendering the camera on {}", io.names().image);
         io.camera = Some(cam);
     }
+    let timing = args
+        .camera
+        .exact_timing(plant.period_s())
+        .map_err(anyhow::Error::msg)?;
+    if let Some(t) = timing {
+        tracing::info!(
+            period_ns = t.period_ns,
+            latency_ns = t.latency_ns,
+            "exact camera samples at their own rate"
+        );
+    }
+    plant.set_frame_timing(timing);
     let limits = RunLimits {
         duration_s: args.duration_s,
         sim_duration_s: args.sim_duration_s,

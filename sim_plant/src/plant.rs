@@ -102,6 +102,8 @@ pub struct Plant {
     frozen: Option<SensorSample>,
     last_sensor: SensorSample,
     last_stamp: Stamp,
+    /// The exact-feature camera at its own rate, when set.
+    frames: Option<crate::frames::FrameQueue>,
 }
 
 fn seconds_to_ns(s: f64) -> u64 {
@@ -154,6 +156,7 @@ impl Plant {
             frozen: None,
             last_sensor: SensorSample::default(),
             last_stamp: Stamp::default(),
+            frames: None,
         };
         plant.update_limit_flags();
         plant.last_sensor = plant.sensor_sample();
@@ -328,10 +331,20 @@ impl Plant {
                 self.last_sensor = sensor;
             }
         }
+        let sensor = match self.frames.as_mut() {
+            Some(frames) => frames.on_sample(now, &sensor),
+            None => Some(sensor),
+        };
         Outputs {
             joint: (!self.faults.active(PlantFault::JointDropout, now)).then_some(joint),
-            sensor: (!self.faults.active(PlantFault::SensorDropout, now)).then_some(sensor),
+            sensor: sensor.filter(|_| !self.faults.active(PlantFault::SensorDropout, now)),
         }
+    }
+
+    /// Exposes the exact camera samples at their own rate and latency
+    /// (`frames`) instead of with every joint sample; `None`: every sample.
+    pub fn set_frame_timing(&mut self, timing: Option<crate::frames::FrameTiming>) {
+        self.frames = timing.map(crate::frames::FrameQueue::new);
     }
 
     /// Serves one `PlantRequest`. Bad input gets an error response, never a panic.

@@ -141,7 +141,7 @@ mod tests {
             + MAX_POINTS * 24         // o_p_points_m
             + 24 + 24                 // c_t_o_m, c_thetau_o_rad
             + size_of::<Occluder>()
-            + 4 + 4                   // n_markers, _pad
+            + 4 + 4                   // n_markers, frame_period_ns
             + 48                      // fixed_camera
             + 12 * 8                  // f_m_fc
             + MAX_MARKERS * 24        // e_p_markers_m

@@ -142,7 +142,7 @@ pub fn compare(pairs: &[(JointState, SensorSample)], kind: TaskKind) -> Result<S
     };
     let (mut dq_f, mut dq_n) = ([0.0; 6], [0.0; 6]);
     for (joint, sensor) in pairs {
-        if task.build(joint, sensor).is_err() {
+        if task.build(joint, &joint.q, sensor).is_err() {
             continue;
         }
         let input = task.builder.input(0.0, 1e-3);
@@ -246,7 +246,7 @@ mod tests {
         let (j, mut s) = pairs()[0];
         s.points[0].x = f64::NAN;
         let mut task = WireTask::new(TaskConfig::default());
-        task.build(&j, &s).expect("the builder copies the NaN");
+        task.build(&j, &j.q, &s).expect("the builder copies the NaN");
         let input = task.builder.input(0.0, 1e-3);
         let law = ClassicLaw::new(DIMS);
         let mut dq = [0.0; 6];

@@ -15,6 +15,7 @@ use crate::param_value::ParamValue;
 use kinematics::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use kinematics::{Robot, RobotSpec, UrdfRobot, MAX_DOF};
 use serde::{Deserialize, Serialize};
+use servo::prediction::FeaturePrediction;
 use servo::task::{TaskConfig, TaskKind};
 use sha2::{Digest, Sha256};
 use shm_types::RobotCode;
@@ -84,9 +85,23 @@ impl Param {
 pub struct ControllerSettings {
     pub period_ns: u64,
     pub max_sample_age_ns: u64,
+    /// Absent in recordings made before issue 23: the default.
+    #[serde(default = "default_stale_frames")]
+    pub stale_frames: u32,
+    /// "none" or "joint"; absent before issue 23: "joint".
+    #[serde(default = "default_prediction")]
+    pub feature_prediction: String,
     pub blend_s: f64,
     pub lockstep: bool,
     pub initial_scheme: String,
+}
+
+fn default_stale_frames() -> u32 {
+    crate::controller::DEFAULT_STALE_FRAMES
+}
+
+fn default_prediction() -> String {
+    FeaturePrediction::Joint.name().into()
 }
 
 /// A rigid transform: translation (m) and unit quaternion (i, j, k, w).
@@ -298,6 +313,8 @@ impl Header {
         let controller = ControllerSettings {
             period_ns: c.period_ns,
             max_sample_age_ns: c.max_sample_age_ns,
+            stale_frames: c.stale_frames,
+            feature_prediction: c.prediction.name().into(),
             blend_s: c.blend_s,
             lockstep: c.lockstep,
             initial_scheme: c.initial_scheme.clone(),
@@ -372,10 +389,22 @@ impl Header {
             key: key::TASK,
             message: format!("task kind {:?} is not one of {:?}", t.kind, TaskKind::NAMES),
         })?;
+        let prediction = FeaturePrediction::parse(&c.feature_prediction).ok_or_else(|| {
+            HeaderError::Invalid {
+                key: key::CONTROLLER,
+                message: format!(
+                    "feature_prediction {:?} is not one of {:?}",
+                    c.feature_prediction,
+                    FeaturePrediction::NAMES
+                ),
+            }
+        })?;
         Ok(Self {
             controller: ControllerConfig {
                 period_ns: c.period_ns,
                 max_sample_age_ns: c.max_sample_age_ns,
+                stale_frames: c.stale_frames,
+                prediction,
                 blend_s: c.blend_s,
                 lockstep: c.lockstep,
                 initial_scheme: c.initial_scheme,
@@ -411,6 +440,8 @@ mod tests {
         let controller = ControllerConfig {
             period_ns: 1_000_000,
             max_sample_age_ns: 20_000_000,
+            stale_frames: 7,
+            prediction: FeaturePrediction::None,
             blend_s: 0.1 + 0.2,
             lockstep: false,
             initial_scheme: "classic".into(),

@@ -164,7 +164,7 @@ plain_data!(JointState, "shm_types::JointState", {
 });
 plain_data!(SensorSample, "shm_types::SensorSample", {
     format_version, n_points, seq, stamp_ns, joint_seq, camera, points, o_p_points_m, c_t_o_m,
-    c_thetau_o_rad, occluder, n_markers, _pad, fixed_camera, f_m_fc, e_p_markers_m, markers
+    c_thetau_o_rad, occluder, n_markers, frame_period_ns, fixed_camera, f_m_fc, e_p_markers_m, markers
 });
 plain_data!(JointVelocityCommand, "shm_types::JointVelocityCommand", {
     format_version, fault, seq, stamp_ns, tick, dq, joint_seq, joint_stamp_ns, sensor_seq,

@@ -37,7 +37,8 @@
 //! sample is due and busy-polls only across that instant (a wake-up from the
 //! event costs tens of µs on a VM; a short spin costs a few % of a core).
 //! A joint sample seen by polling waits for its camera sample (same
-//! `joint_seq`) up to the deadline.
+//! `joint_seq`) up to the deadline, unless the camera runs at its own rate
+//! (its samples state `frame_period_ns`).
 //!
 //! Each tick records its cause (`tick_cause`), the mode (`timing_mode`) and
 //! its phase (`phase_ns`: wake-up minus the joint sample's stamp, for
@@ -326,10 +327,12 @@ fn drain_samples(ports: &Ports, st: &mut TickState, window_ns: u64) -> (u64, u32
     (now_ns(), n)
 }
 
-/// Whether the held camera sample was taken with the held joint sample.
+/// Whether the held camera sample was taken with the held joint sample,
+/// or comes from a camera of its own rate (`frame_period_ns` > 0), which
+/// no joint sample waits for: the controller pairs it with its history.
 fn pair_complete(st: &TickState) -> bool {
     match (&st.latest.joint, &st.latest.sensor) {
-        (Some(j), Some(s)) => s.joint_seq == j.seq,
+        (Some(j), Some(s)) => s.joint_seq == j.seq || s.frame_period_ns > 0,
         _ => false,
     }
 }

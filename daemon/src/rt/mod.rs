@@ -24,6 +24,13 @@
 //!   instant, had there been one, was then sent before the latest joint
 //!   copy, and is drained after it in the same pass.
 //!
+//! A camera at its own rate (lockstep viper-sim with `--camera-rate-hz`)
+//! states `frame_period_ns`: its frame, published with a joint sample when
+//! one is due, is sent before that joint sample, so once the loop holds
+//! such a sample every joint sample is answered at once with the newest
+//! frame (the controller dates it by missed frames and pairs it with its
+//! joint history).
+//!
 //! The matching pair is always looked for first, so a run with the camera
 //! present never takes this branch, however slow the machine: it stays
 //! bit-for-bit reproducible. Each camera-less tick costs about one grace of
@@ -385,7 +392,14 @@ fn lockstep_due(latest: &Latest, grace_ns: u64, now_ns: u64) -> Option<Due> {
     if latest.answered_seq == Some(j.seq) {
         return None;
     }
-    if latest.sensor.as_ref().is_some_and(|s| s.joint_seq == j.seq) {
+    // A camera at its own rate (`frame_period_ns` > 0) publishes its frame,
+    // when there is one, before the joint sample of that instant: it is
+    // drained after it, so the held frame is the newest one.
+    if latest
+        .sensor
+        .as_ref()
+        .is_some_and(|s| s.joint_seq == j.seq || s.frame_period_ns > 0)
+    {
         return Some(Due::Pair(j.seq));
     }
     let a = &latest.arrival;
