@@ -196,7 +196,8 @@ mod tests {
             Err(HistoryError::TooOld),
             "overwritten samples are gone"
         );
-        h.at(oldest_ms * 1_000_000, &mut q).expect("the oldest kept");
+        h.at(oldest_ms * 1_000_000, &mut q)
+            .expect("the oldest kept");
         assert_eq!(q[0], oldest_ms as f64, "q of the oldest sample");
     }
 

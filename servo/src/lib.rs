@@ -55,6 +55,7 @@ pub mod observation;
 pub mod params;
 pub mod prediction;
 pub mod registry;
+pub mod shaping;
 pub mod small_svd;
 pub mod task;
 #[cfg(test)]

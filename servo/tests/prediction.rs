@@ -43,12 +43,20 @@ fn build_at(task: &mut TaskBuilder, robot: &PandaDh, f_m_o: &Isometry3<f64>, q: 
         q_min: &q_min[..n],
         q_max: &q_max[..n],
     };
-    task.build(robot, &joints, &Observation::eye_in_hand(camera, &points, &SQUARE))
-        .expect("the target is in view");
+    task.build(
+        robot,
+        &joints,
+        &Observation::eye_in_hand(camera, &points, &SQUARE),
+    )
+    .expect("the target is in view");
 }
 
 fn distance(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
 }
 
 #[test]
@@ -72,14 +80,20 @@ fn predicted_features_of_a_moved_camera_are_ten_times_closer_to_the_exact_ones_t
     let e = |t: &TaskBuilder| t.input(0.0, 1e-3).task.e.to_vec();
     let hold_err = distance(&e(&held), &e(&exact));
     let pred_err = distance(&e(&predicted), &e(&exact));
-    assert!(hold_err > 1e-3, "the camera moved visibly: ‖Δs‖ = {hold_err}");
+    assert!(
+        hold_err > 1e-3,
+        "the camera moved visibly: ‖Δs‖ = {hold_err}"
+    );
     assert!(
         pred_err < 0.1 * hold_err,
         "prediction error {pred_err:.2e} must be ≪ hold-last error {hold_err:.2e}"
     );
     let px = |t: &TaskBuilder| t.points_px[0];
     let px_err = distance(&px(&predicted), &px(&exact));
-    assert!(px_err < 1.0, "telemetry's predicted pixels within 1 px: {px_err}");
+    assert!(
+        px_err < 1.0,
+        "telemetry's predicted pixels within 1 px: {px_err}"
+    );
     assert_eq!(
         held.input(0.0, 1e-3).robot.q,
         &q_now[..7],
@@ -95,5 +109,9 @@ fn no_motion_since_the_exposure_predicts_exactly_the_frame() {
     build_at(&mut a, &robot, &f_m_o, &READY);
     let before = a.input(0.0, 1e-3).task.e.to_vec();
     a.advance_to(&READY[..7], FeaturePrediction::Joint);
-    assert_eq!(a.input(0.0, 1e-3).task.e, &before[..], "Δq = 0: s unchanged");
+    assert_eq!(
+        a.input(0.0, 1e-3).task.e,
+        &before[..],
+        "Δq = 0: s unchanged"
+    );
 }
