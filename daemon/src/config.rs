@@ -11,6 +11,7 @@ use kinematics::{Robot, RobotSpec, RobotSpecError, UrdfRobot};
 use serde::Deserialize;
 use servo::prediction::FeaturePrediction;
 use servo::registry::Registry;
+use servo::shaping::ShapingLimits;
 use servo::task::{TaskConfig, TaskKind};
 use shm_types::RobotCode;
 use std::collections::BTreeMap;
@@ -62,6 +63,8 @@ pub struct DaemonConfig {
     pub target: DesiredPose,
     #[serde(default)]
     pub constraints: ConstraintConfig,
+    #[serde(default)]
+    pub shaping: ShapingConfig,
     /// `[schemes.<name>]` tables: parameter = number, or = "choice".
     #[serde(default)]
     pub schemes: BTreeMap<String, BTreeMap<String, ParamValue>>,
@@ -100,6 +103,96 @@ pub struct ConstraintConfig {
     pub visibility: Option<bool>,
     pub eye_to_hand: Option<bool>,
     pub min_visible_points: Option<usize>,
+}
+
+/// Acceleration and jerk limits on the law's q̇ (`[shaping]`): `profile`
+/// `"franka"` (Franka's published FR3 limits) or `"custom"` (the lists),
+/// scaled by `share`; per-joint `acceleration_rad_s2` and `jerk_rad_s3`
+/// lists (one value: every joint) override the profile's. `"off"` (the
+/// default) shapes nothing, whatever the other keys say (they are still
+/// checked).
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapingConfig {
+    pub profile: Option<String>,
+    pub share: Option<f64>,
+    pub acceleration_rad_s2: Option<Vec<f64>>,
+    pub jerk_rad_s3: Option<Vec<f64>>,
+}
+
+/// Shaping profiles (`[shaping] profile`, `--shaping`).
+pub const SHAPING_PROFILES: [&str; 3] = ["off", "franka", "custom"];
+
+impl ShapingConfig {
+    /// The limits, or `None` without shaping; problems go to `bad`.
+    fn resolve(&self, bad: &mut impl FnMut(&str, String)) -> Option<ShapingLimits> {
+        let profile = self.profile.as_deref().unwrap_or("off");
+        let share = self.share.unwrap_or(1.0);
+        if !(share.is_finite() && share > 0.0 && share <= 1.0) {
+            bad("shaping.share", format!("{share} is outside (0, 1]"));
+        }
+        let custom = profile == "custom";
+        let a = per_joint(
+            "shaping.acceleration_rad_s2",
+            &self.acceleration_rad_s2,
+            custom,
+            bad,
+        );
+        let j = per_joint("shaping.jerk_rad_s3", &self.jerk_rad_s3, custom, bad);
+        let mut limits = match profile {
+            "off" => return None,
+            "franka" | "custom" => ShapingLimits::franka(1.0),
+            other => {
+                bad(
+                    "shaping.profile",
+                    format!("{other:?} is not one of {SHAPING_PROFILES:?}"),
+                );
+                return None;
+            }
+        };
+        if let Some(a) = a {
+            limits.acceleration = a;
+        }
+        if let Some(j) = j {
+            limits.jerk = j;
+        }
+        for v in limits.acceleration.iter_mut().chain(limits.jerk.iter_mut()) {
+            *v *= share;
+        }
+        Some(limits)
+    }
+}
+
+/// A per-joint list of positive limits: 1 value (every joint) or up to
+/// `MAX_DOF`, the last one repeated for the joints after it. `None` when
+/// absent (an error when `required`) or refused.
+fn per_joint(
+    key: &str,
+    list: &Option<Vec<f64>>,
+    required: bool,
+    bad: &mut impl FnMut(&str, String),
+) -> Option<[f64; servo::MAX_DOF]> {
+    let Some(list) = list else {
+        if required {
+            bad(key, "is required with profile = \"custom\"".into());
+        }
+        return None;
+    };
+    if list.is_empty() || list.len() > servo::MAX_DOF {
+        bad(
+            key,
+            format!("has {} values; give 1 ..= {}", list.len(), servo::MAX_DOF),
+        );
+        return None;
+    }
+    if let Some(v) = list.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+        bad(key, format!("{v} must be finite and > 0"));
+        return None;
+    }
+    let last = list[list.len() - 1];
+    Some(core::array::from_fn(|i| {
+        list.get(i).copied().unwrap_or(last)
+    }))
 }
 
 /// One problem found in a file, with the key it is about.
@@ -300,6 +393,7 @@ impl DaemonConfig {
             );
             FeaturePrediction::Joint
         });
+        let shaping = self.shaping.resolve(&mut bad);
         let blend_s = self.blend_s.unwrap_or(0.1);
         if !(blend_s.is_finite() && (0.0..=10.0).contains(&blend_s)) {
             bad("blend_s", format!("{blend_s} is outside [0, 10] s"));
@@ -403,6 +497,7 @@ impl DaemonConfig {
                 max_sample_age_ns: (age * 1e6) as u64,
                 stale_frames,
                 prediction,
+                shaping,
                 blend_s,
                 lockstep: self.lockstep.unwrap_or(false),
                 initial_scheme: scheme,
@@ -914,5 +1009,78 @@ mod tests {
         for k in ["timing", "sample_wait", "lock_slack_us"] {
             assert!(keys.contains(&k), "problem for {k} expected in {keys:?}");
         }
+    }
+
+    #[test]
+    fn multirate_keys_default_and_bad_values_are_named() {
+        use servo::prediction::FeaturePrediction;
+        let r = parse("").expect("parses").resolve().expect("valid");
+        assert_eq!(r.controller.stale_frames, 3, "default K");
+        assert_eq!(
+            r.controller.prediction,
+            FeaturePrediction::Joint,
+            "predicting"
+        );
+        assert_eq!(r.controller.shaping, None, "no shaping by default");
+        let r = parse("feature_prediction = \"none\"\nstale_frames = 5\n")
+            .expect("parses")
+            .resolve()
+            .expect("valid");
+        assert_eq!(
+            (r.controller.prediction, r.controller.stale_frames),
+            (FeaturePrediction::None, 5),
+            "both read"
+        );
+        let problems = parse("feature_prediction = \"kalman\"\nstale_frames = 0\n")
+            .expect("parses")
+            .resolve()
+            .expect_err("invalid");
+        let keys: Vec<&str> = problems.iter().map(|p| p.key.as_str()).collect();
+        assert_eq!(keys, ["stale_frames", "feature_prediction"], "{problems:?}");
+    }
+
+    #[test]
+    fn shaping_profiles_give_franka_limits_or_the_lists_and_bad_lists_are_named() {
+        let r = parse("[shaping]\nprofile = \"franka\"\nshare = 0.5\n")
+            .expect("parses")
+            .resolve()
+            .expect("valid");
+        let l = r.controller.shaping.expect("shaping on");
+        assert_eq!(
+            (l.acceleration[6], l.jerk[0]),
+            (5.0, 2500.0),
+            "half of 10 and 5000"
+        );
+        let text = "[shaping]\nprofile = \"custom\"\nacceleration_rad_s2 = [1.0, 2.0]\n\
+                    jerk_rad_s3 = [100.0]\n";
+        let l = parse(text).expect("parses").resolve().expect("valid");
+        let l = l.controller.shaping.expect("shaping on");
+        assert_eq!(
+            l.acceleration,
+            [1.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0],
+            "last repeated"
+        );
+        assert_eq!(l.jerk, [100.0; 7], "one value: every joint");
+        let off = parse("[shaping]\nacceleration_rad_s2 = [1.0]\n")
+            .expect("parses")
+            .resolve()
+            .expect("valid");
+        assert_eq!(off.controller.shaping, None, "profile off: no shaping");
+        let bad = "[shaping]\nprofile = \"custom\"\nacceleration_rad_s2 = [1.0, -1.0]\n\
+                   share = 2.0\n";
+        let problems = parse(bad).expect("parses").resolve().expect_err("invalid");
+        let keys: Vec<&str> = problems.iter().map(|p| p.key.as_str()).collect();
+        for k in [
+            "shaping.share",
+            "shaping.acceleration_rad_s2",
+            "shaping.jerk_rad_s3",
+        ] {
+            assert!(keys.contains(&k), "problem for {k} expected in {keys:?}");
+        }
+        let problems = parse("[shaping]\nprofile = \"ur5\"\n")
+            .expect("parses")
+            .resolve()
+            .expect_err("unknown profile");
+        assert_eq!(problems[0].key, "shaping.profile", "{problems:?}");
     }
 }

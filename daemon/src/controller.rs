@@ -9,6 +9,7 @@ use core::fmt::Write;
 use servo::history::JointHistory;
 use servo::prediction::FeaturePrediction;
 use servo::registry::Registry;
+use servo::shaping::{Shaper, ShapingLimits};
 use servo::task::{TaskBuilder, TaskConfig, MAX_CONSTRAINTS, MAX_TASK};
 use servo::{norm, ControlLaw, Dims, LawError, TickReport, MAX_DOF};
 use shm_types::{
@@ -32,6 +33,9 @@ pub struct ControllerConfig {
     pub stale_frames: u32,
     /// How the ticks between two camera frames are filled.
     pub prediction: FeaturePrediction,
+    /// Per-joint acceleration and jerk limits on the law's q̇, applied
+    /// before the blend (`None`: the law's output as it is).
+    pub shaping: Option<ShapingLimits>,
     /// Blend time of a scheme switch and of the ramp after a fault, s.
     pub blend_s: f64,
     /// Lockstep: no wall-clock staleness, time from the plant's sim time.
@@ -47,6 +51,7 @@ impl Default for ControllerConfig {
             max_sample_age_ns: 20_000_000,
             stale_frames: DEFAULT_STALE_FRAMES,
             prediction: FeaturePrediction::Joint,
+            shaping: None,
             blend_s: 0.1,
             lockstep: false,
             initial_scheme: "hold".into(),
@@ -75,6 +80,8 @@ pub struct Counters {
     pub worst_compute_ns: u64,
     /// Ticks whose command was scaled down to the joint speed limits.
     pub saturated_ticks: u64,
+    /// Ticks whose command the acceleration / jerk limits changed.
+    pub shaped_ticks: u64,
 }
 
 /// The daemon's state machine around the control laws.
@@ -110,6 +117,10 @@ pub struct Controller {
     sensor_arrival: Option<SensorArrival>,
     /// q at the exposure of this tick's camera sample.
     q_exposure: [f64; MAX_DOF],
+    /// The acceleration / jerk limiter of the law's output, when configured.
+    shaper: Option<Shaper>,
+    /// Whether the shaper changed this tick's command.
+    shaped: bool,
     /// This tick's `plant-watchdog` / `foreign-command` bits.
     plant_fault: u32,
     tick: u64,
@@ -145,6 +156,7 @@ impl Controller {
                 available: registry.names_joined(),
             }
         })?;
+        let shaper = config.shaping.map(Shaper::new);
         let telemetry = Telemetry {
             scheme: FixedText::new(registry.get(active).name()),
             ..Telemetry::default()
@@ -171,6 +183,8 @@ impl Controller {
             history: JointHistory::new(),
             sensor_arrival: None,
             q_exposure: [0.0; MAX_DOF],
+            shaper,
+            shaped: false,
             plant_fault: 0,
             tick: 0,
             rt_requested: 0,
@@ -225,7 +239,9 @@ impl Controller {
             Ok((j, s)) => self.compute(j, s) | self.plant_fault,
             Err(bits) => bits,
         };
+        self.shaped = false;
         if fault == 0 {
+            self.shape();
             self.blend(&mut dq);
             if saturate(&mut dq, self.task.builder.dq_max()) {
                 self.counters.saturated_ticks += 1;
@@ -252,6 +268,15 @@ impl Controller {
         sensor: Option<&'a SensorSample>,
     ) -> Result<(&'a JointState, &'a SensorSample), u32> {
         let (Some(j), Some(s)) = (joint, sensor) else {
+            if let Some(j) = joint {
+                // Joint samples before the first camera frame are history
+                // that frame, exposed earlier, is paired with.
+                let ahead = !self.config.lockstep
+                    && j.stamp_ns > now_ns.saturating_add(shm_types::MAX_STAMP_AHEAD_NS);
+                if j.validate().is_ok() && !ahead {
+                    self.remember(j);
+                }
+            }
             let mut bits = self.source_fault;
             if joint.is_none() {
                 bits |= fault::JOINT_STALE;
@@ -300,8 +325,7 @@ impl Controller {
             bits |= p & !self.plant_fault;
         }
         if j_bits == 0 {
-            let n = (j.n_joints as usize).min(MAX_DOF);
-            self.history.push(j.seq, j.stamp_ns, &j.q[..n]);
+            self.remember(j);
         }
         bits |= self.staleness(now_ns, j, s);
         if bits == 0 && j.plant_state != PlantState::VelocityControl.code() {
@@ -311,6 +335,13 @@ impl Controller {
             return Err(bits | self.plant_fault);
         }
         Ok((j, s))
+    }
+
+    /// Keeps a valid joint sample in the history (once, however many
+    /// ticks hold it).
+    fn remember(&mut self, j: &JointState) {
+        let n = (j.n_joints as usize).min(MAX_DOF);
+        self.history.push(j.seq, j.stamp_ns, &j.q[..n]);
     }
 
     /// `JOINT_STALE` / `SENSOR_STALE` bits of the samples.
@@ -377,7 +408,12 @@ impl Controller {
                 .history
                 .by_seq(s.joint_seq, &mut self.q_exposure[..n])
                 .is_ok();
-        if by_seq || self.history.at(s.stamp_ns, &mut self.q_exposure[..n]).is_ok() {
+        if by_seq
+            || self
+                .history
+                .at(s.stamp_ns, &mut self.q_exposure[..n])
+                .is_ok()
+        {
             return Ok(false);
         }
         if s.frame_period_ns > 0 {
@@ -439,6 +475,29 @@ impl Controller {
         0
     }
 
+    /// Applies the acceleration / jerk limits to the law's output (after
+    /// the law, before the blend; see `servo::shaping`). The target is
+    /// first scaled into the joint speed limits, so that the final
+    /// saturation, which scales every joint at once, does not undo the
+    /// shaping.
+    fn shape(&mut self) {
+        let Some(shaper) = self.shaper.as_mut() else {
+            return;
+        };
+        saturate(&mut self.dq_law, self.task.builder.dq_max());
+        let n = self.task.builder.dof();
+        let dt_s = self.config.period_ns as f64 * 1e-9;
+        self.shaped = shaper.shape(&mut self.dq_law[..n], dt_s);
+        if self.shaped {
+            self.counters.shaped_ticks += 1;
+        }
+    }
+
+    /// Whether the shaper changed this tick's command.
+    pub fn shaped(&self) -> bool {
+        self.shaped
+    }
+
     /// Bumpless output: ramps linearly from the command held at the last
     /// switch (or zero after a fault) to the law's output over `blend_s`.
     fn blend(&mut self, dq: &mut [f64; MAX_DOF]) {
@@ -458,6 +517,10 @@ impl Controller {
 
     /// In a fault the command is zero, and leaving it ramps up from zero.
     fn enter_fault(&mut self) {
+        if let Some(shaper) = self.shaper.as_mut() {
+            // The arm is sent zero: the shaper starts again from rest.
+            shaper.reset();
+        }
         self.blend_from = [0.0; MAX_DOF];
         self.blend_start = self.tick + 1;
         self.blend_from_name = FixedText::new("fault");
@@ -510,6 +573,7 @@ impl Controller {
             t.joint_limit_distance[i] = ((q - q_min[i]).min(q_max[i] - q)) / range;
         }
         t.n_points = self.task.builder.n_points as u32;
+        t.shaped = u32::from(self.shaped);
         t.points_px = self.task.builder.points_px;
         t.desired_px = self.task.builder.desired_px;
         t.error_px = self.task.builder.error_px;

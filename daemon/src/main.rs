@@ -78,6 +78,11 @@ struct Args {
     /// motion since the exposure) or none (hold them) [default: joint].
     #[arg(long, value_name = "HOW")]
     feature_prediction: Option<String>,
+    /// Acceleration and jerk limits on the law's q̇: off, or franka (the
+    /// FR3's published 10 rad/s², 5000 rad/s³; `[shaping]` in the file for
+    /// a share of them or per-joint values) [default: off].
+    #[arg(long, value_name = "PROFILE")]
+    shaping: Option<String>,
     /// Blend time of a scheme switch (and of the ramp after a fault), s [default: 0.1].
     #[arg(long)]
     blend_s: Option<f64>,
@@ -327,6 +332,7 @@ fn overlay(cfg: &mut DaemonConfig, a: &Args) {
     set(&mut cfg.max_sample_age_ms, &a.max_sample_age_ms);
     set(&mut cfg.stale_frames, &a.stale_frames);
     set(&mut cfg.feature_prediction, &a.feature_prediction);
+    set(&mut cfg.shaping.profile, &a.shaping);
     set(&mut cfg.blend_s, &a.blend_s);
     set(&mut cfg.log_level, &a.log_level);
     set(&mut cfg.robot, &a.robot);

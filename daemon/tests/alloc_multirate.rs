@@ -1,6 +1,7 @@
 //! The tick allocates nothing with a camera at its own rate: features at
 //! 30 Hz published 40 ms after their exposure (stamped with it), joints at
-//! 1 kHz, prediction on, every tick after the first frame fault-free.
+//! 1 kHz, prediction and command shaping on, every tick after the first
+//! frame fault-free.
 //! Both pairings are exercised: by `joint_seq` (a plant's camera) and by
 //! interpolating the joint history at the stamp (`joint_seq` = 0, a camera
 //! process of its own, exposures between two joint samples).
@@ -9,6 +10,7 @@
 
 use daemon::controller::{Controller, ControllerConfig};
 use servo::prediction::FeaturePrediction;
+use servo::shaping::ShapingLimits;
 use servo::task::TaskConfig;
 use shm_types::SensorSample;
 use sim_plant::frames::FrameTiming;
@@ -25,6 +27,7 @@ fn run(separate_camera: bool, ticks: u64) -> (u64, u64, u64) {
     let cfg = ControllerConfig {
         initial_scheme: "classic".into(),
         prediction: FeaturePrediction::Joint,
+        shaping: Some(ShapingLimits::franka(0.5)),
         ..ControllerConfig::default()
     };
     let mut ctl = Controller::new(cfg, TaskConfig::default()).expect("controller");
@@ -44,7 +47,7 @@ fn run(separate_camera: bool, ticks: u64) -> (u64, u64, u64) {
             );
             if separate_camera {
                 s.joint_seq = 0;
-                s.stamp_ns -= 300_000;
+                s.stamp_ns += 300_000;
             }
             held = Some(s);
             frames += 1;
@@ -72,6 +75,9 @@ fn a_30_hz_camera_40_ms_late_with_prediction_ticks_without_allocating_and_withou
         println!("separate camera {separate}: {allocs} allocations, {faults} fault ticks, {frames} frames in 3000 ticks");
         assert!(frames >= 85, "about 30 frames per second arrived: {frames}");
         assert_eq!(faults, 0, "separate camera {separate}: every tick computed");
-        assert_eq!(allocs, 0, "separate camera {separate}: {allocs} allocations");
+        assert_eq!(
+            allocs, 0,
+            "separate camera {separate}: {allocs} allocations"
+        );
     }
 }

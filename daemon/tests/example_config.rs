@@ -96,8 +96,15 @@ fn assert_every_key_set(rel: &str, cfg: &DaemonConfig) {
         camera,
         target,
         constraints,
+        shaping,
         schemes,
     } = cfg;
+    let config::ShapingConfig {
+        profile,
+        share,
+        acceleration_rad_s2,
+        jerk_rad_s3,
+    } = shaping;
     let daemon::robot::LimitsConfig {
         q_min,
         q_max,
@@ -156,6 +163,10 @@ fn assert_every_key_set(rel: &str, cfg: &DaemonConfig) {
             "constraints.min_visible_points",
             min_visible_points.is_some(),
         ),
+        ("shaping.profile", profile.is_some()),
+        ("shaping.share", share.is_some()),
+        ("shaping.acceleration_rad_s2", acceleration_rad_s2.is_some()),
+        ("shaping.jerk_rad_s3", jerk_rad_s3.is_some()),
     ];
     for (key, set) in keys {
         assert!(set, "{rel} does not document `{key}`");

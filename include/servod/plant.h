@@ -22,6 +22,7 @@
 #define SERVOD_MAX_WEIGHTS 103u
 #define SERVOD_LIMIT_FLAGS_PAD 1u
 #define SERVOD_MAX_STAMP_AHEAD_NS 1000000u
+#define SERVOD_MAX_FRAME_PERIOD_NS 1000000000u
 #define SERVOD_MAX_IMAGE_WIDTH 1280u
 #define SERVOD_MAX_IMAGE_HEIGHT 720u
 #define SERVOD_MAX_IMAGE_BYTES 2764800u
@@ -158,11 +159,14 @@ typedef struct servod_SensorSample {
   uint32_t n_points;
   uint64_t seq;
   /*
-   Monotonic clock when the image was taken, ns.
+   Monotonic clock at the exposure instant (when the image was taken,
+   not when it was published), ns: servod pairs the sample with its
+   joint history at this instant.
    */
   uint64_t stamp_ns;
   /*
-   Seq of the `JointState` taken at the same instant.
+   Seq of the `JointState` taken at the same instant; 0 when the
+   camera is a process of its own (then `stamp_ns` pairs it).
    */
   uint64_t joint_seq;
   /*
@@ -191,7 +195,13 @@ typedef struct servod_SensorSample {
    Number of end-effector markers seen by the eye-to-hand camera.
    */
   uint32_t n_markers;
-  uint32_t _pad;
+  /*
+   Time between two frames of this camera, ns (≤ `MAX_FRAME_PERIOD_NS`,
+   1 s); 0 = unknown, then the sample is stale after servod's
+   `max_sample_age`, else after `stale_frames` frame periods without a
+   new one.
+   */
+  uint32_t frame_period_ns;
   /*
    Eye-to-hand camera intrinsics.
    */
@@ -405,7 +415,11 @@ typedef struct servod_Telemetry {
    Number of image points in `points_px` / `desired_px`.
    */
   uint32_t n_points;
-  uint32_t _pad;
+  /*
+   1 when the acceleration / jerk limits (`[shaping]`) changed this
+   tick's command, else 0.
+   */
+  uint32_t shaped;
   /*
    Current image points, pixels (u, v).
    */

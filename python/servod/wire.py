@@ -17,6 +17,7 @@ MAX_MARKERS = 32
 MAX_WEIGHTS = 103
 LIMIT_FLAGS_PAD = 1
 MAX_STAMP_AHEAD_NS = 1000000
+MAX_FRAME_PERIOD_NS = 1000000000
 MAX_IMAGE_WIDTH = 1280
 MAX_IMAGE_HEIGHT = 720
 MAX_IMAGE_BYTES = 2764800
@@ -342,7 +343,7 @@ class SensorSample(ctypes.Structure):
         ("c_thetau_o_rad", (ctypes.c_double) * 3),
         ("occluder", Occluder),
         ("n_markers", ctypes.c_uint32),
-        ("_pad", ctypes.c_uint32),
+        ("frame_period_ns", ctypes.c_uint32),
         ("fixed_camera", CameraIntrinsics),
         ("f_m_fc", (ctypes.c_double) * 12),
         ("e_p_markers_m", ((ctypes.c_double) * 3) * 32),
@@ -446,7 +447,7 @@ class Telemetry(ctypes.Structure):
         ("missed_deadlines", ctypes.c_uint64),
         ("worst_compute_ns", ctypes.c_uint64),
         ("n_points", ctypes.c_uint32),
-        ("_pad", ctypes.c_uint32),
+        ("shaped", ctypes.c_uint32),
         ("points_px", ((ctypes.c_double) * 2) * 16),
         ("desired_px", ((ctypes.c_double) * 2) * 16),
         ("timing_mode", ctypes.c_uint32),

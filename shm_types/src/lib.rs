@@ -49,6 +49,10 @@ pub const LIMIT_FLAGS_PAD: usize = 8 - MAX_JOINTS;
 /// moves servod's tick.
 pub const MAX_STAMP_AHEAD_NS: u64 = 1_000_000;
 
+/// Longest frame period a camera may state (`SensorSample::frame_period_ns`),
+/// ns: 1 s, a 1 Hz camera. A longer one is `malformed`.
+pub const MAX_FRAME_PERIOD_NS: u32 = 1_000_000_000;
+
 /// Largest number of target points the eye-in-hand camera reports.
 pub const MAX_POINTS: usize = 16;
 

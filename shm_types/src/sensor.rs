@@ -79,9 +79,10 @@ pub struct SensorSample {
     pub occluder: Occluder,
     /// Number of end-effector markers seen by the eye-to-hand camera.
     pub n_markers: u32,
-    /// Time between two frames of this camera, ns (≤ 4.29 s); 0 = unknown,
-    /// then the sample is stale after servod's `max_sample_age`, else after
-    /// `stale_frames` frame periods without a new one.
+    /// Time between two frames of this camera, ns (≤ `MAX_FRAME_PERIOD_NS`,
+    /// 1 s); 0 = unknown, then the sample is stale after servod's
+    /// `max_sample_age`, else after `stale_frames` frame periods without a
+    /// new one.
     pub frame_period_ns: u32,
     /// Eye-to-hand camera intrinsics.
     pub fixed_camera: CameraIntrinsics,
@@ -147,6 +148,12 @@ impl SensorSample {
         }
         if self.n_markers as usize > MAX_MARKERS {
             return Err(MalformedSample::Count("n_markers", self.n_markers));
+        }
+        if self.frame_period_ns > crate::MAX_FRAME_PERIOD_NS {
+            return Err(MalformedSample::Count(
+                "frame_period_ns",
+                self.frame_period_ns,
+            ));
         }
         let flags_ok = self
             .points()

@@ -59,7 +59,9 @@ pub struct Telemetry {
     pub worst_compute_ns: u64,
     /// Number of image points in `points_px` / `desired_px`.
     pub n_points: u32,
-    pub _pad: u32,
+    /// 1 when the acceleration / jerk limits (`[shaping]`) changed this
+    /// tick's command, else 0.
+    pub shaped: u32,
     /// Current image points, pixels (u, v).
     pub points_px: [[f64; 2]; MAX_POINTS],
     /// Desired image points, pixels (u, v).
@@ -145,7 +147,7 @@ impl Default for Telemetry {
             missed_deadlines: 0,
             worst_compute_ns: 0,
             n_points: 0,
-            _pad: 0,
+            shaped: 0,
             points_px: [[0.0; 2]; MAX_POINTS],
             desired_px: [[0.0; 2]; MAX_POINTS],
             timing_mode: timing_mode::CLOCK,

@@ -105,7 +105,11 @@ mod tests {
             }
         }
         let ticks: Vec<u64> = sent.iter().map(|(k, _)| *k).collect();
-        assert_eq!(ticks, [40, 74, 107, 140, 174], "exposed at 0, 34, 67, 100, 134 ms");
+        assert_eq!(
+            ticks,
+            [40, 74, 107, 140, 174],
+            "exposed at 0, 34, 67, 100, 134 ms"
+        );
         for (k, s) in &sent {
             assert_eq!(s.frame_period_ns, 33_333_333, "the period is stated");
             assert_eq!(
@@ -118,7 +122,11 @@ mod tests {
 
     #[test]
     fn out_of_range_flags_are_refused_naming_the_flag() {
-        for (r, l, flag) in [(0.0, 0.0, "rate"), (30.0, -1.0, "latency"), (f64::NAN, 0.0, "rate")] {
+        for (r, l, flag) in [
+            (0.0, 0.0, "rate"),
+            (30.0, -1.0, "latency"),
+            (f64::NAN, 0.0, "rate"),
+        ] {
             let e = FrameTiming::new(r, l).expect_err("refused");
             assert!(e.contains(flag), "{e}");
         }

@@ -16,6 +16,7 @@ use kinematics::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use kinematics::{Robot, RobotSpec, UrdfRobot, MAX_DOF};
 use serde::{Deserialize, Serialize};
 use servo::prediction::FeaturePrediction;
+use servo::shaping::ShapingLimits;
 use servo::task::{TaskConfig, TaskKind};
 use sha2::{Digest, Sha256};
 use shm_types::RobotCode;
@@ -91,9 +92,37 @@ pub struct ControllerSettings {
     /// "none" or "joint"; absent before issue 23: "joint".
     #[serde(default = "default_prediction")]
     pub feature_prediction: String,
+    /// Acceleration / jerk limits on q̇; absent (before issue 23, or off): none.
+    #[serde(default)]
+    pub shaping: Option<ShapingRecord>,
     pub blend_s: f64,
     pub lockstep: bool,
     pub initial_scheme: String,
+}
+
+/// `servo::shaping::ShapingLimits` as recorded, per joint.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShapingRecord {
+    pub acceleration_rad_s2: [f64; MAX_DOF],
+    pub jerk_rad_s3: [f64; MAX_DOF],
+}
+
+impl From<ShapingLimits> for ShapingRecord {
+    fn from(l: ShapingLimits) -> Self {
+        Self {
+            acceleration_rad_s2: l.acceleration,
+            jerk_rad_s3: l.jerk,
+        }
+    }
+}
+
+impl From<ShapingRecord> for ShapingLimits {
+    fn from(r: ShapingRecord) -> Self {
+        Self {
+            acceleration: r.acceleration_rad_s2,
+            jerk: r.jerk_rad_s3,
+        }
+    }
 }
 
 fn default_stale_frames() -> u32 {
@@ -315,6 +344,7 @@ impl Header {
             max_sample_age_ns: c.max_sample_age_ns,
             stale_frames: c.stale_frames,
             feature_prediction: c.prediction.name().into(),
+            shaping: c.shaping.map(ShapingRecord::from),
             blend_s: c.blend_s,
             lockstep: c.lockstep,
             initial_scheme: c.initial_scheme.clone(),
@@ -405,6 +435,7 @@ impl Header {
                 max_sample_age_ns: c.max_sample_age_ns,
                 stale_frames: c.stale_frames,
                 prediction,
+                shaping: c.shaping.map(ShapingLimits::from),
                 blend_s: c.blend_s,
                 lockstep: c.lockstep,
                 initial_scheme: c.initial_scheme,
@@ -442,6 +473,7 @@ mod tests {
             max_sample_age_ns: 20_000_000,
             stale_frames: 7,
             prediction: FeaturePrediction::None,
+            shaping: Some(ShapingLimits::franka(0.5)),
             blend_s: 0.1 + 0.2,
             lockstep: false,
             initial_scheme: "classic".into(),

@@ -38,6 +38,11 @@ impl Exposure {
         }
     }
 
+    /// The period each frame states (`SensorSample::frame_period_ns`), ns.
+    pub fn frame_period_ns(&self) -> u32 {
+        u32::try_from(self.period_ns).unwrap_or(u32::MAX)
+    }
+
     /// Whether the joint sample stamped `stamp_ns` is an exposure; advances
     /// the schedule when it is. A sample more than a period past the due
     /// instant (the arm stalled) restarts the schedule from it.

@@ -41,8 +41,9 @@ struct Args {
     /// Tip link of a urdf:FILE robot (the camera is mounted on it).
     #[arg(long, value_name = "LINK")]
     tip: Option<String>,
-    /// Frames per second. servod takes samples older than its
-    /// --max-sample-age-ms (20 ms) as stale: below 50 Hz raise it.
+    /// Frames per second, 1 ..= 10000. Each frame states its period
+    /// (`frame_period_ns`): servod holds it for its --stale-frames periods
+    /// and pairs it with its joint history.
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
     /// Exposure → publication, ms.
@@ -82,8 +83,8 @@ fn main() -> ExitCode {
 }
 
 fn camera_of(args: &Args) -> anyhow::Result<Camera> {
-    if !(args.rate_hz.is_finite() && (0.1..=10_000.0).contains(&args.rate_hz)) {
-        anyhow::bail!("--rate-hz must be in [0.1, 10000]");
+    if !(args.rate_hz.is_finite() && (1.0..=10_000.0).contains(&args.rate_hz)) {
+        anyhow::bail!("--rate-hz must be in [1, 10000] (servod takes frame periods up to 1 s)");
     }
     if !(args.latency_ms.is_finite() && (0.0..=1000.0).contains(&args.latency_ms)) {
         anyhow::bail!("--latency-ms must be in [0, 1000]");
@@ -138,6 +139,7 @@ fn run(args: &Args, mut camera: Camera) -> anyhow::Result<()> {
             frame.format_version = FORMAT_VERSION;
             frame.stamp_ns = j.stamp_ns;
             frame.joint_seq = j.seq;
+            frame.frame_period_ns = exposure.frame_period_ns();
             exposure.push(j.stamp_ns, frame);
         }
         while let Some(mut f) = exposure.pop_due(now_ns()) {
