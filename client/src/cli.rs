@@ -241,6 +241,15 @@ pub struct DemoArgs {
     /// it; servod accepts samples up to 100 ms old).
     #[arg(long, default_value = "none", value_parser = crate::demo_camera::CHOICES)]
     pub camera: String,
+    /// With --camera none: viper-sim's exact features come from a camera at
+    /// this rate (viper-sim --camera-rate-hz; servod pairs each frame with
+    /// its joint history and predicts between frames), 0 < HZ ≤ 1000.
+    #[arg(long, value_name = "HZ")]
+    pub camera_rate_hz: Option<f64>,
+    /// With --camera none: that camera's exposure → publication delay, ms
+    /// (viper-sim --camera-latency-ms), 0 ..= 1000.
+    #[arg(long, value_name = "MS")]
+    pub camera_latency_ms: Option<f64>,
 }
 
 #[cfg(test)]

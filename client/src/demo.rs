@@ -588,6 +588,8 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
     } else {
         None
     };
+    let mut plant_extra = robot.plant;
+    plant_extra.extend(camera_timing_args(args)?);
     Ok(DemoPlan {
         franka,
         scheme: args.scheme.clone(),
@@ -601,11 +603,46 @@ pub fn plan(args: &crate::cli::DemoArgs) -> Result<DemoPlan> {
         threshold_px,
         settle: Duration::from_secs_f64(args.settle_ms * 1e-3),
         robot_args: robot.both,
-        plant_extra: robot.plant,
+        plant_extra,
         log_dir,
         log_dir_is_temporary,
         vision,
     })
+}
+
+/// viper-sim's `--camera-rate-hz` / `--camera-latency-ms` from the demo's
+/// flags, checked here so that a bad value is named before anything starts.
+fn camera_timing_args(args: &crate::cli::DemoArgs) -> Result<Vec<String>> {
+    let mut out = Vec::new();
+    if args.camera_rate_hz.is_none() && args.camera_latency_ms.is_none() {
+        return Ok(out);
+    }
+    if args.camera != "none" || args.robot == crate::demo_franka::ROBOT {
+        return Err(Refused::local(
+            "--camera-rate-hz / --camera-latency-ms apply to viper-sim's exact features: \
+             use them with --camera none and a viper-sim robot",
+        )
+        .into());
+    }
+    if let Some(hz) = args.camera_rate_hz {
+        if !(hz.is_finite() && hz > 0.0 && hz <= 1000.0) {
+            return Err(Refused::local(format!(
+                "--camera-rate-hz {hz}: give a rate in (0, 1000] Hz"
+            ))
+            .into());
+        }
+        out.extend(["--camera-rate-hz".to_string(), hz.to_string()]);
+    }
+    if let Some(ms) = args.camera_latency_ms {
+        if !(ms.is_finite() && (0.0..=1000.0).contains(&ms)) {
+            return Err(Refused::local(format!(
+                "--camera-latency-ms {ms}: give a delay in [0, 1000] ms"
+            ))
+            .into());
+        }
+        out.extend(["--camera-latency-ms".to_string(), ms.to_string()]);
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -613,6 +650,42 @@ mod tests {
     use super::*;
 
     const MS: u64 = 1_000_000;
+
+    fn demo_args(flags: &[&str]) -> crate::cli::DemoArgs {
+        use clap::Parser;
+        let cli = crate::cli::Cli::try_parse_from([&["servoctl", "demo"], flags].concat())
+            .expect("parses");
+        match cli.command {
+            crate::cli::Command::Demo(a) => a,
+            _ => panic!("a demo command"),
+        }
+    }
+
+    #[test]
+    fn the_camera_rate_and_latency_pass_through_to_viper_sim_and_bad_values_are_named() {
+        let a = demo_args(&["--camera-rate-hz", "30", "--camera-latency-ms", "40"]);
+        assert_eq!(
+            camera_timing_args(&a).expect("valid"),
+            ["--camera-rate-hz", "30", "--camera-latency-ms", "40"],
+            "both flags reach viper-sim"
+        );
+        let none = demo_args(&[]);
+        assert!(
+            camera_timing_args(&none).expect("valid").is_empty(),
+            "absent: none"
+        );
+        for (flags, named) in [
+            (&["--camera-rate-hz", "0"][..], "--camera-rate-hz"),
+            (&["--camera-latency-ms", "2000"][..], "--camera-latency-ms"),
+            (
+                &["--camera-rate-hz", "30", "--camera", "rendered"][..],
+                "--camera none",
+            ),
+        ] {
+            let e = camera_timing_args(&demo_args(flags)).expect_err("refused");
+            assert!(e.to_string().contains(named), "{flags:?}: {e}");
+        }
+    }
 
     #[test]
     fn convergence_needs_the_error_below_threshold_for_the_whole_window() {

@@ -246,7 +246,8 @@ mod tests {
         let (j, mut s) = pairs()[0];
         s.points[0].x = f64::NAN;
         let mut task = WireTask::new(TaskConfig::default());
-        task.build(&j, &j.q, &s).expect("the builder copies the NaN");
+        task.build(&j, &j.q, &s)
+            .expect("the builder copies the NaN");
         let input = task.builder.input(0.0, 1e-3);
         let law = ClassicLaw::new(DIMS);
         let mut dq = [0.0; 6];

@@ -392,7 +392,7 @@ pub fn occlusion_run(
             run.occluded_at_s = rig.time_s();
             break;
         }
-        if task.build(&joint, &sensor).is_err() {
+        if task.build(&joint, &joint.q, &sensor).is_err() {
             break;
         }
         let n = task.builder.dof();
