@@ -4,10 +4,11 @@
 //! latency on `<ns>/image`; `servod-vision` (found next to servoctl)
 //! detects the tag and publishes the `SensorSample`s servod servoes on.
 //!
-//! servod treats a sample older than 20 ms as stale; a 30 Hz camera's
-//! newest frame is up to 33 ms + latency + detection old, so until servod
-//! fuses two rates (issue 23) the demo runs servod with
-//! `--max-sample-age-ms 100` (servoing on the newest frame, held).
+//! servod-vision states the camera's 30 Hz in every sample
+//! (`--camera-rate-hz`), so servod holds a frame for `--stale-frames`
+//! periods, pairs it with the joint state of its exposure and predicts
+//! between frames (issue 23). servod still runs with
+//! `--max-sample-age-ms 100`, the bound for samples that state no period.
 
 use anyhow::{anyhow, Context, Result};
 use std::path::{Path, PathBuf};
@@ -44,10 +45,19 @@ pub fn daemon_args() -> Vec<String> {
 
 /// servod-vision's flags on namespace `ns`.
 pub fn vision_args(ns: &str) -> Vec<String> {
-    ["--namespace", ns, "--tag-id", "0", "--tag-size-m", "0.2"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect()
+    [
+        "--namespace",
+        ns,
+        "--tag-id",
+        "0",
+        "--tag-size-m",
+        "0.2",
+        "--camera-rate-hz",
+        "30",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
 }
 
 /// servod-vision next to servoctl (built first under `cargo run`).

@@ -24,6 +24,9 @@ pub struct FrameStamps {
     pub exposure_ns: u64,
     /// `JointState` seq at exposure (0 = unknown).
     pub joint_seq: u64,
+    /// The camera's frame period, ns (0 = unknown): servod then holds the
+    /// sample for its `--stale-frames` periods.
+    pub frame_period_ns: u32,
 }
 
 /// Fills the sample of a frame; `sighting` None = the tag was not seen.
@@ -37,6 +40,7 @@ pub fn sensor_sample(
         seq: stamps.seq,
         stamp_ns: stamps.exposure_ns,
         joint_seq: stamps.joint_seq,
+        frame_period_ns: stamps.frame_period_ns,
         camera: *camera,
         ..SensorSample::default()
     };
@@ -101,10 +105,12 @@ mod tests {
             seq: 3,
             exposure_ns: 1_000,
             joint_seq: 7,
+            frame_period_ns: 33_333_333,
         };
         let s = sensor_sample(None, &cam(), 0.1, stamps);
         assert_eq!(s.n_points, 0);
         assert_eq!((s.seq, s.stamp_ns, s.joint_seq), (3, 1_000, 7));
+        assert_eq!(s.frame_period_ns, 33_333_333, "the period is stated");
         assert!(s.validate().is_ok());
     }
 

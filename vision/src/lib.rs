@@ -92,6 +92,8 @@ impl SamplePort {
 pub struct Vision {
     pub detector: TagDetector,
     pub stats: Stats,
+    /// The camera's frame period stated in every sample, ns (0 = unknown).
+    pub frame_period_ns: u32,
     seq: u64,
 }
 
@@ -100,6 +102,7 @@ impl Vision {
         Self {
             detector,
             stats,
+            frame_period_ns: 0,
             seq: 0,
         }
     }
@@ -112,6 +115,7 @@ impl Vision {
         publish: &mut dyn FnMut(&SensorSample),
     ) -> Result<Next, SourceError> {
         let (detector, stats, seq) = (&mut self.detector, &mut self.stats, &mut self.seq);
+        let frame_period_ns = self.frame_period_ns;
         source.next_frame(&mut |view, meta| {
             let received = now_ns();
             let sighting = detector.detect(view);
@@ -120,6 +124,7 @@ impl Vision {
                 seq: *seq,
                 exposure_ns: meta.exposure_ns,
                 joint_seq: meta.joint_seq,
+                frame_period_ns,
             };
             let sample =
                 sensor_sample(sighting.as_ref(), &view.camera, detector.tag_size_m, stamps);

@@ -53,6 +53,12 @@ struct Args {
     /// Exit after this many frames.
     #[arg(long, value_name = "N")]
     max_frames: Option<u64>,
+    /// The camera's frame rate, 1 ..= 10000 Hz: stated in every sample
+    /// (`frame_period_ns`), so that servod holds a frame for its
+    /// --stale-frames periods instead of --max-sample-age-ms [default:
+    /// unknown].
+    #[arg(long, value_name = "HZ")]
+    camera_rate_hz: Option<f64>,
     /// V4L2: image size asked of the camera, px.
     #[arg(long, value_name = "PX", default_value_t = 640)]
     width: u32,
@@ -148,6 +154,12 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let stats = Stats::new(args.stats_out.as_deref())
         .with_context(|| format!("--stats-out {:?}", args.stats_out))?;
     let mut vision = Vision::new(detector, stats);
+    if let Some(hz) = args.camera_rate_hz {
+        if !(hz.is_finite() && (1.0..=10_000.0).contains(&hz)) {
+            anyhow::bail!("--camera-rate-hz {hz}: give a rate in [1, 10000] Hz");
+        }
+        vision.frame_period_ns = (1e9 / hz).round() as u32;
+    }
     let mut source = open_source(args)?;
     let names = shm_types::ServiceNames::new(&args.namespace)?;
     let mut port = if args.no_publish {

@@ -145,6 +145,7 @@ fn the_pose_gives_the_depth_and_the_sample_is_servod_s_square_target() {
         seq: 1,
         exposure_ns: 42,
         joint_seq: 9,
+        frame_period_ns: 0,
     };
     let s = sensor_sample(Some(&sighting), &cam, TAG_M, stamps);
     assert_eq!(s.n_points, 4);
