@@ -6,6 +6,8 @@
 //! - In lockstep, classic IBVS converges with prediction between frames,
 //!   and its largest per-tick velocity step is smaller than holding the
 //!   last frame's features (the staircase the issue is about).
+//! - In real time, the same camera is servoed below 0.5 px with no stale
+//!   tick between frames.
 //! - A camera that stops sending: the frame held is good for K = 3 frame
 //!   periods (100 ms at 30 Hz), then `sensor-stale` and zero velocity, and
 //!   servoing resumes when the frames come back.
@@ -246,4 +248,34 @@ fn a_camera_that_stops_is_stale_after_three_missed_frames_and_the_arm_stops() {
             c.tick
         );
     }
+}
+
+#[test]
+fn in_real_time_a_30_hz_camera_40_ms_late_is_servoed_to_convergence_without_a_fault() {
+    let _serial = one_at_a_time();
+    let cfg = classic_config();
+    let mut rig = Rig::new("mr-rt");
+    rig.start_daemon(&["--config", cfg.to_str().expect("utf-8")]);
+    rig.wait_ready(Duration::from_secs(20));
+    let telemetry = watch_telemetry(&rig.ns);
+    rig.start_plant(&CAMERA);
+    let s = rig.wait_status(Duration::from_secs(30), "convergence below 0.5 px", |s| {
+        s["error_px"].as_f64().is_some_and(|e| e < CONVERGED_PX) && s["fault_bits"] == 0
+    });
+    let ticks = telemetry.since(0);
+    let first_frame = ticks
+        .iter()
+        .position(|t| t.fault == 0)
+        .expect("a fault-free tick");
+    let faulted_after = ticks[first_frame..].iter().filter(|t| t.fault != 0).count();
+    println!(
+        "real time, 30 Hz / 40 ms: converged to {} px; {} telemetry ticks seen, {faulted_after} \
+         faulted after the first healthy one",
+        s["error_px"],
+        ticks.len()
+    );
+    assert_eq!(
+        faulted_after, 0,
+        "between frames no tick is stale: the frame is held for its period"
+    );
 }
