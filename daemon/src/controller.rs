@@ -6,7 +6,10 @@
 use crate::plausible::Plausibility;
 use crate::wire_task::WireTask;
 use core::fmt::Write;
+use servo::history::JointHistory;
+use servo::prediction::FeaturePrediction;
 use servo::registry::Registry;
+use servo::shaping::{Shaper, ShapingLimits};
 use servo::task::{TaskBuilder, TaskConfig, MAX_CONSTRAINTS, MAX_TASK};
 use servo::{norm, ControlLaw, Dims, LawError, TickReport, MAX_DOF};
 use shm_types::{
@@ -22,8 +25,17 @@ pub struct ControllerConfig {
     pub period_ns: u64,
     /// Samples older than this are stale, ns. In lockstep, where samples
     /// carry simulated time, it is the wall-time grace before a joint sample
-    /// without its camera sample is answered with zero velocity.
+    /// without its camera sample is answered with zero velocity. A camera
+    /// sample that states its frame period is dated by `stale_frames`.
     pub max_sample_age_ns: u64,
+    /// A camera sample with a frame period T is stale once it has been the
+    /// newest for more than `stale_frames` · T (K missed frames).
+    pub stale_frames: u32,
+    /// How the ticks between two camera frames are filled.
+    pub prediction: FeaturePrediction,
+    /// Per-joint acceleration and jerk limits on the law's q̇, applied
+    /// before the blend (`None`: the law's output as it is).
+    pub shaping: Option<ShapingLimits>,
     /// Blend time of a scheme switch and of the ramp after a fault, s.
     pub blend_s: f64,
     /// Lockstep: no wall-clock staleness, time from the plant's sim time.
@@ -37,11 +49,25 @@ impl Default for ControllerConfig {
         Self {
             period_ns: 1_000_000,
             max_sample_age_ns: 20_000_000,
+            stale_frames: DEFAULT_STALE_FRAMES,
+            prediction: FeaturePrediction::Joint,
+            shaping: None,
             blend_s: 0.1,
             lockstep: false,
             initial_scheme: "hold".into(),
         }
     }
+}
+
+/// Missed frames after which a camera sample is stale (`--stale-frames`).
+pub const DEFAULT_STALE_FRAMES: u32 = 3;
+
+/// The camera sample held, and when servod first saw it (the staleness
+/// clock: wall time, or simulated time in lockstep), ns.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct SensorArrival {
+    id: (u64, u64),
+    first_seen_ns: u64,
 }
 
 /// Counters kept across ticks (read by status and telemetry).
@@ -54,6 +80,8 @@ pub struct Counters {
     pub worst_compute_ns: u64,
     /// Ticks whose command was scaled down to the joint speed limits.
     pub saturated_ticks: u64,
+    /// Ticks whose command the acceleration / jerk limits changed.
+    pub shaped_ticks: u64,
 }
 
 /// The daemon's state machine around the control laws.
@@ -83,6 +111,16 @@ pub struct Controller {
     rejected_joint: Option<Refusal>,
     rejected_sensor: Option<Refusal>,
     plausible: Plausibility,
+    /// The joint samples of the last 512 ms, to pair a camera frame with
+    /// the joint state of its exposure.
+    history: JointHistory,
+    sensor_arrival: Option<SensorArrival>,
+    /// q at the exposure of this tick's camera sample.
+    q_exposure: [f64; MAX_DOF],
+    /// The acceleration / jerk limiter of the law's output, when configured.
+    shaper: Option<Shaper>,
+    /// Whether the shaper changed this tick's command.
+    shaped: bool,
     /// This tick's `plant-watchdog` / `foreign-command` bits.
     plant_fault: u32,
     tick: u64,
@@ -114,6 +152,7 @@ impl Controller {
                 available: registry.names_joined(),
             }
         })?;
+        let shaper = config.shaping.map(Shaper::new);
         let telemetry = Telemetry {
             scheme: FixedText::new(registry.get(active).name()),
             ..Telemetry::default()
@@ -137,6 +176,11 @@ impl Controller {
             rejected_joint: None,
             rejected_sensor: None,
             plausible: Plausibility::default(),
+            history: JointHistory::new(),
+            sensor_arrival: None,
+            q_exposure: [0.0; MAX_DOF],
+            shaper,
+            shaped: false,
             plant_fault: 0,
             tick: 0,
             rt_requested: 0,
@@ -191,7 +235,9 @@ impl Controller {
             Ok((j, s)) => self.compute(j, s) | self.plant_fault,
             Err(bits) => bits,
         };
+        self.shaped = false;
         if fault == 0 {
+            self.shape();
             self.blend(&mut dq);
             if saturate(&mut dq, self.task.builder.dq_max()) {
                 self.counters.saturated_ticks += 1;
@@ -218,6 +264,15 @@ impl Controller {
         sensor: Option<&'a SensorSample>,
     ) -> Result<(&'a JointState, &'a SensorSample), u32> {
         let (Some(j), Some(s)) = (joint, sensor) else {
+            if let Some(j) = joint {
+                // Joint samples before the first camera frame are history
+                // that frame, exposed earlier, is paired with.
+                let ahead = !self.config.lockstep
+                    && j.stamp_ns > now_ns.saturating_add(shm_types::MAX_STAMP_AHEAD_NS);
+                if j.validate().is_ok() && !ahead {
+                    self.remember(j);
+                }
+            }
             let mut bits = self.source_fault;
             if joint.is_none() {
                 bits |= fault::JOINT_STALE;
@@ -265,23 +320,10 @@ impl Controller {
             self.plant_fault = p & (fault::PLANT_WATCHDOG | fault::FOREIGN_COMMAND);
             bits |= p & !self.plant_fault;
         }
-        let max_age = self.config.max_sample_age_ns;
-        if self.config.lockstep {
-            // Lockstep has no wall clock: a sensor sample is current only
-            // if it was taken with this joint sample (a frozen camera keeps
-            // an old `joint_seq`).
-            if s.joint_seq != j.seq {
-                bits |= fault::SENSOR_STALE;
-            }
-        } else {
-            let age = |stamp: u64| now_ns.saturating_sub(stamp);
-            if age(j.stamp_ns) > max_age {
-                bits |= fault::JOINT_STALE;
-            }
-            if age(s.stamp_ns) > max_age {
-                bits |= fault::SENSOR_STALE;
-            }
+        if j_bits == 0 {
+            self.remember(j);
         }
+        bits |= self.staleness(now_ns, j, s);
         if bits == 0 && j.plant_state != PlantState::VelocityControl.code() {
             bits |= fault::PLANT_NOT_READY;
         }
@@ -289,6 +331,92 @@ impl Controller {
             return Err(bits | self.plant_fault);
         }
         Ok((j, s))
+    }
+
+    /// Keeps a valid joint sample in the history (once, however many
+    /// ticks hold it).
+    fn remember(&mut self, j: &JointState) {
+        let n = (j.n_joints as usize).min(MAX_DOF);
+        self.history.push(j.seq, j.stamp_ns, &j.q[..n]);
+    }
+
+    /// `JOINT_STALE` / `SENSOR_STALE` bits of the samples.
+    ///
+    /// A camera sample stating its frame period T is stale once it has been
+    /// the newest for more than K·T (K = `stale_frames`: K missed frames),
+    /// measured on servod's clock (simulated time in lockstep) from when it
+    /// was first seen, so its latency plays no part. Without a period the
+    /// older rules hold: older than `max_sample_age`, or in lockstep not
+    /// taken with this joint sample (a frozen camera keeps an old
+    /// `joint_seq`).
+    fn staleness(&mut self, now_ns: u64, j: &JointState, s: &SensorSample) -> u32 {
+        let clock = if self.config.lockstep {
+            j.sim_time_ns
+        } else {
+            now_ns
+        };
+        let id = (s.seq, s.stamp_ns);
+        let arrival = match self.sensor_arrival {
+            Some(a) if a.id == id => a,
+            _ => SensorArrival {
+                id,
+                first_seen_ns: clock,
+            },
+        };
+        self.sensor_arrival = Some(arrival);
+        let max_age = self.config.max_sample_age_ns;
+        let age = |stamp: u64| now_ns.saturating_sub(stamp);
+        let mut bits = 0;
+        if !self.config.lockstep && age(j.stamp_ns) > max_age {
+            bits |= fault::JOINT_STALE;
+        }
+        let stale = if s.frame_period_ns > 0 {
+            let held = clock.saturating_sub(arrival.first_seen_ns);
+            held > u64::from(self.config.stale_frames) * u64::from(s.frame_period_ns)
+        } else if self.config.lockstep {
+            s.joint_seq != j.seq
+        } else {
+            age(s.stamp_ns) > max_age
+        };
+        if stale {
+            bits |= fault::SENSOR_STALE;
+        }
+        bits
+    }
+
+    /// Fills `q_exposure` with the joint state at the camera sample's
+    /// exposure: this joint sample when it names it, else the history's
+    /// sample of its `joint_seq`, else q interpolated at its stamp (a camera
+    /// process of its own). Returns whether it is this tick's joint state.
+    /// A sample stating a frame period that cannot be paired is stale; one
+    /// without (an older plant) falls back to this joint state.
+    fn pair_exposure(&mut self, j: &JointState, s: &SensorSample) -> Result<bool, u32> {
+        let n = (j.n_joints as usize).min(MAX_DOF);
+        let current = |q: &mut [f64; MAX_DOF]| {
+            q[..n].copy_from_slice(&j.q[..n]);
+            Ok(true)
+        };
+        if s.joint_seq == j.seq {
+            return current(&mut self.q_exposure);
+        }
+        let by_seq = s.joint_seq != 0
+            && self
+                .history
+                .by_seq(s.joint_seq, &mut self.q_exposure[..n])
+                .is_ok();
+        if by_seq
+            || self
+                .history
+                .at(s.stamp_ns, &mut self.q_exposure[..n])
+                .is_ok()
+        {
+            return Ok(false);
+        }
+        if s.frame_period_ns > 0 {
+            Err(fault::SENSOR_STALE)
+        } else {
+            current(&mut self.q_exposure)
+        }
     }
 
     /// Faults of finite, well-formed samples (see `plausible`).
@@ -306,8 +434,20 @@ impl Controller {
 
     /// Builds the task and runs the active law into `dq_law`.
     fn compute(&mut self, joint: &JointState, sensor: &SensorSample) -> u32 {
-        if let Err(bits) = self.task.build(joint, sensor) {
+        let current = match self.pair_exposure(joint, sensor) {
+            Ok(current) => current,
+            Err(bits) => return bits,
+        };
+        let n = (joint.n_joints as usize).min(MAX_DOF);
+        if let Err(bits) = self.task.build(joint, &self.q_exposure[..n], sensor) {
             return bits;
+        }
+        if !current {
+            // Latency compensation: L and J of the exposure instant, the
+            // robot state (and, predicting, the features) of now.
+            self.task
+                .builder
+                .advance_to(&joint.q[..n], self.config.prediction);
         }
         let n = self.task.builder.dof();
         let time_s = if self.config.lockstep {
@@ -331,6 +471,29 @@ impl Controller {
         0
     }
 
+    /// Applies the acceleration / jerk limits to the law's output (after
+    /// the law, before the blend; see `servo::shaping`). The target is
+    /// first scaled into the joint speed limits, so that the final
+    /// saturation, which scales every joint at once, does not undo the
+    /// shaping.
+    fn shape(&mut self) {
+        let Some(shaper) = self.shaper.as_mut() else {
+            return;
+        };
+        saturate(&mut self.dq_law, self.task.builder.dq_max());
+        let n = self.task.builder.dof();
+        let dt_s = self.config.period_ns as f64 * 1e-9;
+        self.shaped = shaper.shape(&mut self.dq_law[..n], dt_s);
+        if self.shaped {
+            self.counters.shaped_ticks += 1;
+        }
+    }
+
+    /// Whether the shaper changed this tick's command.
+    pub fn shaped(&self) -> bool {
+        self.shaped
+    }
+
     /// Bumpless output: ramps linearly from the command held at the last
     /// switch (or zero after a fault) to the law's output over `blend_s`.
     fn blend(&mut self, dq: &mut [f64; MAX_DOF]) {
@@ -350,6 +513,10 @@ impl Controller {
 
     /// In a fault the command is zero, and leaving it ramps up from zero.
     fn enter_fault(&mut self) {
+        if let Some(shaper) = self.shaper.as_mut() {
+            // The arm is sent zero: the shaper starts again from rest.
+            shaper.reset();
+        }
         self.blend_from = [0.0; MAX_DOF];
         self.blend_start = self.tick + 1;
         self.blend_from_name = FixedText::new("fault");
@@ -402,6 +569,7 @@ impl Controller {
             t.joint_limit_distance[i] = ((q - q_min[i]).min(q_max[i] - q)) / range;
         }
         t.n_points = self.task.builder.n_points as u32;
+        t.shaped = u32::from(self.shaped);
         t.points_px = self.task.builder.points_px;
         t.desired_px = self.task.builder.desired_px;
         t.error_px = self.task.builder.error_px;

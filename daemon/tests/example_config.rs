@@ -84,6 +84,8 @@ fn assert_every_key_set(rel: &str, cfg: &DaemonConfig) {
         lock_slack_us,
         period_us,
         max_sample_age_ms,
+        stale_frames,
+        feature_prediction,
         blend_s,
         log_level,
         robot,
@@ -94,8 +96,15 @@ fn assert_every_key_set(rel: &str, cfg: &DaemonConfig) {
         camera,
         target,
         constraints,
+        shaping,
         schemes,
     } = cfg;
+    let config::ShapingConfig {
+        profile,
+        share,
+        acceleration_rad_s2,
+        jerk_rad_s3,
+    } = shaping;
     let daemon::robot::LimitsConfig {
         q_min,
         q_max,
@@ -130,6 +139,8 @@ fn assert_every_key_set(rel: &str, cfg: &DaemonConfig) {
         ("lock_slack_us", lock_slack_us.is_some()),
         ("period_us", period_us.is_some()),
         ("max_sample_age_ms", max_sample_age_ms.is_some()),
+        ("stale_frames", stale_frames.is_some()),
+        ("feature_prediction", feature_prediction.is_some()),
         ("blend_s", blend_s.is_some()),
         ("log_level", log_level.is_some()),
         ("robot", robot.is_some()),
@@ -152,6 +163,10 @@ fn assert_every_key_set(rel: &str, cfg: &DaemonConfig) {
             "constraints.min_visible_points",
             min_visible_points.is_some(),
         ),
+        ("shaping.profile", profile.is_some()),
+        ("shaping.share", share.is_some()),
+        ("shaping.acceleration_rad_s2", acceleration_rad_s2.is_some()),
+        ("shaping.jerk_rad_s3", jerk_rad_s3.is_some()),
     ];
     for (key, set) in keys {
         assert!(set, "{rel} does not document `{key}`");

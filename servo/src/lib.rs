@@ -48,11 +48,14 @@ pub mod costs;
 pub mod directional;
 pub mod fusion;
 pub mod gpm;
+pub mod history;
 pub mod hold;
 pub mod linalg;
 pub mod observation;
 pub mod params;
+pub mod prediction;
 pub mod registry;
+pub mod shaping;
 pub mod small_svd;
 pub mod task;
 #[cfg(test)]
