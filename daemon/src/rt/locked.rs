@@ -163,9 +163,10 @@ fn may_lock(j: &JointState, read_ns: u64, max_age_ns: u64) -> bool {
         && read_ns.saturating_sub(j.stamp_ns) <= max_age_ns
 }
 
-/// Drains both subscribers (joints first; the plant sends the camera sample
-/// after the joint sample of its instant); returns the read time and how
-/// many joint samples arrived.
+/// Drains both subscribers, joints first (a camera sample the plant sent
+/// before its joint sample is then already in the queue; one sent after it
+/// is drained in the next pass, `pair_complete` waits for it); returns the
+/// read time and how many joint samples arrived.
 fn drain_samples(ports: &Ports, st: &mut TickState, window_ns: u64) -> (u64, u32) {
     let now = now_ns();
     let n = super::tick::drain_joint(ports, &mut st.latest, now, window_ns);
