@@ -843,6 +843,25 @@ impl Drop for CpuStress {
     }
 }
 
+/// CPU time the hypervisor took from this VM so far, summed over its
+/// CPUs, s (`steal` of /proc/stat's `cpu` line; 0 where not reported).
+pub fn stolen_s() -> f64 {
+    let stat = std::fs::read_to_string("/proc/stat").unwrap_or_default();
+    let ticks: f64 = stat
+        .lines()
+        .next()
+        .and_then(|l| l.split_whitespace().nth(8))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.0);
+    // SAFETY: sysconf only reads a constant.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    if hz > 0.0 {
+        ticks / hz
+    } else {
+        0.0
+    }
+}
+
 /// CPU time (user + system) a process has used so far, s (from /proc).
 pub fn cpu_time_s(pid: u32) -> f64 {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();

@@ -950,6 +950,7 @@ fn cpu_stress_on_both_cores_causes_no_fault_and_no_motion_beyond_the_speed_limit
     wait_moving(&cmds, now_ns(), "servoing before the stress");
     let s0 = rig.servoctl_json(&["status"]);
     let t0 = now_ns();
+    let stolen0 = tests::stolen_s();
     let stress = CpuStress::start(2);
     std::thread::sleep(Duration::from_secs(3));
     let burned: f64 = stress.pids().into_iter().map(tests::cpu_time_s).sum();
@@ -971,11 +972,25 @@ fn cpu_stress_on_both_cores_causes_no_fault_and_no_motion_beyond_the_speed_limit
         during.len()
     );
     let max = dq_max();
+    // When the hypervisor stops the whole VM (steal), the plant's samples
+    // age with it and the plant's watchdog sees no command: stale or
+    // plant-watchdog, with zero velocity, is then the right answer, and the
+    // only fault allowed. The stress inside the VM causes none.
+    let stolen = tests::stolen_s() - stolen0;
+    let stale = fault::JOINT_STALE | fault::SENSOR_STALE | fault::PLANT_WATCHDOG;
     for c in &during {
+        if stolen > 0.0 && c.fault != 0 && c.fault & !stale == 0 {
+            assert!(
+                c.dq.iter().all(|v| *v == 0.0),
+                "tick {}: stale after {stolen:.3} s of steal, yet moving",
+                c.tick
+            );
+            continue;
+        }
         assert_eq!(
             c.fault,
             0,
-            "tick {}: fault {} under CPU stress",
+            "tick {}: fault {} under CPU stress ({stolen:.3} s stolen by the hypervisor)",
             c.tick,
             fault::describe(c.fault)
         );

@@ -109,7 +109,11 @@ fn fifteen_flooding_clients_cost_the_loop_no_more_deadlines_than_a_quiet_run_and
     let (quiet_missed, quiet_ticks, _) = phase(&rig, SECONDS, |_| {});
     let flooders = Flooders::start(&rig.ns, FLOODERS, SECONDS + 1.0);
     std::thread::sleep(Duration::from_millis(500));
+    let stolen0 = tests::stolen_s();
     let (flood_missed, flood_ticks, answered) = phase(&rig, SECONDS, |_| {});
+    // Time the hypervisor took from the whole VM (steal) costs ticks that
+    // no client caused: allowed, at one deadline per stolen millisecond.
+    let stolen_ticks = ((tests::stolen_s() - stolen0) * 1000.0) as u64;
     let answers = flooders.answers();
     let total: u64 = answers.iter().sum();
     println!(
@@ -122,15 +126,16 @@ fn fifteen_flooding_clients_cost_the_loop_no_more_deadlines_than_a_quiet_run_and
         "every flooder is throttled, not starved: {answers:?}"
     );
     assert!(
-        flood_ticks as f64 >= 0.9 * quiet_ticks as f64,
+        (flood_ticks + stolen_ticks) as f64 >= 0.9 * quiet_ticks as f64,
         "the loop keeps its rate under the flood: {flood_ticks} ticks vs {quiet_ticks} quiet"
     );
     // Same run, same machine: the flood may add at most 1 % of the ticks
     // (noise of other processes) over twice the quiet phase's misses.
-    let allowed = 2 * quiet_missed + quiet_ticks / 100;
+    let allowed = 2 * quiet_missed + quiet_ticks / 100 + stolen_ticks;
     assert!(
         flood_missed <= allowed,
-        "{flood_missed} missed deadlines under the flood, {quiet_missed} quiet (allowed {allowed})"
+        "{flood_missed} missed deadlines under the flood, {quiet_missed} quiet (allowed {allowed}, \
+         {stolen_ticks} of them for the hypervisor's steal)"
     );
     matrix_row(
         "15 clients flooding status requests (4 in flight each), 3 s",

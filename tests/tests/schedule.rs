@@ -146,25 +146,6 @@ impl Run {
     }
 }
 
-/// CPU time the hypervisor took from this VM so far, summed over its
-/// CPUs, s (`steal` of /proc/stat's `cpu` line; 0 where not reported).
-fn stolen_s() -> f64 {
-    let stat = std::fs::read_to_string("/proc/stat").unwrap_or_default();
-    let ticks: f64 = stat
-        .lines()
-        .next()
-        .and_then(|l| l.split_whitespace().nth(8))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0.0);
-    // SAFETY: sysconf only reads a constant.
-    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
-    if hz > 0.0 {
-        ticks / hz
-    } else {
-        0.0
-    }
-}
-
 /// One attack on one wait, measured side by side with a clock-timed
 /// servod against a plant with true stamps on another namespace (the
 /// baseline: the same machine load at the same time). The attacked
@@ -181,9 +162,9 @@ fn attack(wait: &str, name: &str, plants: &[(&str, u64)], named: Option<u32>) ->
     );
     let base = Run::start("sched-base", &["--timing", "clock"], &[("offset:0", 0)]);
     let base_telemetry: StreamWatcher<Telemetry> = watch_telemetry(&base.rig.ns);
-    let stolen0 = stolen_s();
+    let stolen0 = tests::stolen_s();
     let (t, cmds, status) = run.measure();
-    let stolen = stolen_s() - stolen0;
+    let stolen = tests::stolen_s() - stolen0;
     let b: Vec<_> = base_telemetry
         .snapshot()
         .into_iter()
