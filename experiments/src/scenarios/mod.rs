@@ -12,6 +12,7 @@
 //! and CI. The typed results of each scenario (`marchand1996::point` …) are
 //! public so that tests assert on behaviour, not on text.
 
+pub mod camera_rate;
 pub mod kermorgant2011;
 pub mod kermorgant2014;
 pub mod mansard2005;
@@ -57,6 +58,7 @@ const MARCHAND: &str = "E. Marchand, F. Chaumette, A. Rizzo, \"Using the task fu
 const MANSARD: &str = "N. Mansard, F. Chaumette, \"Directional redundancy: a new approach of the redundancy formalism\", CDC-ECC 2005";
 const KERMORGANT11: &str = "O. Kermorgant, F. Chaumette, \"Avoiding joint limits with a low-level fusion scheme\", IROS 2011";
 const PANDA: &str = "the redundancy schemes of Marchand 1996, Mansard 2005 and Kermorgant 2014 on a 7-joint arm (issue 15; no paper has this experiment)";
+const CAMERA_RATE: &str = "servoing on a camera slower than the arm (issue 23): Corke & Good 1996 (feed-forward over a velocity loop), DLR's asynchronous vision and control, ViSP's one velocity per image";
 const KERMORGANT14: &str = "O. Kermorgant, F. Chaumette, \"Dealing with constraints in sensor-based robot control\", IEEE T-RO 30(1), 2014";
 
 static SCENARIOS: &[Scenario] = &[
@@ -139,6 +141,14 @@ static SCENARIOS: &[Scenario] = &[
         paper: PANDA,
         summary: "Panda from its URDF, 6-DOF task and one redundant DOF, q7 near its limit: classic hits it, gpm, directional and weighted avoid it",
         run: panda::joint_limits_scenario,
+    },
+    Scenario {
+        name: camera_rate::CAMERA_RATE,
+        version: 1,
+        title: "servoing at 1 kHz on a camera at 60 Hz / 20 ms and 30 Hz / 40 ms: hold-last, latency compensation, prediction",
+        paper: CAMERA_RATE,
+        summary: "Viper and Panda, classic and weighted; exact, 60 Hz / 20 ms, 30 Hz / 40 ms; hold-last, compensation, prediction: convergence, overshoot, velocity steps, largest stable λ",
+        run: camera_rate::camera_rate_scenario,
     },
 ];
 

@@ -1,0 +1,810 @@
+//! Servoing at 1 kHz on a camera slower than the arm (issue 23,
+//! `camera-rate`): the Viper s850 (built in) and the Franka Panda (its
+//! URDF, `robots/panda`), schemes `classic` and `weighted`, 4-point IBVS.
+//!
+//! Camera cases: exact features every 1 ms tick; 60 Hz published 20 ms
+//! after exposure; 30 Hz published 40 ms after (`sim_plant::frames`, the
+//! emulation of `viper-sim --camera-rate-hz R --camera-latency-ms L`).
+//! Modes, for the slow cameras:
+//!
+//! - `hold-last`: the last frame's features held and the task evaluated at
+//!   the joint state of now, as if the frame had just been taken (the
+//!   controller before issue 23; ViSP's one velocity per image). Done by
+//!   handing servod the held frame with this tick's joint seq.
+//! - `compensation`: L and J of the exposure instant from servod's joint
+//!   history, features held (`feature_prediction = none`).
+//! - `prediction`: s(t) ≈ s(t_exp) + L_s cVe eJe (q(t) − q(t_exp))
+//!   between frames (`feature_prediction = joint`; Chaumette & Hutchinson
+//!   2006, eq. 1 and 3).
+//!
+//! Every run is measured on the plant's true view of this instant (not on
+//! servod's held or predicted one): time to converge (RMS error below
+//! 0.5 px, then held for 1 s), overshoot (largest rise of the error above
+//! its running minimum), final error, and the largest per-tick joint
+//! velocity step |q̇_k − q̇_{k−1}|. A sweep over λ (classic, Viper) gives
+//! the largest λ that converges for each camera case and mode.
+
+use super::panda::{self, Mount, Start};
+use super::setup::{ibvs_task, RunOptions};
+use super::sweep::parallel_map;
+use crate::figures::{save_into, Panel, Series};
+use crate::report::{fmt, Comparison, Report, Table, Verdict};
+use crate::sim::SimConfig;
+use daemon::config::RobotChoice;
+use daemon::controller::{Controller, ControllerConfig};
+use daemon::robot::LimitsConfig;
+use kinematics::Viper850;
+use servo::prediction::FeaturePrediction;
+use servo::shaping::ShapingLimits;
+use shm_types::{SensorSample, MAX_JOINTS, MAX_POINTS};
+use sim_plant::frames::FrameTiming;
+use sim_plant::{Plant, Stamp};
+use std::fmt::Write as _;
+
+pub const CAMERA_RATE: &str = "camera-rate";
+
+/// Convergence: RMS image error of the true view below this, px.
+pub const CONVERGED_PX: f64 = 0.5;
+/// … and staying below it this long, s.
+pub const HOLD_S: f64 = 1.0;
+/// Gain of the comparison runs, 1/s.
+pub const LAMBDA: f64 = 1.0;
+/// The gains of the stability sweep, 1/s.
+pub const SWEEP_LAMBDAS: [f64; 11] = [0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0];
+/// The quick sweep.
+pub const QUICK_LAMBDAS: [f64; 2] = [1.0, 4.0];
+/// A run whose error grows beyond this multiple of its start diverged.
+pub const DIVERGED_FACTOR: f64 = 3.0;
+/// Window of the velocity figure, s (after the start-up, before the end).
+pub const WINDOW_S: (f64, f64) = (0.3, 0.6);
+/// The schemes compared.
+pub const SCHEMES: [&str; 2] = ["classic", "weighted"];
+
+/// Which arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Arm {
+    Viper,
+    Panda,
+}
+
+impl Arm {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Viper => "viper",
+            Self::Panda => "panda",
+        }
+    }
+}
+
+/// A camera: its rate and latency (None: exact features every tick).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    pub name: &'static str,
+    pub timing: Option<(f64, f64)>,
+}
+
+pub const EXACT: Camera = Camera {
+    name: "exact 1 kHz",
+    timing: None,
+};
+pub const CAM_60: Camera = Camera {
+    name: "60 Hz / 20 ms",
+    timing: Some((60.0, 20.0)),
+};
+pub const CAM_30: Camera = Camera {
+    name: "30 Hz / 40 ms",
+    timing: Some((30.0, 40.0)),
+};
+pub const CAMERAS: [Camera; 3] = [EXACT, CAM_60, CAM_30];
+
+/// How servod fills the ticks between frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    HoldLast,
+    Compensation,
+    Prediction,
+}
+
+pub const MODES: [Mode; 3] = [Mode::HoldLast, Mode::Compensation, Mode::Prediction];
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::HoldLast => "hold-last",
+            Self::Compensation => "compensation",
+            Self::Prediction => "prediction",
+        }
+    }
+
+    fn prediction(self) -> FeaturePrediction {
+        match self {
+            Self::Prediction => FeaturePrediction::Joint,
+            _ => FeaturePrediction::None,
+        }
+    }
+}
+
+/// One run's set-up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Case {
+    pub arm: Arm,
+    pub scheme: &'static str,
+    pub camera: Camera,
+    pub mode: Mode,
+    pub lambda: f64,
+}
+
+impl Case {
+    pub fn label(&self) -> String {
+        if self.camera.timing.is_none() {
+            self.camera.name.to_string()
+        } else {
+            format!("{}, {}", self.camera.name, self.mode.name())
+        }
+    }
+}
+
+/// What one run measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunResult {
+    pub case: Case,
+    pub converged: bool,
+    pub diverged: bool,
+    /// Start of the final stretch below `CONVERGED_PX`, s (NaN: never).
+    pub t_conv_s: f64,
+    pub initial_px: f64,
+    /// Largest rise of the true error above its running minimum, px.
+    pub overshoot_px: f64,
+    pub final_px: f64,
+    /// Largest |q̇_k − q̇_{k−1}| of one joint over fault-free ticks, rad/s.
+    pub max_step: f64,
+    /// When it happened, s.
+    pub max_step_t_s: f64,
+    /// Ticks with a fault after the first command (start-up excluded).
+    pub fault_ticks: u64,
+    /// (t, true RMS error px) every 10 ms.
+    pub error_trace: Vec<(f64, f64)>,
+    /// (t, q̇ of every joint) every tick inside `WINDOW_S`.
+    pub dq_window: Vec<(f64, [f64; MAX_JOINTS])>,
+}
+
+/// The Panda's start: Franka's ready pose (every joint far from its
+/// limits), the target 0.6 m ahead turned by 20° about the optical axis.
+pub const PANDA_START: Start = Start {
+    q0: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
+    c_t_o_m: [0.03, -0.02, 0.6],
+    c_thetau_o_rad: [0.05, -0.05, 0.35],
+};
+
+/// The plant and task of a case, as `SimConfig` (the Viper: the plant's
+/// default start and target, the desired pose 0.5 m ahead).
+fn sim_config(case: &Case, mount: &Mount) -> SimConfig {
+    let mut cfg = match case.arm {
+        Arm::Panda => panda::config(case.scheme, mount, &PANDA_START),
+        Arm::Viper => {
+            let mut cfg = SimConfig::new(case.scheme);
+            if case.scheme == "weighted" {
+                cfg = cfg.choice("gain", "constant").choice("progress", "off");
+            }
+            cfg.plant.fixed_camera.enabled = false;
+            cfg.task = ibvs_task(Viper850::e_m_c_default(), panda::DEPTH_M);
+            cfg
+        }
+    };
+    cfg = cfg.param("lambda", case.lambda);
+    cfg
+}
+
+/// servod's controller for the plant of `cfg`, as `Sim::new` builds it,
+/// with the mode's feature prediction.
+fn controller(cfg: &SimConfig, plant: &Plant, mode: Mode) -> anyhow::Result<Controller> {
+    let choice = RobotChoice {
+        spec: cfg
+            .plant
+            .robot
+            .parse()
+            .map_err(|e| anyhow::anyhow!("robot: {e}"))?,
+        base_link: cfg.plant.base_link.clone(),
+        tip_link: cfg.plant.tip_link.clone(),
+        limits: LimitsConfig {
+            q_min: cfg.plant.limits.q_min.clone(),
+            q_max: cfg.plant.limits.q_max.clone(),
+            dq_max: cfg.plant.limits.dq_max.clone(),
+        },
+    };
+    let robot = choice.load().map_err(|e| anyhow::anyhow!("servod: {e}"))?;
+    let ccfg = ControllerConfig {
+        lockstep: true,
+        period_ns: (plant.period_s() * 1e9).round() as u64,
+        initial_scheme: cfg.scheme.clone(),
+        blend_s: cfg.blend_s,
+        prediction: mode.prediction(),
+        ..ControllerConfig::default()
+    };
+    let mut ctl = Controller::new(ccfg, cfg.task.clone())?;
+    ctl.set_robot(robot.code, robot.model);
+    for (scheme, name, value) in &cfg.params {
+        ctl.apply_param(scheme, name, value)
+            .map_err(|e| anyhow::anyhow!("{scheme}.{name}: {e:?}"))?;
+    }
+    Ok(ctl)
+}
+
+/// RMS distance of the true view's points to the desired pixels, px.
+fn true_error_px(view: &SensorSample, desired: &[[f64; 2]; MAX_POINTS]) -> f64 {
+    let n = (view.n_points as usize).min(MAX_POINTS);
+    if n == 0 {
+        return f64::NAN;
+    }
+    let sq: f64 = view.points[..n]
+        .iter()
+        .zip(desired)
+        .map(|(p, d)| (p.u_px - d[0]).powi(2) + (p.v_px - d[1]).powi(2))
+        .sum();
+    (sq / n as f64).sqrt()
+}
+
+/// Longest run, s: long enough for λ = 0.5 from the largest start error.
+fn max_time_s(lambda: f64) -> f64 {
+    4.0 + 10.0 / lambda
+}
+
+/// Per-run tracking of the measures.
+struct Meter {
+    below_since: Option<f64>,
+    min_px: f64,
+    prev_dq: Option<[f64; MAX_JOINTS]>,
+    started: bool,
+}
+
+/// Runs one case in lockstep at 1 kHz.
+pub fn run_case(case: Case, mount: &Mount) -> anyhow::Result<RunResult> {
+    let cfg = sim_config(&case, mount);
+    let mut plant = Plant::new(cfg.plant.clone()).map_err(|e| anyhow::anyhow!("plant: {e}"))?;
+    plant.set_lockstep(true);
+    if let Some((rate, latency)) = case.camera.timing {
+        plant.set_frame_timing(Some(
+            FrameTiming::new(rate, latency).map_err(|e| anyhow::anyhow!("{e}"))?,
+        ));
+    }
+    let mut ctl = controller(&cfg, &plant, case.mode)?;
+    let period_ns = (plant.period_s() * 1e9).round() as u64;
+    let dt = plant.period_s();
+    let max_ticks = (max_time_s(case.lambda) / dt).round() as u64;
+    let mut r = RunResult {
+        case,
+        converged: false,
+        diverged: false,
+        t_conv_s: f64::NAN,
+        initial_px: f64::NAN,
+        overshoot_px: 0.0,
+        final_px: f64::NAN,
+        max_step: 0.0,
+        max_step_t_s: f64::NAN,
+        fault_ticks: 0,
+        error_trace: Vec::new(),
+        dq_window: Vec::new(),
+    };
+    let mut m = Meter {
+        below_since: None,
+        min_px: f64::INFINITY,
+        prev_dq: None,
+        started: false,
+    };
+    let mut held: Option<SensorSample> = None;
+    for seq in 1..=max_ticks {
+        let stamp_ns = seq * period_ns;
+        let out = plant.sample(Stamp { seq, stamp_ns });
+        if out.sensor.is_some() {
+            held = out.sensor;
+        }
+        let mut sensor = held;
+        if let (Mode::HoldLast, Some(s), Some(j)) = (case.mode, sensor.as_mut(), out.joint) {
+            // As if taken now: the task at this joint state, no history.
+            s.joint_seq = j.seq;
+        }
+        let cmd = *ctl.step(stamp_ns, out.joint.as_ref(), sensor.as_ref());
+        let faulted = ctl.fault() != 0;
+        let desired = ctl.telemetry.desired_px;
+        plant.step(Some(&cmd), dt);
+        let t = plant.time_s();
+        let px = true_error_px(&plant.sensor_sample(), &desired);
+        if !measure_tick(&mut r, &mut m, t, px, faulted, &cmd.dq) {
+            break;
+        }
+    }
+    r.final_px = r.error_trace.last().map_or(f64::NAN, |e| e.1);
+    if !r.converged {
+        r.t_conv_s = f64::NAN;
+    }
+    Ok(r)
+}
+
+/// Updates the measures with one tick; false ends the run.
+fn measure_tick(
+    r: &mut RunResult,
+    m: &mut Meter,
+    t: f64,
+    px: f64,
+    faulted: bool,
+    dq: &[f64; MAX_JOINTS],
+) -> bool {
+    let tick = (t * 1e3).round() as u64;
+    if !m.started {
+        if faulted {
+            // Start-up: no frame has arrived yet, the arm waits.
+            return true;
+        }
+        m.started = true;
+        r.initial_px = px;
+    } else if faulted {
+        r.fault_ticks += 1;
+    }
+    if tick.is_multiple_of(10) {
+        r.error_trace.push((t, px));
+    }
+    if t >= WINDOW_S.0 && t <= WINDOW_S.1 {
+        r.dq_window.push((t, *dq));
+    }
+    if !faulted {
+        if let Some(prev) = m.prev_dq {
+            let step = dq
+                .iter()
+                .zip(&prev)
+                .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+            if step > r.max_step {
+                r.max_step = step;
+                r.max_step_t_s = t;
+            }
+        }
+        m.prev_dq = Some(*dq);
+    } else {
+        m.prev_dq = None;
+    }
+    m.min_px = m.min_px.min(px);
+    r.overshoot_px = r.overshoot_px.max(px - m.min_px);
+    if !px.is_finite() || px > DIVERGED_FACTOR * r.initial_px {
+        r.diverged = true;
+        r.error_trace.push((t, px));
+        return false;
+    }
+    if px < CONVERGED_PX && !faulted {
+        let since = *m.below_since.get_or_insert(t);
+        if t - since >= HOLD_S {
+            r.converged = true;
+            r.t_conv_s = since;
+            r.error_trace.push((t, px));
+            return false;
+        }
+    } else {
+        m.below_since = None;
+    }
+    true
+}
+
+/// Every run of the experiment.
+#[derive(Debug, Clone)]
+pub struct CameraRateRuns {
+    /// The comparison runs at `LAMBDA`.
+    pub runs: Vec<RunResult>,
+    /// The λ sweep (classic, Viper).
+    pub sweep: Vec<RunResult>,
+}
+
+impl CameraRateRuns {
+    /// The comparison run of a case at `LAMBDA` (exact: any mode).
+    pub fn get(&self, arm: Arm, scheme: &str, camera: Camera, mode: Mode) -> Option<&RunResult> {
+        self.runs.iter().find(|r| {
+            r.case.arm == arm
+                && r.case.scheme == scheme
+                && r.case.camera == camera
+                && (camera.timing.is_none() || r.case.mode == mode)
+        })
+    }
+
+    /// Largest λ of the sweep that converged, for a camera and mode, with
+    /// every smaller λ converged too (NaN: none).
+    pub fn largest_stable_lambda(&self, camera: Camera, mode: Mode) -> f64 {
+        let mut best = f64::NAN;
+        let mut runs: Vec<&RunResult> = self
+            .sweep
+            .iter()
+            .filter(|r| r.case.camera == camera && (camera.timing.is_none() || r.case.mode == mode))
+            .collect();
+        runs.sort_by(|a, b| a.case.lambda.total_cmp(&b.case.lambda));
+        for r in runs {
+            if !r.converged {
+                break;
+            }
+            best = r.case.lambda;
+        }
+        best
+    }
+}
+
+/// The cases of a (robot, scheme): the exact camera once, each slow
+/// camera in every mode.
+fn cases_of(
+    arm: Arm,
+    scheme: &'static str,
+    lambda: f64,
+    cameras: &[Camera],
+    modes: &[Mode],
+) -> Vec<Case> {
+    let mut out = Vec::new();
+    for &camera in cameras {
+        let ms: &[Mode] = if camera.timing.is_none() {
+            &[Mode::Prediction]
+        } else {
+            modes
+        };
+        for &mode in ms {
+            out.push(Case {
+                arm,
+                scheme,
+                camera,
+                mode,
+                lambda,
+            });
+        }
+    }
+    out
+}
+
+/// Runs the experiment (the quick form: the Viper, classic, exact and
+/// 30 Hz / 40 ms hold-last and prediction, λ ∈ {1, 4}).
+pub fn camera_rate(quick: bool, threads: usize, progress: bool) -> anyhow::Result<CameraRateRuns> {
+    let mount = panda::mount()?;
+    let (cases, sweep_cases) = if quick {
+        let cams = [EXACT, CAM_30];
+        let modes = [Mode::HoldLast, Mode::Prediction];
+        let cases = cases_of(Arm::Viper, "classic", LAMBDA, &cams, &modes);
+        let sweep: Vec<Case> = QUICK_LAMBDAS
+            .iter()
+            .filter(|&&l| l != LAMBDA)
+            .flat_map(|&l| cases_of(Arm::Viper, "classic", l, &cams, &modes))
+            .collect();
+        (cases, sweep)
+    } else {
+        let mut cases = Vec::new();
+        for arm in [Arm::Viper, Arm::Panda] {
+            for scheme in SCHEMES {
+                cases.extend(cases_of(arm, scheme, LAMBDA, &CAMERAS, &MODES));
+            }
+        }
+        let sweep: Vec<Case> = SWEEP_LAMBDAS
+            .iter()
+            .flat_map(|&l| cases_of(Arm::Viper, "classic", l, &CAMERAS, &MODES))
+            .collect();
+        (cases, sweep)
+    };
+    let all: Vec<Case> = cases.iter().chain(&sweep_cases).copied().collect();
+    let results = parallel_map(&all, threads, progress, CAMERA_RATE, |c| {
+        run_case(*c, &mount)
+    })
+    .into_iter()
+    .collect::<anyhow::Result<Vec<_>>>()?;
+    let (runs, mut sweep): (Vec<_>, Vec<_>) =
+        results.into_iter().partition(|r| cases.contains(&r.case));
+    // The sweep includes the comparison runs of the Viper, classic, at LAMBDA.
+    sweep.extend(
+        runs.iter()
+            .filter(|r| r.case.arm == Arm::Viper && r.case.scheme == "classic")
+            .cloned(),
+    );
+    Ok(CameraRateRuns { runs, sweep })
+}
+
+/// The scenario: runs, CSVs, comparisons, figures.
+pub fn camera_rate_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Result<()> {
+    let runs = camera_rate(opts.quick, opts.threads, opts.progress)?;
+    setup_lines(r, opts.quick);
+    r.write_csv(&opts.out_dir, "runs.csv", &summary_table(&runs.runs))?;
+    r.write_csv(&opts.out_dir, "sweep.csv", &summary_table(&runs.sweep))?;
+    std::fs::write(opts.out_dir.join("runs_named.csv"), named_csv(&runs))?;
+    r.csv.push("runs_named.csv".into());
+    compare(r, &runs);
+    r.notes.push(results_table(&runs));
+    r.notes.push(sweep_table(&runs));
+    figures(r, opts, &runs)
+}
+
+fn setup_lines(r: &mut Report, quick: bool) {
+    r.setup.push(format!(
+        "In-process lockstep at 1 kHz: sim_plant's Viper s850 (default start and target, desired pose {} m ahead) and the Panda of robots/panda (ready pose, target 0.6 m ahead turned 20° about the optical axis); servod's Controller, 4-point IBVS, λ = {LAMBDA}",
+        panda::DEPTH_M
+    ));
+    r.setup.push("Cameras: exact features every tick; 60 Hz published 20 ms after exposure; 30 Hz published 40 ms after (sim_plant::frames, as viper-sim --camera-rate-hz/--camera-latency-ms), the last frame held between publications".into());
+    r.setup.push("Modes: hold-last (the held frame treated as taken now: task at the current q, the controller before issue 23), compensation (L, J at the exposure's q from servod's joint history, feature_prediction = none), prediction (feature_prediction = joint: s += L cVe eJe Δq)".into());
+    r.setup.push(format!(
+        "Measured on the plant's true view: converged = RMS error < {CONVERGED_PX} px held {HOLD_S} s (time = start of that stretch, from t = 0, start-up latency included); overshoot = largest rise of the error above its running minimum; step = largest per-tick |q̇_k − q̇_(k−1)| of one joint over consecutive fault-free ticks; diverged = error > {DIVERGED_FACTOR}× its start"
+    ));
+    let lambdas: Vec<String> = if quick {
+        QUICK_LAMBDAS.iter().map(|l| l.to_string()).collect()
+    } else {
+        SWEEP_LAMBDAS.iter().map(|l| l.to_string()).collect()
+    };
+    r.setup.push(format!(
+        "Stability sweep (Viper, classic): λ ∈ {{{}}}; largest stable λ = the largest λ converging with every smaller one converging too",
+        lambdas.join(", ")
+    ));
+    if quick {
+        r.setup.push(
+            "Quick form: Viper, classic, exact and 30 Hz / 40 ms (hold-last, prediction) only"
+                .into(),
+        );
+    }
+}
+
+/// One row per run: codes (arm 0 viper 1 panda; scheme 0 classic 1
+/// weighted; camera 0 exact 1 60 Hz 2 30 Hz; mode 0 hold-last 1
+/// compensation 2 prediction) and the measures.
+fn summary_table(runs: &[RunResult]) -> Table {
+    let mut t = Table::new(&[
+        "arm",
+        "scheme",
+        "camera",
+        "mode",
+        "lambda",
+        "converged",
+        "diverged",
+        "t_conv_s",
+        "initial_px",
+        "overshoot_px",
+        "final_px",
+        "max_step_rad_s",
+        "fault_ticks",
+    ]);
+    for r in runs {
+        let c = &r.case;
+        t.push(vec![
+            (c.arm == Arm::Panda) as u8 as f64,
+            SCHEMES.iter().position(|s| *s == c.scheme).unwrap_or(0) as f64,
+            CAMERAS.iter().position(|x| *x == c.camera).unwrap_or(0) as f64,
+            MODES.iter().position(|x| *x == c.mode).unwrap_or(0) as f64,
+            c.lambda,
+            r.converged as u8 as f64,
+            r.diverged as u8 as f64,
+            r.t_conv_s,
+            r.initial_px,
+            r.overshoot_px,
+            r.final_px,
+            r.max_step,
+            r.fault_ticks as f64,
+        ]);
+    }
+    t
+}
+
+/// The same rows with names (comparison runs and sweep).
+fn named_csv(runs: &CameraRateRuns) -> String {
+    let mut s = String::from("set,arm,scheme,camera,mode,lambda,converged,t_conv_s,overshoot_px,final_px,max_step_rad_s\n");
+    for (set, list) in [("runs", &runs.runs), ("sweep", &runs.sweep)] {
+        for r in list.iter() {
+            let c = &r.case;
+            let mode = if c.camera.timing.is_none() {
+                "exact"
+            } else {
+                c.mode.name()
+            };
+            let _ = writeln!(
+                s,
+                "{set},{},{},{},{mode},{},{},{},{},{},{}",
+                c.arm.name(),
+                c.scheme,
+                c.camera.name,
+                c.lambda,
+                r.converged,
+                r.t_conv_s,
+                r.overshoot_px,
+                r.final_px,
+                r.max_step
+            );
+        }
+    }
+    s
+}
+
+/// Markdown table of the comparison runs.
+fn results_table(runs: &CameraRateRuns) -> String {
+    let mut s = String::from(
+        "Runs at λ = 1 (true error):\n\n| arm | scheme | camera, mode | converged | t_conv (s) | overshoot (px) | final (px) | largest step (rad/s) |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in &runs.runs {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {:.2e} |",
+            r.case.arm.name(),
+            r.case.scheme,
+            r.case.label(),
+            if r.converged {
+                "yes"
+            } else if r.diverged {
+                "diverged"
+            } else {
+                "no"
+            },
+            fmt(r.t_conv_s, 2),
+            fmt(r.overshoot_px, 2),
+            fmt(r.final_px, 3),
+            r.max_step
+        );
+    }
+    s
+}
+
+/// Markdown table of the largest stable λ.
+fn sweep_table(runs: &CameraRateRuns) -> String {
+    let mut s = String::from("Largest stable λ (Viper, classic):\n\n| camera | hold-last | compensation | prediction |\n|---|---|---|---|\n");
+    for camera in CAMERAS {
+        let cell = |m| fmt(runs.largest_stable_lambda(camera, m), 1);
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} |",
+            camera.name,
+            cell(Mode::HoldLast),
+            cell(Mode::Compensation),
+            cell(Mode::Prediction)
+        );
+    }
+    s
+}
+
+/// The paper-vs-measured rows: the issue's target and the literature's claims.
+fn compare(r: &mut Report, runs: &CameraRateRuns) {
+    target_rows(r, runs);
+    let stable = |c, m| runs.largest_stable_lambda(c, m);
+    let (hold, comp, pred) = (
+        stable(CAM_30, Mode::HoldLast),
+        stable(CAM_30, Mode::Compensation),
+        stable(CAM_30, Mode::Prediction),
+    );
+    let exact = stable(EXACT, Mode::Prediction);
+    let ge = |a: f64, b: f64| a.is_finite() && (!b.is_finite() || a >= b);
+    r.compare(Comparison::new(
+        "Corke & Good 1996: feed-forward over a velocity loop is robust (largest stable λ, 30 Hz / 40 ms, Viper classic)",
+        "feed-forward robust, no tuning to the delay",
+        format!("prediction {}, compensation {}, hold-last {}, exact {}", fmt(pred, 1), fmt(comp, 1), fmt(hold, 1), fmt(exact, 1)),
+        Verdict::graded(ge(pred, hold) && pred > hold, ge(pred, hold)),
+        "the prediction is a feed-forward of the arm's own motion since the exposure; robust = it tolerates a larger λ than holding the frame",
+    ));
+    dlr_row(r, runs);
+    visp_row(r, runs);
+}
+
+/// The issue's target: at 30 Hz / 40 ms with prediction, convergence time
+/// within 20 % of the exact 1 kHz case, per arm and scheme.
+fn target_rows(r: &mut Report, runs: &CameraRateRuns) {
+    for arm in [Arm::Viper, Arm::Panda] {
+        for scheme in SCHEMES {
+            let (Some(e), Some(p)) = (
+                runs.get(arm, scheme, EXACT, Mode::Prediction),
+                runs.get(arm, scheme, CAM_30, Mode::Prediction),
+            ) else {
+                continue;
+            };
+            let ratio = p.t_conv_s / e.t_conv_s;
+            let holds = p.converged && e.converged && ratio <= 1.2;
+            r.compare(Comparison::new(
+                format!(
+                    "target: {} {scheme}, 30 Hz / 40 ms with prediction vs exact, time to converge",
+                    arm.name()
+                ),
+                "within 20 % (issue 23)",
+                format!(
+                    "{} s vs {} s ({}×)",
+                    fmt(p.t_conv_s, 2),
+                    fmt(e.t_conv_s, 2),
+                    fmt(ratio, 2)
+                ),
+                Verdict::graded(holds, p.converged),
+                if holds {
+                    ""
+                } else {
+                    "the prediction converges but later than the target"
+                },
+            ));
+        }
+    }
+}
+
+/// DLR: accurate as long as the exposure instant is known.
+fn dlr_row(r: &mut Report, runs: &CameraRateRuns) {
+    let slow: Vec<&RunResult> = runs
+        .runs
+        .iter()
+        .filter(|x| x.case.camera.timing.is_some() && x.case.mode != Mode::HoldLast)
+        .collect();
+    let worst = slow.iter().fold(0.0f64, |m, x| m.max(x.final_px));
+    let all = slow.iter().all(|x| x.converged);
+    let hold_ok = runs
+        .runs
+        .iter()
+        .filter(|x| x.case.camera.timing.is_some() && x.case.mode == Mode::HoldLast)
+        .all(|x| x.converged);
+    r.compare(Comparison::new(
+        "DLR (asynchronous vision and control): accurate if the exposure instant is known",
+        "accurate",
+        format!("compensation and prediction: {} of {} runs converge, worst final error {} px", slow.iter().filter(|x| x.converged).count(), slow.len(), fmt(worst, 3)),
+        Verdict::reproduced_if(all && worst < CONVERGED_PX),
+        if hold_ok {
+            "for a static target hold-last ends accurate too (the steady state needs no timing); the claim's tracking case is not tested here"
+        } else {
+            "hold-last, which dates the frame wrongly, fails some runs"
+        },
+    ));
+}
+
+/// ViSP: one velocity per image.
+fn visp_row(r: &mut Report, runs: &CameraRateRuns) {
+    let a_dt = ShapingLimits::franka(1.0).acceleration[0] * 1e-3;
+    let step = |m| {
+        runs.runs
+            .iter()
+            .filter(|x| x.case.camera == CAM_30 && x.case.mode == m)
+            .fold(0.0f64, |a, x| a.max(x.max_step))
+    };
+    let (hold, pred) = (step(Mode::HoldLast), step(Mode::Prediction));
+    let exact = runs
+        .runs
+        .iter()
+        .filter(|x| x.case.camera == EXACT)
+        .fold(0.0f64, |a, x| a.max(x.max_step));
+    r.compare(Comparison::new(
+        "ViSP: one velocity per image, the robot's loop holds it (30 Hz / 40 ms, largest per-tick step over the runs)",
+        "works, as a staircase",
+        format!("hold-last {hold:.2e} rad/s, prediction {pred:.2e}, exact {exact:.2e}; Franka's A·dt = {a_dt:.2e}"),
+        Verdict::graded(hold > a_dt && pred < hold, pred < hold),
+        "one velocity per image converges, but its steps exceed what a Franka accepts (A·dt); prediction smooths them",
+    ));
+}
+
+/// Error against time for the slow cameras, and the joint velocity
+/// in a short window (Viper, classic).
+fn figures(r: &mut Report, opts: &RunOptions, runs: &CameraRateRuns) -> anyhow::Result<()> {
+    let exact = runs.get(Arm::Viper, "classic", EXACT, Mode::Prediction);
+    let log_series = |label: String, x: &RunResult| {
+        let (t, e): (Vec<f64>, Vec<f64>) = x
+            .error_trace
+            .iter()
+            .map(|(t, e)| (*t, e.max(1e-3).log10()))
+            .unzip();
+        Series::new(label, t, e)
+    };
+    let mut error_panels = Vec::new();
+    let mut dq_panels = Vec::new();
+    for camera in [CAM_60, CAM_30] {
+        let mut p = Panel::new(
+            &format!("Viper classic, {}", camera.name),
+            "t (s)",
+            "log10 error (px)",
+        )
+        .hline(CONVERGED_PX.log10());
+        let mut d = Panel::new(
+            &format!("Viper classic, {}: q̇1", camera.name),
+            "t (s)",
+            "rad/s",
+        );
+        if let Some(e) = exact {
+            p = p.with(log_series("exact 1 kHz".into(), e).dashed().color(6));
+            d = d.with(dq_series("exact 1 kHz", e).dashed().color(6));
+        }
+        for (k, mode) in MODES.iter().enumerate() {
+            if let Some(x) = runs.get(Arm::Viper, "classic", camera, *mode) {
+                p = p.with(log_series(mode.name().into(), x).color(k));
+                d = d.with(dq_series(mode.name(), x).color(k));
+            }
+        }
+        if p.series.len() > 1 {
+            error_panels.push(p);
+            dq_panels.push(d);
+        }
+    }
+    save_into(r, &opts.out_dir, "error.png", "True RMS image error (log10 px) against time, Viper classic λ = 1: exact features (dashed) and each mode; dotted: 0.5 px", &error_panels, 2)?;
+    save_into(r, &opts.out_dir, "velocity.png", "q̇1 commanded at 1 kHz, 0.3–0.6 s: hold-last's staircase, compensation's, prediction's smooth command, exact (dashed)", &dq_panels, 2)
+}
+
+fn dq_series(label: &str, x: &RunResult) -> Series {
+    let (t, v): (Vec<f64>, Vec<f64>) = x.dq_window.iter().map(|(t, dq)| (*t, dq[0])).unzip();
+    Series::new(label, t, v)
+}
