@@ -64,6 +64,12 @@ fn at_30_hz_and_40_ms_prediction_converges_near_the_exact_case_with_smaller_velo
         exact.max_step,
         hold.max_step
     );
+    let between = pred.max_step_between.max(hold.max_step_between);
+    assert!(
+        between < 0.1 * hold.max_step,
+        "between frames the command changes little ({between:.2e}); the staircase is at the frames ({:.2e})",
+        hold.max_step
+    );
     let stable_pred = runs.largest_stable_lambda(CAM_30, Mode::Prediction);
     let stable_hold = runs.largest_stable_lambda(CAM_30, Mode::HoldLast);
     assert!(

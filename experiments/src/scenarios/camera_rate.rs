@@ -49,8 +49,8 @@ pub const CONVERGED_PX: f64 = 0.5;
 pub const HOLD_S: f64 = 1.0;
 /// Gain of the comparison runs, 1/s.
 pub const LAMBDA: f64 = 1.0;
-/// The gains of the stability sweep, 1/s.
-pub const SWEEP_LAMBDAS: [f64; 11] = [0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0];
+/// The gains of the stability sweep, 1/s (servod allows λ ≤ 20).
+pub const SWEEP_LAMBDAS: [f64; 10] = [0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 20.0];
 /// The quick sweep.
 pub const QUICK_LAMBDAS: [f64; 2] = [1.0, 4.0];
 /// A run whose error grows beyond this multiple of its start diverged.
@@ -160,6 +160,10 @@ pub struct RunResult {
     pub max_step: f64,
     /// When it happened, s.
     pub max_step_t_s: f64,
+    /// Largest step on ticks without a new frame (between frames), rad/s.
+    pub max_step_between: f64,
+    /// Largest constraint weight of the run (weighted; 0: none active).
+    pub max_weight: f64,
     /// Ticks with a fault after the first command (start-up excluded).
     pub fault_ticks: u64,
     /// (t, true RMS error px) every 10 ms.
@@ -281,6 +285,8 @@ pub fn run_case(case: Case, mount: &Mount) -> anyhow::Result<RunResult> {
         final_px: f64::NAN,
         max_step: 0.0,
         max_step_t_s: f64::NAN,
+        max_step_between: 0.0,
+        max_weight: 0.0,
         fault_ticks: 0,
         error_trace: Vec::new(),
         dq_window: Vec::new(),
@@ -306,10 +312,15 @@ pub fn run_case(case: Case, mount: &Mount) -> anyhow::Result<RunResult> {
         let cmd = *ctl.step(stamp_ns, out.joint.as_ref(), sensor.as_ref());
         let faulted = ctl.fault() != 0;
         let desired = ctl.telemetry.desired_px;
+        let w = &ctl.telemetry.weights
+            [..(ctl.telemetry.n_weights as usize).min(ctl.telemetry.weights.len())];
+        r.max_weight = w.iter().fold(r.max_weight, |a, x| a.max(*x));
+        // A new frame changes the held features (exact features: every tick).
+        let new_frame = out.sensor.is_some() && case.camera.timing.is_some();
         plant.step(Some(&cmd), dt);
         let t = plant.time_s();
         let px = true_error_px(&plant.sensor_sample(), &desired);
-        if !measure_tick(&mut r, &mut m, t, px, faulted, &cmd.dq) {
+        if !measure_tick(&mut r, &mut m, (t, px), faulted, new_frame, &cmd.dq) {
             break;
         }
     }
@@ -324,9 +335,9 @@ pub fn run_case(case: Case, mount: &Mount) -> anyhow::Result<RunResult> {
 fn measure_tick(
     r: &mut RunResult,
     m: &mut Meter,
-    t: f64,
-    px: f64,
+    (t, px): (f64, f64),
     faulted: bool,
+    new_frame: bool,
     dq: &[f64; MAX_JOINTS],
 ) -> bool {
     let tick = (t * 1e3).round() as u64;
@@ -355,6 +366,9 @@ fn measure_tick(
             if step > r.max_step {
                 r.max_step = step;
                 r.max_step_t_s = t;
+            }
+            if !new_frame {
+                r.max_step_between = r.max_step_between.max(step);
             }
         }
         m.prev_dq = Some(*dq);
@@ -399,6 +413,15 @@ impl CameraRateRuns {
                 && r.case.scheme == scheme
                 && r.case.camera == camera
                 && (camera.timing.is_none() || r.case.mode == mode)
+        })
+    }
+
+    /// The sweep's run of a camera, mode and λ.
+    pub fn sweep_run(&self, camera: Camera, mode: Mode, lambda: f64) -> Option<&RunResult> {
+        self.sweep.iter().find(|r| {
+            r.case.camera == camera
+                && (camera.timing.is_none() || r.case.mode == mode)
+                && r.case.lambda == lambda
         })
     }
 
@@ -474,6 +497,7 @@ pub fn camera_rate(quick: bool, threads: usize, progress: bool) -> anyhow::Resul
         }
         let sweep: Vec<Case> = SWEEP_LAMBDAS
             .iter()
+            .filter(|&&l| l != LAMBDA)
             .flat_map(|&l| cases_of(Arm::Viper, "classic", l, &CAMERAS, &MODES))
             .collect();
         (cases, sweep)
@@ -578,7 +602,7 @@ fn summary_table(runs: &[RunResult]) -> Table {
 
 /// The same rows with names (comparison runs and sweep).
 fn named_csv(runs: &CameraRateRuns) -> String {
-    let mut s = String::from("set,arm,scheme,camera,mode,lambda,converged,t_conv_s,overshoot_px,final_px,max_step_rad_s\n");
+    let mut s = String::from("set,arm,scheme,camera,mode,lambda,converged,t_conv_s,overshoot_px,final_px,max_step_rad_s,max_step_between_rad_s,max_weight\n");
     for (set, list) in [("runs", &runs.runs), ("sweep", &runs.sweep)] {
         for r in list.iter() {
             let c = &r.case;
@@ -589,7 +613,7 @@ fn named_csv(runs: &CameraRateRuns) -> String {
             };
             let _ = writeln!(
                 s,
-                "{set},{},{},{},{mode},{},{},{},{},{},{}",
+                "{set},{},{},{},{mode},{},{},{},{},{},{},{},{}",
                 c.arm.name(),
                 c.scheme,
                 c.camera.name,
@@ -598,7 +622,9 @@ fn named_csv(runs: &CameraRateRuns) -> String {
                 r.t_conv_s,
                 r.overshoot_px,
                 r.final_px,
-                r.max_step
+                r.max_step,
+                r.max_step_between,
+                r.max_weight
             );
         }
     }
@@ -608,12 +634,12 @@ fn named_csv(runs: &CameraRateRuns) -> String {
 /// Markdown table of the comparison runs.
 fn results_table(runs: &CameraRateRuns) -> String {
     let mut s = String::from(
-        "Runs at λ = 1 (true error):\n\n| arm | scheme | camera, mode | converged | t_conv (s) | overshoot (px) | final (px) | largest step (rad/s) |\n|---|---|---|---|---|---|---|---|\n",
+        "Runs at λ = 1 (true error):\n\n| arm | scheme | camera, mode | converged | t_conv (s) | overshoot (px) | final (px) | largest step (rad/s) | between frames (rad/s) | largest weight |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in &runs.runs {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {:.2e} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.2e} | {:.2e} | {} |",
             r.case.arm.name(),
             r.case.scheme,
             r.case.label(),
@@ -627,17 +653,20 @@ fn results_table(runs: &CameraRateRuns) -> String {
             fmt(r.t_conv_s, 2),
             fmt(r.overshoot_px, 2),
             fmt(r.final_px, 3),
-            r.max_step
+            r.max_step,
+            r.max_step_between,
+            fmt(r.max_weight, 2)
         );
     }
     s
 }
 
-/// Markdown table of the largest stable λ.
+/// Markdown table of the sweep: largest stable λ, and at each λ the time
+/// to converge and the overshoot per camera and mode.
 fn sweep_table(runs: &CameraRateRuns) -> String {
     let mut s = String::from("Largest stable λ (Viper, classic):\n\n| camera | hold-last | compensation | prediction |\n|---|---|---|---|\n");
     for camera in CAMERAS {
-        let cell = |m| fmt(runs.largest_stable_lambda(camera, m), 1);
+        let cell = |m| stable_text(runs, camera, m);
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} |",
@@ -647,29 +676,93 @@ fn sweep_table(runs: &CameraRateRuns) -> String {
             cell(Mode::Prediction)
         );
     }
+    let mut lambdas: Vec<f64> = runs.sweep.iter().map(|x| x.case.lambda).collect();
+    lambdas.sort_by(f64::total_cmp);
+    lambdas.dedup();
+    s.push_str("\nSweep, time to converge (s) / overshoot (px):\n\n| λ | exact |");
+    let slow = [CAM_60, CAM_30];
+    for c in slow {
+        for m in MODES {
+            let _ = write!(s, " {} {} |", c.name, m.name());
+        }
+    }
+    s.push_str("\n|---|---|");
+    s.push_str(&"---|".repeat(slow.len() * MODES.len()));
+    s.push('\n');
+    let cell = |x: Option<&RunResult>| {
+        x.map_or("—".into(), |x| {
+            format!("{} / {}", fmt(x.t_conv_s, 2), fmt(x.overshoot_px, 2))
+        })
+    };
+    for l in lambdas {
+        let _ = write!(
+            s,
+            "| {l} | {} |",
+            cell(runs.sweep_run(EXACT, Mode::Prediction, l))
+        );
+        for c in slow {
+            for m in MODES {
+                let _ = write!(s, " {} |", cell(runs.sweep_run(c, m, l)));
+            }
+        }
+        s.push('\n');
+    }
     s
 }
 
 /// The paper-vs-measured rows: the target and the literature's claims.
 fn compare(r: &mut Report, runs: &CameraRateRuns) {
     target_rows(r, runs);
-    let stable = |c, m| runs.largest_stable_lambda(c, m);
-    let (hold, comp, pred) = (
-        stable(CAM_30, Mode::HoldLast),
-        stable(CAM_30, Mode::Compensation),
-        stable(CAM_30, Mode::Prediction),
-    );
-    let exact = stable(EXACT, Mode::Prediction);
-    let ge = |a: f64, b: f64| a.is_finite() && (!b.is_finite() || a >= b);
-    r.compare(Comparison::new(
-        "Corke & Good 1996: feed-forward over a velocity loop is robust (largest stable λ, 30 Hz / 40 ms, Viper classic)",
-        "feed-forward robust, no tuning to the delay",
-        format!("prediction {}, compensation {}, hold-last {}, exact {}", fmt(pred, 1), fmt(comp, 1), fmt(hold, 1), fmt(exact, 1)),
-        Verdict::graded(ge(pred, hold) && pred > hold, ge(pred, hold)),
-        "the prediction is a feed-forward of the arm's own motion since the exposure; robust = it tolerates a larger λ than holding the frame",
-    ));
+    corke_row(r, runs);
     dlr_row(r, runs);
     visp_row(r, runs);
+}
+
+/// Largest λ of the sweep.
+fn top_lambda(runs: &CameraRateRuns) -> f64 {
+    runs.sweep.iter().fold(0.0f64, |m, x| m.max(x.case.lambda))
+}
+
+/// "≥ λ" when the largest λ of the sweep converged, else the λ.
+fn stable_text(runs: &CameraRateRuns, camera: Camera, mode: Mode) -> String {
+    let l = runs.largest_stable_lambda(camera, mode);
+    if l >= top_lambda(runs) {
+        format!("≥ {}", fmt(l, 0))
+    } else {
+        fmt(l, 1)
+    }
+}
+
+/// Corke & Good 1996: feed-forward over a velocity loop is robust.
+fn corke_row(r: &mut Report, runs: &CameraRateRuns) {
+    let top = top_lambda(runs);
+    let os = |m| {
+        runs.sweep_run(CAM_30, m, top)
+            .map_or(f64::NAN, |x| x.overshoot_px)
+    };
+    let (hold, comp, pred) = (
+        os(Mode::HoldLast),
+        os(Mode::Compensation),
+        os(Mode::Prediction),
+    );
+    let stable = |m| runs.largest_stable_lambda(CAM_30, m);
+    let no_less = stable(Mode::Prediction) >= stable(Mode::HoldLast);
+    r.compare(Comparison::new(
+        "Corke & Good 1996: feed-forward over a velocity loop is robust (Viper classic, 30 Hz / 40 ms: largest stable λ; overshoot at the largest λ)",
+        "feed-forward robust, no tuning to the delay",
+        format!(
+            "largest stable λ: prediction {}, compensation {}, hold-last {}; overshoot at λ = {}: prediction {} px, compensation {} px, hold-last {} px",
+            stable_text(runs, CAM_30, Mode::Prediction),
+            stable_text(runs, CAM_30, Mode::Compensation),
+            stable_text(runs, CAM_30, Mode::HoldLast),
+            fmt(top, 0),
+            fmt(pred, 2),
+            fmt(comp, 2),
+            fmt(hold, 2)
+        ),
+        Verdict::graded(no_less && pred < 0.1 * hold, no_less && pred < hold),
+        "servod caps λ at 20 and no mode diverges below it (the joint-speed limits bound the command on large errors), so robustness shows as overshoot: the prediction (a feed-forward of the arm's own motion since the exposure) keeps the exact case's none at every λ, holding the frame overshoots more as λ grows; the Smith-predictor half of the claim is not tested",
+    ));
 }
 
 /// The target: at 30 Hz / 40 ms with prediction, convergence time
@@ -738,24 +831,41 @@ fn dlr_row(r: &mut Report, runs: &CameraRateRuns) {
 /// ViSP: one velocity per image.
 fn visp_row(r: &mut Report, runs: &CameraRateRuns) {
     let a_dt = ShapingLimits::franka(1.0).acceleration[0] * 1e-3;
-    let step = |m| {
+    let step = |arm, m| {
         runs.runs
             .iter()
-            .filter(|x| x.case.camera == CAM_30 && x.case.mode == m)
+            .filter(|x| x.case.arm == arm && x.case.camera == CAM_30 && x.case.mode == m)
             .fold(0.0f64, |a, x| a.max(x.max_step))
     };
-    let (hold, pred) = (step(Mode::HoldLast), step(Mode::Prediction));
-    let exact = runs
+    let converged = runs
         .runs
         .iter()
-        .filter(|x| x.case.camera == EXACT)
-        .fold(0.0f64, |a, x| a.max(x.max_step));
+        .filter(|x| x.case.mode == Mode::HoldLast && x.case.camera.timing.is_some())
+        .all(|x| x.converged);
+    let mut measured = format!("hold-last converges in every run: {converged}; largest step");
+    for arm in [Arm::Viper, Arm::Panda] {
+        let _ = write!(
+            measured,
+            " — {}: hold-last {:.2e}, compensation {:.2e}, prediction {:.2e} rad/s",
+            arm.name(),
+            step(arm, Mode::HoldLast),
+            step(arm, Mode::Compensation),
+            step(arm, Mode::Prediction)
+        );
+    }
+    let _ = write!(measured, "; Franka's A·dt = {a_dt:.2e} rad/s");
+    let (hold, pred) = (
+        step(Arm::Panda, Mode::HoldLast),
+        step(Arm::Panda, Mode::Prediction),
+    );
     r.compare(Comparison::new(
-        "ViSP: one velocity per image, the robot's loop holds it (30 Hz / 40 ms, largest per-tick step over the runs)",
-        "works, as a staircase",
-        format!("hold-last {hold:.2e} rad/s, prediction {pred:.2e}, exact {exact:.2e}; Franka's A·dt = {a_dt:.2e}"),
-        Verdict::graded(hold > a_dt && pred < hold, pred < hold),
-        "one velocity per image converges, but its steps exceed what a Franka accepts (A·dt); prediction smooths them",
+        "ViSP: one velocity per image, the robot's loop holds it (hold-last; 30 Hz / 40 ms, λ = 1, largest per-tick step over the runs)",
+        "works; the command is a staircase",
+        measured,
+        Verdict::graded(converged && hold > a_dt, converged),
+        format!(
+            "one velocity per image converges, with a jump at each frame (between frames every mode changes by < 1e-3 rad/s per tick); on the Panda (a Franka) hold-last's jump exceeds A·dt and prediction's ({pred:.2e}) stays below it; compensation (L, J and features all held) jumps most; prediction's remaining jump is where L and J move from one exposure instant to the next (held between frames)"
+        ),
     ));
 }
 
@@ -763,16 +873,9 @@ fn visp_row(r: &mut Report, runs: &CameraRateRuns) {
 /// in a short window (Viper, classic).
 fn figures(r: &mut Report, opts: &RunOptions, runs: &CameraRateRuns) -> anyhow::Result<()> {
     let exact = runs.get(Arm::Viper, "classic", EXACT, Mode::Prediction);
-    let log_series = |label: String, x: &RunResult| {
-        let (t, e): (Vec<f64>, Vec<f64>) = x
-            .error_trace
-            .iter()
-            .map(|(t, e)| (*t, e.max(1e-3).log10()))
-            .unzip();
-        Series::new(label, t, e)
-    };
     let mut error_panels = Vec::new();
     let mut dq_panels = Vec::new();
+    let mut step_panels = Vec::new();
     for camera in [CAM_60, CAM_30] {
         let mut p = Panel::new(
             &format!("Viper classic, {}", camera.name),
@@ -780,31 +883,82 @@ fn figures(r: &mut Report, opts: &RunOptions, runs: &CameraRateRuns) -> anyhow::
             "log10 error (px)",
         )
         .hline(CONVERGED_PX.log10());
+        let hold = runs.get(Arm::Viper, "classic", camera, Mode::HoldLast);
+        let joint = hold.map_or(0, steppiest_joint);
         let mut d = Panel::new(
-            &format!("Viper classic, {}: q̇1", camera.name),
+            &format!("{}: q̇{} (1 kHz)", camera.name, joint + 1),
             "t (s)",
             "rad/s",
         );
+        let mut st = Panel::new(
+            &format!("{}: largest |Δq̇| per tick", camera.name),
+            "t (s)",
+            "log10 rad/s",
+        );
         if let Some(e) = exact {
-            p = p.with(log_series("exact 1 kHz".into(), e).dashed().color(6));
-            d = d.with(dq_series("exact 1 kHz", e).dashed().color(6));
+            p = p.with(log_error_series("exact 1 kHz", e).dashed().color(6));
+            d = d.with(dq_series("exact 1 kHz", e, joint).dashed().color(6));
+            st = st.with(step_series("exact 1 kHz", e).dashed().color(6));
         }
         for (k, mode) in MODES.iter().enumerate() {
             if let Some(x) = runs.get(Arm::Viper, "classic", camera, *mode) {
-                p = p.with(log_series(mode.name().into(), x).color(k));
-                d = d.with(dq_series(mode.name(), x).color(k));
+                p = p.with(log_error_series(mode.name(), x).color(k));
+                d = d.with(dq_series(mode.name(), x, joint).color(k));
+                st = st.with(step_series(mode.name(), x).color(k));
             }
         }
         if p.series.len() > 1 {
             error_panels.push(p);
             dq_panels.push(d);
+            step_panels.push(st);
         }
     }
     save_into(r, &opts.out_dir, "error.png", "True RMS image error (log10 px) against time, Viper classic λ = 1: exact features (dashed) and each mode; dotted: 0.5 px", &error_panels, 2)?;
-    save_into(r, &opts.out_dir, "velocity.png", "q̇1 commanded at 1 kHz, 0.3–0.6 s: hold-last's staircase, compensation's, prediction's smooth command, exact (dashed)", &dq_panels, 2)
+    dq_panels.extend(step_panels);
+    save_into(r, &opts.out_dir, "velocity.png", "Viper classic λ = 1, 0.3–0.6 s at 1 kHz: top, the commanded velocity of the joint with hold-last's largest step; bottom, the largest per-tick |q̇_k − q̇_(k−1)| over the joints (log10; exact dashed)", &dq_panels, 2)
 }
 
-fn dq_series(label: &str, x: &RunResult) -> Series {
-    let (t, v): (Vec<f64>, Vec<f64>) = x.dq_window.iter().map(|(t, dq)| (*t, dq[0])).unzip();
+fn log_error_series(label: &str, x: &RunResult) -> Series {
+    let (t, e): (Vec<f64>, Vec<f64>) = x
+        .error_trace
+        .iter()
+        .map(|(t, e)| (*t, e.max(1e-3).log10()))
+        .unzip();
+    Series::new(label, t, e)
+}
+
+/// The joint whose command steps most in the figure's window.
+fn steppiest_joint(x: &RunResult) -> usize {
+    let mut best = (0, 0.0f64);
+    for w in x.dq_window.windows(2) {
+        for i in 0..MAX_JOINTS {
+            let d = (w[1].1[i] - w[0].1[i]).abs();
+            if d > best.1 {
+                best = (i, d);
+            }
+        }
+    }
+    best.0
+}
+
+fn dq_series(label: &str, x: &RunResult, joint: usize) -> Series {
+    let (t, v): (Vec<f64>, Vec<f64>) = x.dq_window.iter().map(|(t, dq)| (*t, dq[joint])).unzip();
+    Series::new(label, t, v)
+}
+
+/// log10 of the largest per-joint step of each tick in the window.
+fn step_series(label: &str, x: &RunResult) -> Series {
+    let (t, v): (Vec<f64>, Vec<f64>) = x
+        .dq_window
+        .windows(2)
+        .map(|w| {
+            let step = w[1]
+                .1
+                .iter()
+                .zip(&w[0].1)
+                .fold(0.0f64, |a, (p, q)| a.max((p - q).abs()));
+            (w[1].0, step.max(1e-7).log10())
+        })
+        .unzip();
     Series::new(label, t, v)
 }
