@@ -2,7 +2,7 @@
 //! Viper, classic, on exact features and on a 30 Hz camera 40 ms late.
 //! With prediction the 30 Hz loop converges below 0.5 px, close to the
 //! exact case, and its command is smoother than hold-last's staircase;
-//! with prediction a larger λ stays stable than with the frame held.
+//! at λ = 20 holding the frame overshoots and prediction does not.
 
 use experiments::scenarios::camera_rate::{
     self, Arm, Mode, RunResult, CAM_30, CONVERGED_PX, EXACT,
@@ -69,6 +69,23 @@ fn at_30_hz_and_40_ms_prediction_converges_near_the_exact_case_with_smaller_velo
         between < 0.1 * hold.max_step,
         "between frames the command changes little ({between:.2e}); the staircase is at the frames ({:.2e})",
         hold.max_step
+    );
+    let top = |mode| {
+        runs.sweep_run(CAM_30, mode, 20.0)
+            .expect("the quick sweep runs λ = 20")
+    };
+    let (hold20, pred20) = (top(Mode::HoldLast), top(Mode::Prediction));
+    assert!(
+        pred20.converged && hold20.converged,
+        "both converge at λ = 20: {} / {}",
+        describe(pred20),
+        describe(hold20)
+    );
+    assert!(
+        hold20.overshoot_px > 1.0 && pred20.overshoot_px < 0.1,
+        "at λ = 20 holding the frame overshoots ({:.2} px), prediction does not ({:.3} px)",
+        hold20.overshoot_px,
+        pred20.overshoot_px
     );
     let stable_pred = runs.largest_stable_lambda(CAM_30, Mode::Prediction);
     let stable_hold = runs.largest_stable_lambda(CAM_30, Mode::HoldLast);

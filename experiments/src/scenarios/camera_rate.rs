@@ -52,7 +52,7 @@ pub const LAMBDA: f64 = 1.0;
 /// The gains of the stability sweep, 1/s (servod allows λ ≤ 20).
 pub const SWEEP_LAMBDAS: [f64; 10] = [0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 20.0];
 /// The quick sweep.
-pub const QUICK_LAMBDAS: [f64; 2] = [1.0, 4.0];
+pub const QUICK_LAMBDAS: [f64; 2] = [1.0, 20.0];
 /// A run whose error grows beyond this multiple of its start diverged.
 pub const DIVERGED_FACTOR: f64 = 3.0;
 /// Window of the velocity figure, s (after the start-up, before the end).
@@ -475,7 +475,7 @@ fn cases_of(
 }
 
 /// Runs the experiment (the quick form: the Viper, classic, exact and
-/// 30 Hz / 40 ms hold-last and prediction, λ ∈ {1, 4}).
+/// 30 Hz / 40 ms hold-last and prediction, λ ∈ {1, 20}).
 pub fn camera_rate(quick: bool, threads: usize, progress: bool) -> anyhow::Result<CameraRateRuns> {
     let mount = panda::mount()?;
     let (cases, sweep_cases) = if quick {
@@ -878,7 +878,7 @@ fn figures(r: &mut Report, opts: &RunOptions, runs: &CameraRateRuns) -> anyhow::
     let mut step_panels = Vec::new();
     for camera in [CAM_60, CAM_30] {
         let mut p = Panel::new(
-            &format!("Viper classic, {}", camera.name),
+            &format!("Viper classic, {}, λ = {LAMBDA}", camera.name),
             "t (s)",
             "log10 error (px)",
         )
@@ -907,13 +907,36 @@ fn figures(r: &mut Report, opts: &RunOptions, runs: &CameraRateRuns) -> anyhow::
                 st = st.with(step_series(mode.name(), x).color(k));
             }
         }
-        if p.series.len() > 1 {
+        // At λ = 1 the two cameras look alike: the 30 Hz one only.
+        if p.series.len() > 1 && camera == CAM_30 {
             error_panels.push(p);
+        }
+        if d.series.len() > 1 {
             dq_panels.push(d);
             step_panels.push(st);
         }
     }
-    save_into(r, &opts.out_dir, "error.png", "True RMS image error (log10 px) against time, Viper classic λ = 1: exact features (dashed) and each mode; dotted: 0.5 px", &error_panels, 2)?;
+    let top = top_lambda(runs);
+    for camera in [CAM_60, CAM_30] {
+        let mut p = Panel::new(
+            &format!("Viper classic, {}, λ = {}", camera.name, fmt(top, 0)),
+            "t (s)",
+            "log10 error (px)",
+        )
+        .hline(CONVERGED_PX.log10());
+        if let Some(e) = runs.sweep_run(EXACT, Mode::Prediction, top) {
+            p = p.with(log_error_series("exact 1 kHz", e).dashed().color(6));
+        }
+        for (k, mode) in MODES.iter().enumerate() {
+            if let Some(x) = runs.sweep_run(camera, *mode, top) {
+                p = p.with(log_error_series(mode.name(), x).color(k));
+            }
+        }
+        if p.series.len() > 1 {
+            error_panels.push(p);
+        }
+    }
+    save_into(r, &opts.out_dir, "error.png", "True RMS image error (log10 px) against time, Viper classic: 30 Hz / 40 ms at λ = 1, then both cameras at the sweep's largest λ (hold-last and compensation oscillate, prediction does not); exact features dashed; dotted: 0.5 px", &error_panels, 3)?;
     dq_panels.extend(step_panels);
     save_into(r, &opts.out_dir, "velocity.png", "Viper classic λ = 1, 0.3–0.6 s at 1 kHz: top, the commanded velocity of the joint with hold-last's largest step; bottom, the largest per-tick |q̇_k − q̇_(k−1)| over the joints (log10; exact dashed)", &dq_panels, 2)
 }
