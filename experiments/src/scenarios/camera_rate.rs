@@ -528,6 +528,7 @@ pub fn camera_rate_scenario(opts: &RunOptions, r: &mut Report) -> anyhow::Result
     std::fs::write(opts.out_dir.join("runs_named.csv"), named_csv(&runs))?;
     r.csv.push("runs_named.csv".into());
     compare(r, &runs);
+    observations(r, &runs);
     r.notes.push(results_table(&runs));
     r.notes.push(sweep_table(&runs));
     figures(r, opts, &runs)
@@ -557,6 +558,31 @@ fn setup_lines(r: &mut Report, quick: bool) {
             "Quick form: Viper, classic, exact and 30 Hz / 40 ms (hold-last, prediction) only"
                 .into(),
         );
+    }
+}
+
+/// What the tables show beyond the comparison rows.
+fn observations(r: &mut Report, runs: &CameraRateRuns) {
+    let weight = runs
+        .runs
+        .iter()
+        .filter(|x| x.case.scheme == "weighted")
+        .fold(0.0f64, |a, x| a.max(x.max_weight));
+    if runs.runs.iter().any(|x| x.case.scheme == "weighted") {
+        r.notes.push(format!(
+            "weighted: from these starts no joint enters its activation band (largest weight {}), so it runs as classic does; a start near a limit (panda-joint-limits) would tell them apart",
+            fmt(weight, 2)
+        ));
+    }
+    if let (Some(e), Some(h)) = (
+        runs.get(Arm::Viper, "classic", EXACT, Mode::Prediction),
+        runs.get(Arm::Viper, "classic", CAM_30, Mode::HoldLast),
+    ) {
+        r.notes.push(format!(
+            "At λ = 1, hold-last converges sooner than the exact case ({} s vs {} s, Viper classic, 30 Hz / 40 ms): it acts on an older, larger error, a higher effective gain; at large λ the same lag makes it oscillate (the sweep table, error.png)",
+            fmt(h.t_conv_s, 2),
+            fmt(e.t_conv_s, 2)
+        ));
     }
 }
 
