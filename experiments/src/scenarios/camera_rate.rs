@@ -787,7 +787,7 @@ fn corke_row(r: &mut Report, runs: &CameraRateRuns) {
             fmt(hold, 2)
         ),
         Verdict::graded(no_less && pred < 0.1 * hold, no_less && pred < hold),
-        "servod caps λ at 20 and no mode diverges below it (the joint-speed limits bound the command on large errors), so robustness shows as overshoot: the prediction (a feed-forward of the arm's own motion since the exposure) keeps the exact case's none at every λ, holding the frame overshoots more as λ grows; the Smith-predictor half of the claim is not tested",
+        "servod caps λ at 20 and no mode diverges below it (the joint-speed limits bound the command on large errors), so robustness shows as overshoot: the prediction (a feed-forward of the arm's own motion since the exposure) has no overshoot at any λ, like the exact case; holding the frame overshoots more as λ grows; the Smith-predictor half of the claim is not tested",
     ));
 }
 
