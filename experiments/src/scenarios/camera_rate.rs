@@ -866,9 +866,10 @@ fn visp_row(r: &mut Report, runs: &CameraRateRuns) {
     let converged = runs
         .runs
         .iter()
-        .filter(|x| x.case.mode == Mode::HoldLast && x.case.camera.timing.is_some())
+        .filter(|x| x.case.mode != Mode::Prediction && x.case.camera.timing.is_some())
         .all(|x| x.converged);
-    let mut measured = format!("hold-last converges in every run: {converged}; largest step");
+    let mut measured =
+        format!("hold-last and compensation converge in every run: {converged}; largest step");
     for arm in [Arm::Viper, Arm::Panda] {
         let _ = write!(
             measured,
@@ -885,12 +886,12 @@ fn visp_row(r: &mut Report, runs: &CameraRateRuns) {
         step(Arm::Panda, Mode::Prediction),
     );
     r.compare(Comparison::new(
-        "ViSP: one velocity per image, the robot's loop holds it (hold-last; 30 Hz / 40 ms, λ = 1, largest per-tick step over the runs)",
+        "ViSP: one velocity per image, the robot's loop holds it (the features held: hold-last, and compensation, whose command is constant between frames as ViSP's; 30 Hz / 40 ms, λ = 1, largest per-tick step over the runs)",
         "works; the command is a staircase",
         measured,
         Verdict::graded(converged && hold > a_dt, converged),
         format!(
-            "one velocity per image converges, with a jump at each frame (between frames every mode changes by < 1e-3 rad/s per tick); on the Panda (a Franka) hold-last's jump exceeds A·dt and prediction's ({pred:.2e}) stays below it; compensation (L, J and features all held) jumps most; prediction's remaining jump is where L and J move from one exposure instant to the next (held between frames)"
+            "holding the features converges, with a jump at each frame (between frames the slow-camera modes change by < 1e-3 rad/s per tick, compensation not at all); on the Panda (a Franka) both held modes jump beyond A·dt and prediction ({pred:.2e}) stays below it; compensation (L, J and features all held) jumps most; prediction's remaining jump is where L and J move from one exposure instant to the next (held between frames)"
         ),
     ));
 }
