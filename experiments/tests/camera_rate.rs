@@ -71,7 +71,7 @@ fn at_30_hz_and_40_ms_prediction_converges_near_the_exact_case_with_smaller_velo
         hold.max_step
     );
     let top = |mode| {
-        runs.sweep_run(CAM_30, mode, 20.0)
+        runs.sweep_run(Arm::Viper, CAM_30, mode, 20.0)
             .expect("the quick sweep runs λ = 20")
     };
     let (hold20, pred20) = (top(Mode::HoldLast), top(Mode::Prediction));
@@ -87,8 +87,8 @@ fn at_30_hz_and_40_ms_prediction_converges_near_the_exact_case_with_smaller_velo
         hold20.overshoot_px,
         pred20.overshoot_px
     );
-    let stable_pred = runs.largest_stable_lambda(CAM_30, Mode::Prediction);
-    let stable_hold = runs.largest_stable_lambda(CAM_30, Mode::HoldLast);
+    let stable_pred = runs.largest_stable_lambda(Arm::Viper, CAM_30, Mode::Prediction);
+    let stable_hold = runs.largest_stable_lambda(Arm::Viper, CAM_30, Mode::HoldLast);
     assert!(
         stable_pred >= stable_hold,
         "prediction stays stable up to a λ ({stable_pred}) no smaller than hold-last's ({stable_hold})"

@@ -416,10 +416,17 @@ impl CameraRateRuns {
         })
     }
 
-    /// The sweep's run of a camera, mode and λ.
-    pub fn sweep_run(&self, camera: Camera, mode: Mode, lambda: f64) -> Option<&RunResult> {
+    /// The sweep's run of an arm, camera, mode and λ.
+    pub fn sweep_run(
+        &self,
+        arm: Arm,
+        camera: Camera,
+        mode: Mode,
+        lambda: f64,
+    ) -> Option<&RunResult> {
         self.sweep.iter().find(|r| {
-            r.case.camera == camera
+            r.case.arm == arm
+                && r.case.camera == camera
                 && (camera.timing.is_none() || r.case.mode == mode)
                 && r.case.lambda == lambda
         })
@@ -427,12 +434,16 @@ impl CameraRateRuns {
 
     /// Largest λ of the sweep that converged, for a camera and mode, with
     /// every smaller λ converged too (NaN: none).
-    pub fn largest_stable_lambda(&self, camera: Camera, mode: Mode) -> f64 {
+    pub fn largest_stable_lambda(&self, arm: Arm, camera: Camera, mode: Mode) -> f64 {
         let mut best = f64::NAN;
         let mut runs: Vec<&RunResult> = self
             .sweep
             .iter()
-            .filter(|r| r.case.camera == camera && (camera.timing.is_none() || r.case.mode == mode))
+            .filter(|r| {
+                r.case.arm == arm
+                    && r.case.camera == camera
+                    && (camera.timing.is_none() || r.case.mode == mode)
+            })
             .collect();
         runs.sort_by(|a, b| a.case.lambda.total_cmp(&b.case.lambda));
         for r in runs {
@@ -498,7 +509,11 @@ pub fn camera_rate(quick: bool, threads: usize, progress: bool) -> anyhow::Resul
         let sweep: Vec<Case> = SWEEP_LAMBDAS
             .iter()
             .filter(|&&l| l != LAMBDA)
-            .flat_map(|&l| cases_of(Arm::Viper, "classic", l, &CAMERAS, &MODES))
+            .flat_map(|&l| {
+                [Arm::Viper, Arm::Panda]
+                    .into_iter()
+                    .flat_map(move |arm| cases_of(arm, "classic", l, &CAMERAS, &MODES))
+            })
             .collect();
         (cases, sweep)
     };
@@ -510,12 +525,8 @@ pub fn camera_rate(quick: bool, threads: usize, progress: bool) -> anyhow::Resul
     .collect::<anyhow::Result<Vec<_>>>()?;
     let (runs, mut sweep): (Vec<_>, Vec<_>) =
         results.into_iter().partition(|r| cases.contains(&r.case));
-    // The sweep includes the comparison runs of the Viper, classic, at LAMBDA.
-    sweep.extend(
-        runs.iter()
-            .filter(|r| r.case.arm == Arm::Viper && r.case.scheme == "classic")
-            .cloned(),
-    );
+    // The sweep includes the comparison runs of classic at LAMBDA.
+    sweep.extend(runs.iter().filter(|r| r.case.scheme == "classic").cloned());
     Ok(CameraRateRuns { runs, sweep })
 }
 
@@ -550,7 +561,7 @@ fn setup_lines(r: &mut Report, quick: bool) {
         SWEEP_LAMBDAS.iter().map(|l| l.to_string()).collect()
     };
     r.setup.push(format!(
-        "Stability sweep (Viper, classic): λ ∈ {{{}}}; largest stable λ = the largest λ converging with every smaller one converging too",
+        "Stability sweep (classic; the Viper and the Panda, the Viper only when quick): λ ∈ {{{}}}; largest stable λ = the largest λ converging with every smaller one converging too",
         lambdas.join(", ")
     ));
     if quick {
@@ -687,12 +698,22 @@ fn results_table(runs: &CameraRateRuns) -> String {
     s
 }
 
-/// Markdown table of the sweep: largest stable λ, and at each λ the time
-/// to converge and the overshoot per camera and mode.
+/// Markdown tables of the sweep of each arm: largest stable λ, and at
+/// each λ the time to converge and the overshoot per camera and mode.
 fn sweep_table(runs: &CameraRateRuns) -> String {
-    let mut s = String::from("Largest stable λ (Viper, classic):\n\n| camera | hold-last | compensation | prediction |\n|---|---|---|---|\n");
+    let mut s = String::new();
+    for arm in [Arm::Viper, Arm::Panda] {
+        if runs.sweep.iter().any(|x| x.case.arm == arm) {
+            arm_sweep_table(&mut s, runs, arm);
+        }
+    }
+    s
+}
+
+fn arm_sweep_table(s: &mut String, runs: &CameraRateRuns, arm: Arm) {
+    let _ = write!(s, "Largest stable λ ({}, classic):\n\n| camera | hold-last | compensation | prediction |\n|---|---|---|---|\n", arm.name());
     for camera in CAMERAS {
-        let cell = |m| stable_text(runs, camera, m);
+        let cell = |m| stable_text(runs, arm, camera, m);
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} |",
@@ -705,7 +726,11 @@ fn sweep_table(runs: &CameraRateRuns) -> String {
     let mut lambdas: Vec<f64> = runs.sweep.iter().map(|x| x.case.lambda).collect();
     lambdas.sort_by(f64::total_cmp);
     lambdas.dedup();
-    s.push_str("\nSweep, time to converge (s) / overshoot (px):\n\n| λ | exact |");
+    let _ = write!(
+        s,
+        "\n{} sweep, time to converge (s) / overshoot (px):\n\n| λ | exact |",
+        arm.name()
+    );
     let slow = [CAM_60, CAM_30];
     for c in slow {
         for m in MODES {
@@ -724,16 +749,16 @@ fn sweep_table(runs: &CameraRateRuns) -> String {
         let _ = write!(
             s,
             "| {l} | {} |",
-            cell(runs.sweep_run(EXACT, Mode::Prediction, l))
+            cell(runs.sweep_run(arm, EXACT, Mode::Prediction, l))
         );
         for c in slow {
             for m in MODES {
-                let _ = write!(s, " {} |", cell(runs.sweep_run(c, m, l)));
+                let _ = write!(s, " {} |", cell(runs.sweep_run(arm, c, m, l)));
             }
         }
         s.push('\n');
     }
-    s
+    s.push('\n');
 }
 
 /// The paper-vs-measured rows: the target and the literature's claims.
@@ -750,8 +775,8 @@ fn top_lambda(runs: &CameraRateRuns) -> f64 {
 }
 
 /// "≥ λ" when the largest λ of the sweep converged, else the λ.
-fn stable_text(runs: &CameraRateRuns, camera: Camera, mode: Mode) -> String {
-    let l = runs.largest_stable_lambda(camera, mode);
+fn stable_text(runs: &CameraRateRuns, arm: Arm, camera: Camera, mode: Mode) -> String {
+    let l = runs.largest_stable_lambda(arm, camera, mode);
     if l >= top_lambda(runs) {
         format!("≥ {}", fmt(l, 0))
     } else {
@@ -762,33 +787,38 @@ fn stable_text(runs: &CameraRateRuns, camera: Camera, mode: Mode) -> String {
 /// Corke & Good 1996: feed-forward over a velocity loop is robust.
 fn corke_row(r: &mut Report, runs: &CameraRateRuns) {
     let top = top_lambda(runs);
-    let os = |m| {
-        runs.sweep_run(CAM_30, m, top)
-            .map_or(f64::NAN, |x| x.overshoot_px)
-    };
-    let (hold, comp, pred) = (
-        os(Mode::HoldLast),
-        os(Mode::Compensation),
-        os(Mode::Prediction),
-    );
-    let stable = |m| runs.largest_stable_lambda(CAM_30, m);
-    let no_less = stable(Mode::Prediction) >= stable(Mode::HoldLast);
-    r.compare(Comparison::new(
-        "Corke & Good 1996: feed-forward over a velocity loop is robust (Viper classic, 30 Hz / 40 ms: largest stable λ; overshoot at the largest λ)",
-        "feed-forward robust, no tuning to the delay",
-        format!(
-            "largest stable λ: prediction {}, compensation {}, hold-last {}; overshoot at λ = {}: prediction {} px, compensation {} px, hold-last {} px",
-            stable_text(runs, CAM_30, Mode::Prediction),
-            stable_text(runs, CAM_30, Mode::Compensation),
-            stable_text(runs, CAM_30, Mode::HoldLast),
-            fmt(top, 0),
-            fmt(pred, 2),
-            fmt(comp, 2),
-            fmt(hold, 2)
-        ),
-        Verdict::graded(no_less && pred < 0.1 * hold, no_less && pred < hold),
-        "servod caps λ at 20 and no mode diverges below it (the joint-speed limits bound the command on large errors), so robustness shows as overshoot: the prediction (a feed-forward of the arm's own motion since the exposure) has no overshoot at any λ, like the exact case; holding the frame overshoots more as λ grows; the Smith-predictor half of the claim is not tested",
-    ));
+    for arm in [Arm::Viper, Arm::Panda] {
+        let os = |m| {
+            runs.sweep_run(arm, CAM_30, m, top)
+                .map_or(f64::NAN, |x| x.overshoot_px)
+        };
+        let (hold, comp, pred) = (
+            os(Mode::HoldLast),
+            os(Mode::Compensation),
+            os(Mode::Prediction),
+        );
+        if !pred.is_finite() {
+            continue;
+        }
+        let stable = |m| runs.largest_stable_lambda(arm, CAM_30, m);
+        let no_less = stable(Mode::Prediction) >= stable(Mode::HoldLast);
+        r.compare(Comparison::new(
+            format!("Corke & Good 1996: feed-forward over a velocity loop is robust ({} classic, 30 Hz / 40 ms: largest stable λ; overshoot at the largest λ)", arm.name()),
+            "feed-forward robust, no tuning to the delay",
+            format!(
+                "largest stable λ: prediction {}, compensation {}, hold-last {}; overshoot at λ = {}: prediction {} px, compensation {} px, hold-last {} px",
+                stable_text(runs, arm, CAM_30, Mode::Prediction),
+                stable_text(runs, arm, CAM_30, Mode::Compensation),
+                stable_text(runs, arm, CAM_30, Mode::HoldLast),
+                fmt(top, 0),
+                fmt(pred, 2),
+                fmt(comp, 2),
+                fmt(hold, 2)
+            ),
+            Verdict::graded(no_less && pred < 0.1 * hold, no_less && pred <= hold),
+            "servod caps λ at 20; where no mode diverges below it (the joint-speed limits bound the command on large errors) robustness shows as overshoot: the prediction is a feed-forward of the arm's own motion since the exposure, holding the frame overshoots more as λ grows; the Smith-predictor half of the claim is not tested",
+        ));
+    }
 }
 
 /// The target: at 30 Hz / 40 ms with prediction, convergence time
@@ -951,11 +981,11 @@ fn figures(r: &mut Report, opts: &RunOptions, runs: &CameraRateRuns) -> anyhow::
             "log10 error (px)",
         )
         .hline(CONVERGED_PX.log10());
-        if let Some(e) = runs.sweep_run(EXACT, Mode::Prediction, top) {
+        if let Some(e) = runs.sweep_run(Arm::Viper, EXACT, Mode::Prediction, top) {
             p = p.with(log_error_series("exact 1 kHz", e).dashed().color(6));
         }
         for (k, mode) in MODES.iter().enumerate() {
-            if let Some(x) = runs.sweep_run(camera, *mode, top) {
+            if let Some(x) = runs.sweep_run(Arm::Viper, camera, *mode, top) {
                 p = p.with(log_error_series(mode.name(), x).color(k));
             }
         }
