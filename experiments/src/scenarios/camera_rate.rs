@@ -921,7 +921,7 @@ fn visp_row(r: &mut Report, runs: &CameraRateRuns) {
         measured,
         Verdict::graded(converged && hold > a_dt, converged),
         format!(
-            "holding the features converges, with a jump at each frame (between frames the slow-camera modes change by < 1e-3 rad/s per tick, compensation not at all); on the Panda (a Franka) both held modes jump beyond A·dt and prediction ({pred:.2e}) stays below it; compensation (L, J and features all held) jumps most; prediction's remaining jump is where L and J move from one exposure instant to the next (held between frames)"
+            "holding the features converges, with a jump at each frame (between frames the slow-camera modes change by < 1e-3 rad/s per tick, compensation not at all); on the Panda (a Franka) both held modes jump beyond A·dt and prediction ({pred:.2e}) stays below it; compensation (L, J and features all held) jumps most; prediction's remaining jump is, by inference (no run isolates it), L and J moving from one exposure instant to the next, as they are held between frames"
         ),
     ));
 }
