@@ -53,8 +53,10 @@ struct Run {
     first_px: f64,
     last_px: f64,
     last_fault: u32,
-    /// Distinct camera frames the commands were computed from.
+    /// Distinct camera frames the commands seen were computed from.
     frames: usize,
+    /// At most this many frames hidden by commands the watcher lost.
+    unseen: usize,
     /// Largest |Δq̇| of one joint between consecutive fault-free ticks after
     /// the start-up blend, rad/s.
     max_step: f64,
@@ -91,11 +93,16 @@ fn lockstep_run(label: &str, prediction: &str) -> Run {
         .filter(|s| *s > 0)
         .collect();
     seqs.dedup();
+    // The watcher may lose commands on a loaded machine (`gaps`); a frame
+    // is unseen only when all of its ticks' commands were lost.
+    let ticks_per_frame = (FRAME_PERIOD_NS / 1_000_000).max(1);
+    let unseen = cmds.gaps().div_ceil(ticks_per_frame) as usize;
     Run {
         first_px,
         last_px: last.error_px,
         last_fault: last.fault,
         frames: seqs.len(),
+        unseen,
         max_step: max_velocity_step(&all),
     }
 }
@@ -146,9 +153,10 @@ fn a_30_hz_camera_40_ms_late_is_servoed_to_convergence_in_lockstep_with_predicti
     assert_eq!(predicted.last_fault, 0, "no fault at the end of the run");
     let expected = (SIM_S * 1e9 / FRAME_PERIOD_NS as f64) as usize;
     assert!(
-        predicted.frames + 3 >= expected && predicted.frames <= expected + 1,
-        "the commands were computed from about {expected} frames: {}",
-        predicted.frames
+        predicted.frames + 3 + predicted.unseen >= expected && predicted.frames <= expected + 1,
+        "the commands were computed from about {expected} frames: {} seen (≤ {} unseen)",
+        predicted.frames,
+        predicted.unseen
     );
     assert!(
         predicted.max_step < held.max_step,
