@@ -25,13 +25,7 @@ struct Cli {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .init();
-    client::rpc::quiet_iceoryx2_logs();
+    client::exit::init_logging();
     client::interrupt::install_stop_handler();
     finish(
         bench::plan(&cli.bench)

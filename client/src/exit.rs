@@ -1,5 +1,6 @@
-//! Exit codes shared by `servoctl`, `servod-bench` and `servod-experiment`,
-//! and how an error is printed: `error: …` on stderr, the code by its kind.
+//! What `servoctl`, `servod-bench` and `servod-experiment` share at start
+//! and exit: logging to stderr, the exit codes, and how an error is
+//! printed (`error: …` on stderr, the code by its kind).
 
 use crate::interrupt::Interrupted;
 use crate::rpc::Refused;
@@ -15,6 +16,17 @@ pub const EXIT_REFUSED: u8 = 2;
 pub const EXIT_NOT_CONVERGED: u8 = 3;
 /// Stopped by Ctrl-C / SIGTERM.
 pub const EXIT_INTERRUPTED: u8 = 130;
+
+/// Logs to stderr (`RUST_LOG`, default `warn`), iceoryx2's own logs quiet.
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+    crate::rpc::quiet_iceoryx2_logs();
+}
 
 /// The exit code of an error, by kind.
 pub fn exit_code(error: &anyhow::Error) -> u8 {

@@ -28,9 +28,9 @@ use anyhow::Result;
 use args::*;
 use clap::Parser;
 use cli::{Cli, Command, WatchArgs};
-use client::exit::{finish, EXIT_NOT_CONVERGED, EXIT_OK};
+use client::exit::{finish, init_logging, EXIT_NOT_CONVERGED, EXIT_OK};
 use client::output;
-use client::rpc::{self, Refused};
+use client::rpc::Refused;
 use serde::Serialize;
 use shm_types::{ControlRequest, FixedText, RequestCode};
 use std::io::Write;
@@ -173,16 +173,6 @@ fn report(outcome: Outcome, json: bool) -> Result<u8> {
         Outcome::Printed => {}
     }
     Ok(EXIT_OK)
-}
-
-fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .init();
-    rpc::quiet_iceoryx2_logs();
 }
 
 fn main() -> ExitCode {

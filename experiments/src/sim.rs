@@ -2,7 +2,7 @@
 
 use daemon::config::{ParamValue, RobotChoice};
 use daemon::controller::{Controller, ControllerConfig};
-use daemon::robot::LimitsConfig;
+use daemon::robot::{ConfiguredRobot, LimitsConfig};
 use servo::task::TaskConfig;
 use shm_types::{
     fault, plant_flag, ControlRequest, ControlResponse, FixedText, RequestCode, ResponseCode,
@@ -100,26 +100,31 @@ pub struct Sim {
     resp: ControlResponse,
 }
 
+/// servod's robot for `plant`: the same robot, with the plant's limits as
+/// `[limits]` overrides, loaded and checked by servod's code.
+pub fn servod_robot(plant: &PlantConfig) -> anyhow::Result<ConfiguredRobot> {
+    let choice = RobotChoice {
+        spec: plant
+            .robot
+            .parse()
+            .map_err(|e| anyhow::anyhow!("robot: {e}"))?,
+        base_link: plant.base_link.clone(),
+        tip_link: plant.tip_link.clone(),
+        limits: LimitsConfig {
+            q_min: plant.limits.q_min.clone(),
+            q_max: plant.limits.q_max.clone(),
+            dq_max: plant.limits.dq_max.clone(),
+        },
+    };
+    choice.load().map_err(|e| anyhow::anyhow!("servod: {e}"))
+}
+
 impl Sim {
     pub fn new(cfg: SimConfig) -> anyhow::Result<Self> {
         // servod configured as the plant: the same robot, with the plant's
         // limits as `[limits]` overrides (the papers narrow the Viper's and
         // widen their own models'), loaded and checked by servod's code.
-        let choice = RobotChoice {
-            spec: cfg
-                .plant
-                .robot
-                .parse()
-                .map_err(|e| anyhow::anyhow!("robot: {e}"))?,
-            base_link: cfg.plant.base_link.clone(),
-            tip_link: cfg.plant.tip_link.clone(),
-            limits: LimitsConfig {
-                q_min: cfg.plant.limits.q_min.clone(),
-                q_max: cfg.plant.limits.q_max.clone(),
-                dq_max: cfg.plant.limits.dq_max.clone(),
-            },
-        };
-        let robot = choice.load().map_err(|e| anyhow::anyhow!("servod: {e}"))?;
+        let robot = servod_robot(&cfg.plant)?;
         let mut plant = Plant::new(cfg.plant).map_err(|e| anyhow::anyhow!("plant: {e}"))?;
         plant.set_lockstep(true);
         let ccfg = ControllerConfig {

@@ -30,9 +30,7 @@ use super::sweep::parallel_map;
 use crate::figures::{save_into, Panel, Series};
 use crate::report::{fmt, Comparison, Report, Table, Verdict};
 use crate::sim::SimConfig;
-use daemon::config::RobotChoice;
 use daemon::controller::{Controller, ControllerConfig};
-use daemon::robot::LimitsConfig;
 use kinematics::Viper850;
 use servo::prediction::FeaturePrediction;
 use servo::shaping::ShapingLimits;
@@ -202,21 +200,7 @@ fn sim_config(case: &Case, mount: &Mount) -> SimConfig {
 /// servod's controller for the plant of `cfg`, as `Sim::new` builds it,
 /// with the mode's feature prediction.
 fn controller(cfg: &SimConfig, plant: &Plant, mode: Mode) -> anyhow::Result<Controller> {
-    let choice = RobotChoice {
-        spec: cfg
-            .plant
-            .robot
-            .parse()
-            .map_err(|e| anyhow::anyhow!("robot: {e}"))?,
-        base_link: cfg.plant.base_link.clone(),
-        tip_link: cfg.plant.tip_link.clone(),
-        limits: LimitsConfig {
-            q_min: cfg.plant.limits.q_min.clone(),
-            q_max: cfg.plant.limits.q_max.clone(),
-            dq_max: cfg.plant.limits.dq_max.clone(),
-        },
-    };
-    let robot = choice.load().map_err(|e| anyhow::anyhow!("servod: {e}"))?;
+    let robot = crate::sim::servod_robot(&cfg.plant)?;
     let ccfg = ControllerConfig {
         lockstep: true,
         period_ns: (plant.period_s() * 1e9).round() as u64,
