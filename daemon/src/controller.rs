@@ -266,10 +266,12 @@ impl Controller {
         let (Some(j), Some(s)) = (joint, sensor) else {
             if let Some(j) = joint {
                 // Joint samples before the first camera frame are history
-                // that frame, exposed earlier, is paired with.
-                let ahead = !self.config.lockstep
-                    && j.stamp_ns > now_ns.saturating_add(shm_types::MAX_STAMP_AHEAD_NS);
-                if j.validate().is_ok() && !ahead {
+                // that frame, exposed earlier, is paired with (never one
+                // refused before: a refusal stays while the sample is held).
+                let refused = self
+                    .rejected_joint
+                    .is_some_and(|r| r.id == (j.seq, j.stamp_ns));
+                if j.validate().is_ok() && !self.stamp_ahead(now_ns, j.stamp_ns) && !refused {
                     self.remember(j);
                 }
             }
@@ -283,12 +285,7 @@ impl Controller {
             return Err(bits);
         };
         let mut bits = 0;
-        // One clock for every process: a sample is stamped before servod
-        // reads it, so a later stamp is another clock or a bug. It would
-        // never age; it is refused (and the loop never times a tick on it).
-        let ahead = |stamp: u64| {
-            !self.config.lockstep && stamp > now_ns.saturating_add(shm_types::MAX_STAMP_AHEAD_NS)
-        };
+        let ahead = |stamp: u64| self.stamp_ahead(now_ns, stamp);
         let j_bits = sample_bits(j.validate())
             | if ahead(j.stamp_ns) {
                 fault::STAMP_FUTURE
@@ -331,6 +328,15 @@ impl Controller {
             return Err(bits | self.plant_fault);
         }
         Ok((j, s))
+    }
+
+    /// Whether `stamp_ns` is beyond the tolerance after `now_ns`. One clock
+    /// for every process: a sample is stamped before servod reads it, so a
+    /// later stamp is another clock or a bug. It would never age; it is
+    /// refused (and the loop never times a tick on it). Lockstep has no
+    /// wall clock.
+    fn stamp_ahead(&self, now_ns: u64, stamp_ns: u64) -> bool {
+        !self.config.lockstep && stamp_ns > now_ns.saturating_add(shm_types::MAX_STAMP_AHEAD_NS)
     }
 
     /// Keeps a valid joint sample in the history (once, however many

@@ -77,6 +77,18 @@ pub fn quiet_iceoryx2_logs() {
     set_log_level_from_env_or(LogLevel::Error);
 }
 
+/// Logs to stderr at `RUST_LOG`, else at `default_level`, with iceoryx2's
+/// own logs quiet (the plants of `plants/` start this way).
+pub fn init_logging(default_level: &str) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_level));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+    quiet_iceoryx2_logs();
+}
+
 fn service_name(name: &str) -> Result<ServiceName, IoError> {
     ServiceName::new(name).map_err(|e| IoError::new("invalid service name", name, e))
 }

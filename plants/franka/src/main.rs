@@ -82,13 +82,7 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(&args.log_level));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .init();
-    sim_plant::io::quiet_iceoryx2_logs();
+    sim_plant::io::init_logging(&args.log_level);
     for (flag, share) in [
         ("--velocity-scale", args.velocity_scale),
         ("--acceleration-scale", args.acceleration_scale),
